@@ -1,0 +1,1 @@
+"""Benchmarks (`make bench`). Timing goals live here, never in unit tests."""

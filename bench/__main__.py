@@ -1,0 +1,57 @@
+"""Run the benchmarks and write their figures to docs/bench/.
+
+Each module ``bench/bench_<name>.py`` exposes ``run() -> list[Figure]``. Run all with
+``python -m bench`` or some with ``python -m bench flight render``.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import pkgutil
+import platform
+import sys
+import time
+from pathlib import Path
+
+import bench
+from bench.common import Figure
+
+OUT_DIR = Path(__file__).resolve().parents[1] / "docs" / "bench"
+
+
+def _modules(selected: list[str]) -> list[str]:
+    names = sorted(
+        m.name[len("bench_"):] for m in pkgutil.iter_modules(bench.__path__) if m.name.startswith("bench_")
+    )
+    if not selected:
+        return names
+    unknown = [s for s in selected if s not in names]
+    if unknown:
+        sys.exit(f"bench: unknown benchmark(s) {unknown}; available: {names}")
+    return selected
+
+
+def main(argv: list[str]) -> int:
+    OUT_DIR.mkdir(parents=True, exist_ok=True)
+    for name in _modules(argv):
+        module = importlib.import_module(f"bench.bench_{name}")
+        t0 = time.perf_counter()
+        figures: list[Figure] = module.run()
+        elapsed = time.perf_counter() - t0
+        print(f"== {name} ({elapsed:.1f} s)")
+        for f in figures:
+            goal = f"  (goal {f.goal})" if f.goal else ""
+            print(f"  {f.name:<58} {f.value:>12.4g} {f.unit:<8}{goal}")
+        record = {
+            "benchmark": name,
+            "machine": {"python": platform.python_version(), "cpu": platform.processor() or platform.machine()},
+            "date": time.strftime("%Y-%m-%d"),
+            "figures": [f.as_dict() for f in figures],
+        }
+        (OUT_DIR / f"{name}.json").write_text(json.dumps(record, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main(sys.argv[1:]))

@@ -1,0 +1,131 @@
+"""``runway-sitl``: the user's entry point.
+
+Exit codes: 0 the run finished and its criteria held (or it had none); 1 a criterion failed;
+2 bad input (a one-line error naming the file, the field and what was expected; nothing written).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import yaml
+
+from sitl import data
+from sitl.errors import InputError
+
+EXIT_OK, EXIT_CRITERIA_FAILED, EXIT_INPUT = 0, 1, 2
+
+
+def _parse_set(values: list[str]) -> dict:
+    out = {}
+    for item in values:
+        if "=" not in item:
+            raise InputError("--set", item, "expected KEY=VALUE, e.g. --set wind.crosswind_kt=10")
+        key, raw = item.split("=", 1)
+        out[key.strip()] = yaml.safe_load(raw)
+    return out
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from autopilot_stub.mission import save_mission
+    from sitl.results import table_from_columns, write_csv, write_parquet, write_run_folder
+    from sitl.runner import execute, prepare
+
+    prep = prepare(args.scenario, _parse_set(args.set))  # all validation happens here
+    out = execute(prep)
+    table = table_from_columns(out.trajectory)
+    writers = {
+        "trajectory.parquet": lambda p: write_parquet(table, p),
+        "mission.waypoints": lambda p: save_mission(out.mission, p),
+        "scenario.yaml": lambda p: p.write_text(
+            yaml.safe_dump(prep.scenario.model_dump(mode="json"), sort_keys=False), encoding="utf-8"
+        ),
+    }
+    if args.csv:
+        writers["trajectory.csv"] = lambda p: write_csv(table, p)
+    out_dir = Path(args.out) if args.out else Path("runs") / prep.scenario.name
+    write_run_folder(out_dir, writers, out.result)
+    if not args.quiet:
+        print(summary(out.result, out.stats.real_time_factor, out_dir))
+    return EXIT_OK if out.result["passed"] else EXIT_CRITERIA_FAILED
+
+
+def summary(r: dict, rtf: float, out_dir: Path) -> str:
+    rw = r["runway"]
+    lines = [f"{r['scenario']}: {r['outcome'].upper()} ({r['reason']}) at {rw['airport']} {rw['designator']}"]
+    td = r["touchdown"]
+    if td:
+        lines.append(
+            f"  touchdown {td['along_track_m']:.1f} m past the threshold, {td['cross_track_m']:+.2f} m from the "
+            f"centreline, sink {td['sink_rate_m_s']:.2f} m/s, {td['airspeed_m_s']:.1f} m/s airspeed"
+        )
+    gs = r["glideslope"]
+    if gs.get("deviation_deg_rms") is not None:
+        lines.append(
+            f"  glideslope {gs['glideslope_deg']:.1f} deg tracked to {gs['deviation_deg_rms']:.3f} deg RMS "
+            f"(max {gs['deviation_deg_max']:.3f})"
+        )
+    ga = r["go_around"]
+    if ga:
+        lines.append(
+            f"  go-around at {ga['height_m']:.1f} m, lowest {ga['min_height_after_m']:.1f} m, "
+            f"climbed to {ga['max_height_after_m']:.0f} m, touched down: {ga['touched_down']}"
+        )
+    for c in r["criteria"]:
+        lines.append(f"  [{'PASS' if c['passed'] else 'FAIL'}] {c['name']}: {c['actual']} (expected {c['expected']})")
+    lines.append(f"  {r['sim_time_s']:.0f} s simulated at {rtf:.0f}x real time; results in {out_dir}/")
+    return "\n".join(lines)
+
+
+def cmd_scenarios(args: argparse.Namespace) -> int:
+    from sitl.scenario import shipped_scenarios
+
+    for name, desc in shipped_scenarios():
+        print(f"{name:<24} {desc}")
+    return EXIT_OK
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="runway-sitl",
+        description="Software-in-the-loop rig for vision-led autonomous landing of fixed-wing UAVs.",
+    )
+    parser.add_argument("--data", metavar="DIR", help=f"runway data folder (default ${data.DATA_ENV} or ../shared/data)")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    run = sub.add_parser(
+        "run", help="fly a scenario end to end and write its result folder",
+        description="Fly a scenario in lockstep (JSBSim + autopilot) and write result.json, "
+        "trajectory.parquet, the mission and the resolved scenario to --out. "
+        "Exit 0 when the scenario's criteria hold, 1 when one fails, 2 on bad input.",
+    )
+    run.add_argument("scenario", help="scenario YAML file, or the name of a shipped one (see 'scenarios')")
+    run.add_argument("--out", metavar="DIR", help="output folder (default runs/<scenario name>)")
+    run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                     help="override a scenario field, e.g. --set approach.glideslope_deg=8 (repeatable)")
+    run.add_argument("--csv", action="store_true", help="also write trajectory.csv")
+    run.add_argument("--quiet", action="store_true", help="print nothing on success")
+    run.set_defaults(func=cmd_run)
+    sc = sub.add_parser("scenarios", help="list the shipped scenarios")
+    sc.set_defaults(func=cmd_scenarios)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return EXIT_INPUT
+    try:
+        if args.data:
+            data.set_data_dir(args.data)
+        return args.func(args)
+    except InputError as exc:
+        print(f"runway-sitl: error: {exc.one_line()}", file=sys.stderr)
+        return EXIT_INPUT
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,276 @@
+"""Scenario files: a YAML document validated against a schema with defaults.
+
+YAML only overrides defaults; unknown keys, wrong types and out-of-range values are errors naming
+the file, the field path and what is allowed. A loaded scenario is immutable (frozen models).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from sitl.errors import InputError
+
+SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True)
+
+
+class RunwayGeometry(_Model):
+    """An explicit runway, for fields not in the data."""
+
+    name: str = "CUSTOM"
+    designator: str = "09"
+    threshold_lat_deg: float = Field(ge=-90, le=90)
+    threshold_lon_deg: float = Field(ge=-180, le=180)
+    elevation_m: float = 0.0
+    heading_deg: float = Field(ge=0, lt=360)
+    length_m: float = Field(default=1500.0, gt=100, le=6000)
+    width_m: float = Field(default=30.0, ge=10, le=100)
+    displaced_threshold_m: float = Field(default=0.0, ge=0)
+
+
+class MapOffset(_Model):
+    """Where the autopilot believes the runway is, relative to where it is (GNSS/map error)."""
+
+    lateral_m: float = Field(default=0.0, ge=-500, le=500, description="positive: believed right")
+    longitudinal_m: float = Field(default=0.0, ge=-2000, le=2000, description="positive: believed further")
+
+
+class Approach(_Model):
+    glideslope_deg: float = Field(default=6.0, ge=4.0, le=10.0)
+    start_distance_m: float = Field(default=3000.0, ge=500.0, le=20000.0, description="from the threshold")
+    aim_point_m: float = Field(default=100.0, ge=0.0, le=1000.0, description="glide path meets runway")
+    approach_speed_m_s: float = Field(default=22.0, ge=18.0, le=35.0)
+    decision_height_m: float = Field(default=30.0, ge=5.0, le=300.0)
+    flare_height_m: float | None = Field(default=None, ge=1.0, le=30.0, description="None: from sink rate")
+    map_offset: MapOffset = MapOffset()
+    go_around_at_height_m: float | None = Field(
+        default=None, ge=1.0, le=1000.0, description="command a go-around at this height (scripted)"
+    )
+    missed_approach_height_m: float = Field(default=120.0, ge=30.0, le=1000.0)
+
+
+class Wind(_Model):
+    speed_kt: float = Field(default=0.0, ge=0.0, le=40.0)
+    from_deg: float = Field(default=0.0, ge=0.0, le=360.0, description="true direction it blows from")
+    crosswind_kt: float | None = Field(
+        default=None, ge=-40.0, le=40.0, description="shorthand: wind at 90 deg to the runway (+ from the right)"
+    )
+    gust_kt: float = Field(default=0.0, ge=0.0, le=30.0, description="peak gust above the steady wind")
+    turbulence: Literal["none", "light", "moderate", "severe"] = "none"
+
+    @model_validator(mode="after")
+    def _one_way(self) -> Wind:
+        if self.crosswind_kt is not None and self.speed_kt != 0.0:
+            raise ValueError("give either speed_kt/from_deg or crosswind_kt, not both")
+        return self
+
+
+class Aircraft(_Model):
+    model: Literal["ultra"] = "ultra"
+
+
+class Camera(_Model):
+    mount: Literal["nose", "belly"] = "nose"
+    pitch_deg: float = Field(default=-8.0, ge=-90.0, le=30.0, description="below the body x axis: negative")
+    offset_m: tuple[float, float, float] = (1.5, 0.0, 0.0)
+    width_px: int = Field(default=1280, ge=64, le=4096)
+    height_px: int = Field(default=720, ge=48, le=4096)
+    hfov_deg: float = Field(default=60.0, gt=5.0, lt=150.0)
+    fps: float = Field(default=30.0, gt=0.0, le=120.0)
+    k1: float = 0.0
+    k2: float = 0.0
+    noise_sigma: float = Field(default=0.0, ge=0.0, le=50.0)
+    motion_blur: bool = False
+    enabled: bool = False
+
+
+class Weather(_Model):
+    visibility_m: float = Field(default=20000.0, ge=10.0, le=100000.0)
+    rain: float = Field(default=0.0, ge=0.0, le=1.0)
+    snow: float = Field(default=0.0, ge=0.0, le=1.0)
+    overcast: float = Field(default=0.0, ge=0.0, le=1.0)
+    sun_elevation_deg: float = Field(default=45.0, ge=-90.0, le=90.0)
+    sun_azimuth_deg: float = Field(default=180.0, ge=0.0, le=360.0)
+    night: bool = False
+    runway_surface: Literal["auto", "asphalt", "concrete", "worn", "wet", "snow-edges"] = "auto"
+
+
+class Limits(_Model):
+    max_sim_time_s: float = Field(default=600.0, gt=0.0, le=7200.0)
+
+
+class TouchdownBox(_Model):
+    """Where touchdown must happen, in the runway frame. None: the touchdown zone, half-width/2."""
+
+    along_min_m: float | None = None
+    along_max_m: float | None = None
+    cross_max_m: float | None = Field(default=None, ge=0.0)
+
+
+class Expect(_Model):
+    outcome: Literal["landed", "go-around", "any"] | None = None
+    touchdown: TouchdownBox | None = None
+    max_sink_rate_m_s: float | None = Field(default=None, gt=0.0)
+    max_glideslope_error_deg_rms: float | None = Field(default=None, gt=0.0)
+
+
+class Scenario(_Model):
+    name: str = "unnamed"
+    description: str = ""
+    seed: int = Field(default=0, ge=0, lt=2**31)
+    airport: str | None = Field(default=None, min_length=3, max_length=8)
+    runway: str | None = None
+    runway_geometry: RunwayGeometry | None = None
+    mission: str | None = Field(default=None, description="QGC WPL 110 file to fly instead of the approach")
+    aircraft: Aircraft = Aircraft()
+    approach: Approach = Approach()
+    wind: Wind = Wind()
+    camera: Camera = Camera()
+    weather: Weather = Weather()
+    limits: Limits = Limits()
+    expect: Expect = Expect()
+    record_hz: float = Field(default=10.0, gt=0.0, le=120.0)
+
+    @model_validator(mode="after")
+    def _runway_given_once(self) -> Scenario:
+        if self.runway_geometry is not None and (self.airport or self.runway):
+            raise ValueError("give airport+runway or runway_geometry, not both")
+        if (self.airport is None) != (self.runway is None):
+            raise ValueError("airport and runway go together")
+        if self.runway_geometry is None and self.airport is None and self.mission is None:
+            raise ValueError("name a runway: airport+runway, runway_geometry, or a mission to derive it from")
+        return self
+
+
+def _describe(err: dict[str, Any]) -> tuple[str, str]:
+    loc = ".".join(str(p) for p in err["loc"]) or "(top level)"
+    msg = err["msg"]
+    ctx = err.get("ctx") or {}
+    kind = err["type"]
+    if kind == "extra_forbidden":
+        return loc, "unknown key"
+    if kind == "literal_error" and "expected" in ctx:
+        msg = f"expected one of {ctx['expected']}"
+    elif kind in ("greater_than_equal", "less_than_equal", "greater_than", "less_than"):
+        msg = msg.replace("Input should be", "must be")
+    if "input" in err and kind not in ("missing",):
+        value = err["input"]
+        if not isinstance(value, dict | list):
+            msg = f"{msg} (got {value!r})"
+    if msg.startswith("Value error, "):
+        msg = msg[len("Value error, "):]
+    return loc, msg
+
+
+def _allowed_keys(model: type[BaseModel], loc: tuple) -> list[str]:
+    """The keys allowed where an unknown key was found, to name them in the error."""
+    current: Any = model
+    for part in loc[:-1]:
+        fields = getattr(current, "model_fields", {})
+        if part not in fields:
+            return []
+        annotation = fields[part].annotation
+        args = getattr(annotation, "__args__", (annotation,))
+        current = next((a for a in args if isinstance(a, type) and issubclass(a, BaseModel)), None)
+        if current is None:
+            return []
+    return sorted(getattr(current, "model_fields", {}))
+
+
+def parse_scenario(raw: Any, source: str = "<scenario>") -> Scenario:
+    """Validate an already-parsed YAML document."""
+    if raw is None:
+        raw = {}
+    if not isinstance(raw, dict):
+        raise InputError(source, "(top level)", f"expected a mapping of keys, got {type(raw).__name__}")
+    try:
+        return Scenario.model_validate(raw)
+    except ValidationError as exc:
+        errors = exc.errors()
+        loc, msg = _describe(errors[0])
+        if errors[0]["type"] == "extra_forbidden":
+            allowed = _allowed_keys(Scenario, tuple(errors[0]["loc"]))
+            if allowed:
+                msg = f"unknown key; allowed: {', '.join(allowed)}"
+        more = f" (and {len(errors) - 1} more error{'s' if len(errors) > 2 else ''})" if len(errors) > 1 else ""
+        raise InputError(source, loc, msg + more) from None
+
+
+def load_yaml(path: Path) -> Any:
+    if not path.is_file():
+        raise InputError(str(path), "", "no such file")
+    try:
+        return yaml.safe_load(path.read_text(encoding="utf-8"))
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise InputError(str(path), where, f"invalid YAML: {problem}") from None
+
+
+def load_scenario(path: str | Path, overrides: dict[str, Any] | None = None) -> Scenario:
+    """Load and validate a scenario file. ``overrides`` are dotted keys (``wind.speed_kt``) applied
+    to the YAML before validation, for sweeps and the CLI's ``--set``."""
+    path = resolve_scenario_path(path)
+    raw = load_yaml(path)
+    if overrides:
+        raw = apply_overrides(raw if raw is not None else {}, overrides, str(path))
+    return parse_scenario(raw, str(path))
+
+
+def resolve_scenario_path(path: str | Path) -> Path:
+    """A path, or the name of a shipped scenario (``default`` -> scenarios/default.yaml)."""
+    p = Path(path)
+    if p.is_file():
+        return p
+    shipped = SCENARIO_DIR / f"{p.stem}.yaml" if p.suffix in ("", ".yaml") else None
+    if shipped is not None and shipped.is_file() and len(p.parts) == 1:
+        return shipped
+    return p
+
+
+def apply_overrides(raw: Any, overrides: dict[str, Any], source: str) -> dict:
+    """Set dotted keys in a nested dict (copying it)."""
+    if not isinstance(raw, dict):
+        raise InputError(source, "(top level)", "expected a mapping of keys")
+    out = _deep_copy(raw)
+    for dotted, value in overrides.items():
+        node = out
+        parts = dotted.split(".")
+        for part in parts[:-1]:
+            child = node.get(part)
+            if child is None:
+                child = node[part] = {}
+            if not isinstance(child, dict):
+                raise InputError(source, dotted, f"'{part}' is not a mapping")
+            node = child
+        node[parts[-1]] = value
+    return out
+
+
+def _deep_copy(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _deep_copy(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_deep_copy(v) for v in value]
+    return value
+
+
+def shipped_scenarios() -> list[tuple[str, str]]:
+    """(name, description) of every scenario in scenarios/."""
+    out = []
+    for path in sorted(SCENARIO_DIR.glob("*.yaml")):
+        try:
+            raw = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
+            desc = str(raw.get("description", "")).strip().splitlines()[0] if raw.get("description") else ""
+        except yaml.YAMLError:
+            desc = "(invalid YAML)"
+        out.append((path.stem, desc))
+    return out
