@@ -1,0 +1,78 @@
+"""The CLI as a user meets it: real processes, real files."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+
+def cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "sitl.cli", *args], capture_output=True, text=True, cwd=cwd)
+
+
+def test_run_default_writes_the_result_folder_and_is_deterministic(tmp_path, root, data_dir):
+    a, b = tmp_path / "a", tmp_path / "b"
+    p1 = cli("run", "scenarios/default.yaml", "--out", str(a), cwd=root)
+    assert p1.returncode == 0, p1.stderr
+    assert "LANDED" in p1.stdout
+    p2 = cli("run", "default", "--out", str(b), "--quiet", cwd=root)
+    assert p2.returncode == 0 and p2.stdout == ""
+    for name in ("result.json", "trajectory.parquet", "mission.waypoints", "scenario.yaml"):
+        assert (a / name).read_bytes() == (b / name).read_bytes(), name
+    r = json.loads((a / "result.json").read_text())
+    assert r["outcome"] == "landed" and r["passed"] is True
+    assert not list(tmp_path.glob(".staging-*"))
+    import pyarrow.parquet as pq
+
+    t = pq.read_table(a / "trajectory.parquet")
+    assert t.num_rows > 100 and "along_track_m" in t.column_names
+
+
+def test_failed_criterion_exits_1(tmp_path, root, data_dir):
+    p = cli("run", "default", "--out", str(tmp_path / "o"), "--set", "expect.outcome=go-around", cwd=root)
+    assert p.returncode == 1
+    assert "[FAIL] outcome" in p.stdout
+
+
+BAD = {
+    "glideslope": ("airport: EGFD\nrunway: '17'\napproach: {glideslope_deg: 12}\n", "approach.glideslope_deg"),
+    "yaml": ("airport: [EGFD\n", "invalid YAML"),
+    "airport": ("airport: QQQQ\nrunway: '17'\n", "unknown airport 'QQQQ'"),
+    "runway": ("airport: EGFD\nrunway: '18'\n", "runway '18' not found at EGFD"),
+    "key": ("airport: EGFD\nrunway: '17'\nwnd: {}\n", "wnd: unknown key"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_input_one_line_exit_2_nothing_written(case, tmp_path, root, data_dir):
+    text, expected = BAD[case]
+    sc = tmp_path / "bad.yaml"
+    sc.write_text(text)
+    out = tmp_path / "out"
+    p = cli("run", str(sc), "--out", str(out), cwd=root)
+    assert p.returncode == 2
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and expected in lines[0] and str(sc) in lines[0]
+    assert not out.exists() and not list(tmp_path.glob(".staging-*"))
+
+
+def test_mission_with_unsupported_command_exit_2(tmp_path, root, data_dir):
+    m = tmp_path / "m.waypoints"
+    m.write_text(
+        "QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t52.81\t-4.13\t6\t1\n"
+        "1\t0\t3\t20\t0\t0\t0\t0\t0\t0\t0\t1\n"
+    )
+    sc = tmp_path / "s.yaml"
+    sc.write_text(f"airport: EGFD\nrunway: '17'\nmission: {m}\n")
+    p = cli("run", str(sc), "--out", str(tmp_path / "out"), cwd=root)
+    assert p.returncode == 2
+    assert "item 1" in p.stderr and "MAV_CMD_NAV_RETURN_TO_LAUNCH" in p.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_help_and_scenarios(root):
+    p = cli("run", "--help")
+    assert p.returncode == 0 and "--out" in p.stdout and "--set" in p.stdout
+    p = cli("scenarios", cwd=root)
+    assert p.returncode == 0 and "default" in p.stdout and "circuit" in p.stdout

@@ -1,0 +1,70 @@
+"""Closed-loop flights: JSBSim and the autopilot, judged on the true runway."""
+
+import pytest
+
+from sitl.runner import execute, prepare
+
+
+def fly(**overrides):
+    return execute(prepare("scenarios/default.yaml", overrides)).result
+
+
+@pytest.mark.parametrize("gs", [4.0, 6.0, 8.0, 10.0])
+@pytest.mark.parametrize("windy", [False, True], ids=["calm", "xwind10kt-light-turb"])
+def test_glideslopes_land_safely(gs, windy, data_dir):
+    ov = {"approach.glideslope_deg": gs}
+    if windy:
+        ov |= {"wind.crosswind_kt": 10.0, "wind.turbulence": "light", "seed": 11}
+    r = fly(**ov)
+    assert r["outcome"] == "landed", r["reason"]
+    assert r["glideslope"]["deviation_deg_rms"] < 0.5
+    assert r["glideslope"]["samples"] > 1000  # it really tracked the glide path for a while
+    td = r["touchdown"]
+    assert td["sink_rate_m_s"] < 3.0
+    assert td["on_runway"] and td["in_touchdown_zone"]
+    assert abs(td["cross_track_m"]) < r["runway"]["width_m"] / 4
+    if windy:
+        assert r["wind"]["speed_kt"] == pytest.approx(10.0, abs=1e-6)
+        assert r["wind"]["turbulence"] == "light"
+
+
+def test_go_around_at_30_m_climbs_away(data_dir):
+    r = fly(**{"approach.go_around_at_height_m": 30.0, "approach.glideslope_deg": 10.0})
+    assert r["outcome"] == "go-around"
+    ga = r["go_around"]
+    assert ga["height_m"] == pytest.approx(30.0, abs=0.5)
+    assert not ga["touched_down"] and r["touchdown"] is None
+    assert ga["min_height_after_m"] > 15.0
+    assert ga["max_height_after_m"] > 100.0
+    assert [p["phase"] for p in r["phases"]][-2:] == ["go-around", "loiter"]
+
+
+def test_circuit_mission_flies_to_touchdown(data_dir):
+    r = execute(prepare("scenarios/circuit.yaml")).result
+    assert r["outcome"] == "landed", r["reason"]
+    phases = [p["phase"] for p in r["phases"]]
+    for expected in ("takeoff", "cruise", "loiter", "approach", "final", "flare", "rollout", "landed"):
+        assert expected in phases
+    assert r["touchdown"]["in_touchdown_zone"] and r["touchdown"]["sink_rate_m_s"] < 3.0
+
+
+def test_foreign_mission_with_msl_altitudes_flies(tmp_path, data_dir):
+    # Written by hand as another ground station would: absolute (MSL) altitudes, a comment line,
+    # a DO_CHANGE_SPEED, and a field that is not in the runway data: the runway is derived.
+    mission = tmp_path / "field.waypoints"
+    mission.write_text(
+        "QGC WPL 110\n"
+        "# straight-in to a farm strip\n"
+        "0\t1\t0\t16\t0\t0\t0\t0\t51.000000\t-1.000000\t80.0\t1\n"
+        "1\t0\t0\t16\t0\t0\t0\t0\t50.980000\t-1.000000\t380.0\t1\n"
+        "2\t0\t2\t178\t0\t24\t-1\t0\t0\t0\t0\t1\n"
+        "3\t0\t0\t16\t0\t0\t0\t0\t50.985000\t-1.000000\t300.0\t1\n"
+        "4\t0\t2\t189\t0\t0\t0\t0\t0\t0\t0\t1\n"
+        "5\t0\t0\t21\t100\t0\t0\t0\t51.000000\t-1.000000\t80.0\t1\n"
+    )
+    sc = tmp_path / "s.yaml"
+    sc.write_text(f"name: farm\nmission: {mission}\napproach: {{glideslope_deg: 6}}\n")
+    r = execute(prepare(sc)).result
+    assert r["runway"]["source"] == "mission"
+    assert r["outcome"] == "landed", r["reason"]
+    assert r["touchdown"]["sink_rate_m_s"] < 3.0
