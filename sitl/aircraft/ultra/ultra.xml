@@ -14,8 +14,9 @@
   - The aerodynamic reference point is the centre of gravity, so the pitching-moment coefficients
     below are about the CG and their static margin can be read off directly (Cm_alpha/CL_alpha).
 
-  Figures (see README, "The aircraft"): mass 200 kg, span 10 m, wing area 8 m^2, stall 31 kt clean
-  and 27 kt with full flaps (1 g), approach 43 kt (22 m/s) by default, cruise 55-65 kt.
+  Figures (see README, "The aircraft"): mass 200 kg, span 10 m, wing area 8 m^2, 1 g stall 32 kt
+  clean (CLmax 1.5) and 27 kt with full flaps (CLmax 2.0), approach 43 kt (22 m/s) by default,
+  cruise 54 kt (28 m/s).
 -->
 <fdm_config name="ultra" version="2.0" release="ALPHA"
             xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance"
