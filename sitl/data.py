@@ -38,8 +38,10 @@ def data_dir() -> Path:
     elif os.environ.get(DATA_ENV):
         candidates.append((f"${DATA_ENV}", Path(os.environ[DATA_ENV])))
     else:
-        candidates.append(("default", PROJECT_ROOT.parent / "shared" / "data"))
-        candidates.append(("default", Path.cwd().parent / "shared" / "data"))
+        for base in (PROJECT_ROOT.parent, Path.cwd().parent):
+            path = base / "shared" / "data"
+            if all(path != p for _, p in candidates):
+                candidates.append(("default", path))
     for _, path in candidates:
         if (path / OURAIRPORTS_FILE).is_file():
             return path
