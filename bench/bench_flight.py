@@ -1,4 +1,5 @@
-"""Flight dynamics plus autopilot, no camera: real-time factor on one core (goal >= 100x)."""
+"""Flight dynamics plus autopilot, no camera: real-time factor on one core (goal >= 100x), and the
+approach matrix quoted in the README (4-10 deg, calm and 10 kt crosswind with light turbulence)."""
 
 from __future__ import annotations
 
@@ -8,10 +9,7 @@ from bench.common import Figure, pin_one_core
 from sitl.flight import FlightModel
 from sitl.runner import execute, prepare
 
-
-def _rtf(overrides: dict) -> float:
-    out = execute(prepare("scenarios/default.yaml", overrides))
-    return out.stats.real_time_factor
+WINDY = {"wind.crosswind_kt": 10.0, "wind.turbulence": "light"}
 
 
 def run() -> list[Figure]:
@@ -19,15 +17,23 @@ def run() -> list[Figure]:
     figures = []
     fm = FlightModel()
     fm.initialise_airborne(52.8, -4.13, 400.0, 6.0, 170.0, 22.0, -6.0, 1.0, seed=1)
-    steps = 120 * 60
     t0 = time.perf_counter()
-    for _ in range(steps):
+    for _ in range(120 * 60):
         fm.step()
     figures.append(Figure("JSBSim alone (ultra, 120 Hz), real-time factor", 60.0 / (time.perf_counter() - t0), "x"))
-    for label, ov in [
-        ("default 6 deg approach, calm", {}),
-        ("10 deg approach, 10 kt crosswind, light turbulence", {"approach.glideslope_deg": 10.0, "wind.crosswind_kt": 10.0, "wind.turbulence": "light"}),
-    ]:
-        best = max(_rtf(ov) for _ in range(3))
+    for label, ov in [("default 6 deg approach, calm", {}),
+                      ("10 deg, 10 kt crosswind, light turbulence", {"approach.glideslope_deg": 10.0} | WINDY)]:
+        best = max(execute(prepare("scenarios/default.yaml", ov)).stats.real_time_factor for _ in range(3))
         figures.append(Figure(f"JSBSim + autopilot + monitors, {label}", best, "x", goal=">= 100x"))
+    for gs in (4.0, 6.0, 8.0, 10.0):
+        for wind_label, ov in (("calm", {}), ("xwind10-light", WINDY)):
+            r = execute(prepare("scenarios/default.yaml", {"approach.glideslope_deg": gs} | ov)).result
+            td = r["touchdown"] or {}
+            tag = f"{gs:.0f}deg {wind_label}"
+            figures += [
+                Figure(f"{tag}: glide path deviation RMS", r["glideslope"]["deviation_deg_rms"], "deg", goal="< 0.5"),
+                Figure(f"{tag}: touchdown along-track", td.get("along_track_m", float("nan")), "m"),
+                Figure(f"{tag}: touchdown cross-track", td.get("cross_track_m", float("nan")), "m", goal="< width/4"),
+                Figure(f"{tag}: sink rate at touchdown", td.get("sink_rate_m_s", float("nan")), "m/s", goal="< 3"),
+            ]
     return figures

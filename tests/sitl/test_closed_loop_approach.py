@@ -68,3 +68,33 @@ def test_foreign_mission_with_msl_altitudes_flies(tmp_path, data_dir):
     assert r["runway"]["source"] == "mission"
     assert r["outcome"] == "landed", r["reason"]
     assert r["touchdown"]["sink_rate_m_s"] < 3.0
+
+
+def test_gusts_are_really_applied(data_dir):
+    out = execute(prepare("scenarios/default.yaml", {"wind.gust_kt": 12.0, "seed": 5}))
+    r = out.result
+    gusts = r["wind"]["gusts"]
+    assert len(gusts) >= 3  # a 150 s approach with a gust every ~17 s
+    # The air really moved: the recorded total wind departs from the (calm) steady wind by
+    # several m/s during the gusts.
+    import math
+
+    wind = [math.hypot(n, e) for n, e in zip(out.trajectory["wind_north_m_s"], out.trajectory["wind_east_m_s"], strict=True)]
+    assert max(wind) > 3.0
+    assert r["outcome"] == "landed" and r["touchdown"]["sink_rate_m_s"] < 3.0
+
+
+def test_time_limit_gives_timeout(data_dir):
+    r = fly(**{"limits.max_sim_time_s": 20.0})
+    assert r["outcome"] == "timeout"
+    assert r["sim_time_s"] == 20.0
+    assert r["passed"] is False  # the default scenario expects a landing
+
+
+def test_same_seed_same_result_different_seed_different_turbulence(data_dir):
+    ov = {"wind.crosswind_kt": 8.0, "wind.turbulence": "moderate", "wind.gust_kt": 5.0}
+    a = execute(prepare("scenarios/default.yaml", ov | {"seed": 3}))
+    b = execute(prepare("scenarios/default.yaml", ov | {"seed": 3}))
+    c = execute(prepare("scenarios/default.yaml", ov | {"seed": 4}))
+    assert a.result == b.result and a.trajectory == b.trajectory
+    assert a.trajectory["wind_east_m_s"] != c.trajectory["wind_east_m_s"]

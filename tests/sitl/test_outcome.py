@@ -19,3 +19,29 @@ def test_criteria_pass_and_fail(data_dir):
     assert {c["name"] for c in bad if not c["passed"]} == {"touchdown_box", "max_sink_rate", "glideslope_tracking"}
     ga = evaluate_criteria(expect, world, "go-around", None, glide)
     assert {c["name"] for c in ga if not c["passed"]} == {"outcome", "touchdown_box", "max_sink_rate"}
+
+
+def test_flying_into_the_ground_is_a_crash(data_dir):
+    import pytest
+
+    from autopilot_stub.autopilot import Autopilot
+    from autopilot_stub.state import Controls
+    from sitl.flight import FlightModel
+    from sitl.loop import Stop
+    from sitl.missions import approach_mission
+    from sitl.outcome import Monitor
+    from sitl.scenario import Approach
+
+    world = World(runway_from_ourairports("EGFD", "17"))
+    mission = approach_mission(world, Approach())
+    fm = FlightModel()
+    lat, lon, _ = world.runway_to_geodetic(-300.0, 0.0, 0.0)
+    fm.initialise_airborne(lat, lon, world.runway.elevation_m + 25.0, world.runway.elevation_m,
+                           world.runway.heading_deg, 22.0, -6.0, 1.0, seed=1)
+    monitor = Monitor(world, Autopilot(mission))
+    fm.apply(Controls(elevator=1.0, throttle=1.0, flap=1.0))  # full nose-down, full power
+    with pytest.raises(Stop) as stop:
+        for _ in range(120 * 30):
+            fm.step()
+            monitor.on_fdm_step(fm)
+    assert stop.value.reason == "crashed"
