@@ -55,7 +55,7 @@ def ecef_to_geodetic(xyz: np.ndarray) -> tuple[float, float, float]:
     return math.degrees(lat), math.degrees(lon), alt
 
 
-def _enu_rotation(lat_deg: float, lon_deg: float) -> np.ndarray:
+def enu_rotation(lat_deg: float, lon_deg: float) -> np.ndarray:
     """Rows are the E, N, U unit vectors expressed in ECEF."""
     lat = math.radians(lat_deg)
     lon = math.radians(lon_deg)
@@ -82,7 +82,7 @@ class EnuFrame:
         if not (-90.0 <= self.lat0_deg <= 90.0 and -180.0 <= self.lon0_deg <= 360.0):
             raise ValueError(f"EnuFrame origin out of range: lat {self.lat0_deg}, lon {self.lon0_deg}")
         object.__setattr__(self, "_origin", geodetic_to_ecef(self.lat0_deg, self.lon0_deg, self.alt0_m))
-        object.__setattr__(self, "_rot", _enu_rotation(self.lat0_deg, self.lon0_deg))
+        object.__setattr__(self, "_rot", enu_rotation(self.lat0_deg, self.lon0_deg))
 
     def to_enu(self, lat_deg: float, lon_deg: float, alt_m: float) -> np.ndarray:
         """Geodetic -> ENU (3,) metres relative to the origin."""
