@@ -100,7 +100,9 @@ class Loops:
         climb = -s.vel_down_m_s
         return ff_pitch_rad + self.climb.update(climb_cmd_m_s - climb, dt)
 
-    def thrust_for_speed(self, s: AircraftState, speed_cmd_m_s: float, ff: float, dt: float, freeze: bool = False) -> float:
+    def thrust_for_speed(
+        self, s: AircraftState, speed_cmd_m_s: float, ff: float, dt: float, freeze: bool = False
+    ) -> float:
         """Thrust demand in [-1, 1]: positive is throttle, negative deploys the airbrake."""
         return clamp(ff + self.speed.update(speed_cmd_m_s - s.airspeed_m_s, dt, freeze=freeze), -1.0, 1.0)
 

@@ -92,7 +92,9 @@ def build_parser() -> argparse.ArgumentParser:
         prog="runway-sitl",
         description="Software-in-the-loop rig for vision-led autonomous landing of fixed-wing UAVs.",
     )
-    parser.add_argument("--data", metavar="DIR", help=f"runway data folder (default ${data.DATA_ENV} or ../shared/data)")
+    parser.add_argument(
+        "--data", metavar="DIR", help=f"runway data folder (default ${data.DATA_ENV} or ../shared/data)"
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     run = sub.add_parser(
         "run", help="fly a scenario end to end and write its result folder",

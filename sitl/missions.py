@@ -28,7 +28,9 @@ def approach_mission(world: World, approach: Approach) -> ms.Mission:
     land = world.runway_to_geodetic(aim_along, off.lateral_m, 0.0)
     rel = ms.FRAME_RELATIVE
     items = [
-        ms.MissionItem(0, ms.NAV_WAYPOINT, ms.FRAME_GLOBAL, 1, 1, lat_deg=home[0], lon_deg=home[1], alt_m=rw.elevation_m),
+        ms.MissionItem(
+            0, ms.NAV_WAYPOINT, ms.FRAME_GLOBAL, 1, 1, lat_deg=home[0], lon_deg=home[1], alt_m=rw.elevation_m
+        ),
         ms.MissionItem(1, ms.NAV_WAYPOINT, rel, lat_deg=fix[0], lon_deg=fix[1], alt_m=round(fix_height, 2)),
         ms.MissionItem(2, ms.DO_LAND_START, ms.FRAME_MISSION),
         ms.MissionItem(

@@ -147,11 +147,13 @@ class Monitor:
         def rms(xs: list[float]) -> float | None:
             return round(math.sqrt(sum(x * x for x in xs) / len(xs)), 4) if xs else None
 
+        glide = self.autopilot.glide
+        dev = self.glide_dev_deg
         return {
-            "glideslope_deg": round(math.degrees(self.autopilot.glide.glideslope_rad), 4) if self.autopilot.glide else None,
+            "glideslope_deg": round(math.degrees(glide.glideslope_rad), 4) if glide else None,
             "capture_time_s": self.autopilot.capture_time_s,
-            "deviation_deg_rms": rms(self.glide_dev_deg),
-            "deviation_deg_max": round(max((abs(x) for x in self.glide_dev_deg), default=0.0), 4) if self.glide_dev_deg else None,
+            "deviation_deg_rms": rms(dev),
+            "deviation_deg_max": round(max(abs(x) for x in dev), 4) if dev else None,
             "flight_path_error_deg_rms": rms(self.fpa_err_deg),
             "samples": len(self.glide_dev_deg),
         }
@@ -168,7 +170,9 @@ class Monitor:
         }
 
 
-def evaluate_criteria(expect: Expect, world: World, outcome: str, touchdown: Touchdown | None, glide: dict) -> list[dict]:
+def evaluate_criteria(
+    expect: Expect, world: World, outcome: str, touchdown: Touchdown | None, glide: dict
+) -> list[dict]:
     """Each criterion as {name, passed, expected, actual}."""
     out: list[dict] = []
 

@@ -17,7 +17,7 @@ from autopilot_stub.state import AircraftState, Controls
 from sitl import world as wd
 from sitl.errors import InputError
 from sitl.flight import KT, FlightModel
-from sitl.loop import LockstepLoop, LoopConfig, LoopStats, Stop
+from sitl.loop import LockstepLoop, LoopConfig, LoopStats
 from sitl.missions import approach_mission
 from sitl.outcome import Monitor, evaluate_criteria, touchdown_zone_m
 from sitl.scenario import Scenario, load_scenario

@@ -28,11 +28,14 @@ def test_geocentric_radius_matches_independent_formula():
     for lat in (10.0, 35.5, 52.8, 70.0):
         phi = math.radians(lat)
         c, s = math.cos(phi), math.sin(phi)
-        r = math.sqrt(((WGS84_A**2 * c) ** 2 + (WGS84_B**2 * s) ** 2) / ((WGS84_A * c) ** 2 + (WGS84_B * s) ** 2))
+        num = (WGS84_A**2 * c) ** 2 + (WGS84_B**2 * s) ** 2
+        r = math.sqrt(num / ((WGS84_A * c) ** 2 + (WGS84_B * s) ** 2))
         assert np.linalg.norm(geodetic_to_ecef(lat, 23.0, 0.0)) == pytest.approx(r, abs=1e-6)
 
 
-@pytest.mark.parametrize("lat,lon,alt", [(52.8, -4.13, 6.1), (-33.9, 151.2, 2000.0), (89.5, 10.0, -50.0), (0.0, 180.0, 0.0)])
+@pytest.mark.parametrize(
+    "lat,lon,alt", [(52.8, -4.13, 6.1), (-33.9, 151.2, 2000.0), (89.5, 10.0, -50.0), (0.0, 180.0, 0.0)]
+)
 def test_ecef_round_trip(lat, lon, alt):
     la, lo, h = ecef_to_geodetic(geodetic_to_ecef(lat, lon, alt))
     assert la == pytest.approx(lat, abs=1e-11)

@@ -79,7 +79,8 @@ def test_gusts_are_really_applied(data_dir):
     # several m/s during the gusts.
     import math
 
-    wind = [math.hypot(n, e) for n, e in zip(out.trajectory["wind_north_m_s"], out.trajectory["wind_east_m_s"], strict=True)]
+    tr = out.trajectory
+    wind = [math.hypot(n, e) for n, e in zip(tr["wind_north_m_s"], tr["wind_east_m_s"], strict=True)]
     assert max(wind) > 3.0
     assert r["outcome"] == "landed" and r["touchdown"]["sink_rate_m_s"] < 3.0
 

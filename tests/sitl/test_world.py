@@ -29,7 +29,8 @@ def test_runway_length_agrees_with_end_coordinates(data_dir):
     for icao, rwy in [("KSEA", "16L"), ("EGNS", "08"), ("KBFI", "14R")]:
         rw = runway_from_ourairports(icao, rwy)
         world = World(rw)
-        rec = next(r for r in data.airport_runways(icao) if data.normalise_designator(rwy) in (r.low.ident, r.high.ident))
+        wanted = data.normalise_designator(rwy)
+        rec = next(r for r in data.airport_runways(icao) if wanted in (r.low.ident, r.high.ident))
         far = rec.high if rec.low.ident == rw.designator else rec.low
         along = world.geodetic_to_runway(far.lat_deg, far.lon_deg, rw.elevation_m)[0]
         assert along + rw.displaced_threshold_m == pytest.approx(rw.length_m, rel=0.02), icao
