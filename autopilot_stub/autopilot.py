@@ -73,16 +73,7 @@ class Autopilot:
     rate_hz: float = 50.0
 
     def __post_init__(self) -> None:
-        home = self.mission.home
-        self.home_alt_msl_m = home.alt_m
-        self.frame = EnuFrame(home.lat_deg, home.lon_deg, home.alt_m)
-        self.nav: list[_Nav | None] = []
-        for it in self.mission.items:
-            if it.is_nav or it.seq == 0:
-                e, n, _ = self.frame.to_enu(it.lat_deg, it.lon_deg, 0.0)
-                self.nav.append(_Nav(float(e), float(n), it.alt_msl_m(self.home_alt_msl_m)))
-            else:
-                self.nav.append(None)
+        self._load(self.mission)
         self.loops = Loops()
         self.dt = 1.0 / self.rate_hz
         self.phase = Phase.CRUISE
@@ -104,6 +95,60 @@ class Autopilot:
         self.events: list[Event] = []
         self.time_s = 0.0
         self.e = self.n = 0.0
+
+    def _load(self, mission: ms.Mission) -> None:
+        self.mission = mission
+        home = mission.home
+        self.home_alt_msl_m = home.alt_m
+        self.frame = EnuFrame(home.lat_deg, home.lon_deg, home.alt_m)
+        self.nav: list[_Nav | None] = []
+        for it in mission.items:
+            if it.is_nav or it.seq == 0:
+                e, n, _ = self.frame.to_enu(it.lat_deg, it.lon_deg, 0.0)
+                self.nav.append(_Nav(float(e), float(n), it.alt_msl_m(self.home_alt_msl_m)))
+            else:
+                self.nav.append(None)
+
+    # Mission and mode changes from the ground station ----------------------------------------
+    def set_mission(self, mission: ms.Mission) -> None:
+        """Replace the mission (an upload). Flying on: the current item keeps its index where it
+        still exists, as ArduPilot does."""
+        ms.validate(mission)
+        self._load(mission)
+        self.current = min(self.current, len(mission) - 1)
+        self.glide = None
+
+    def set_current(self, index: int, time_s: float) -> bool:
+        """Jump to a mission item (MISSION_SET_CURRENT, MISSION_START, DO_LAND_START)."""
+        if not 1 <= index < len(self.mission) or self.phase in (Phase.ROLLOUT, Phase.LANDED):
+            return False
+        self.hold = None
+        self.current = index
+        self.glide = None
+        self.loiter = _LoiterState()
+        self._log(time_s, "mission", f"current item set to {index}")
+        self._run_do_commands()
+        self._set_phase(self._phase_for_item(), time_s)
+        return True
+
+    def hold_here(self, s: AircraftState) -> bool:
+        """LOITER mode: circle the present position at the present altitude."""
+        if self.phase in (Phase.ROLLOUT, Phase.LANDED, Phase.TAKEOFF):
+            return False
+        self.hold = self._here(s)
+        self.landing_sequence = False
+        self._set_phase(Phase.LOITER, s.time_s)
+        return True
+
+    def resume(self, time_s: float) -> bool:
+        """AUTO mode: fly the mission from the current item."""
+        if self.hold is None:
+            return True
+        return self.set_current(max(self.current, 1), time_s)
+
+    @property
+    def mode(self) -> str:
+        return "LOITER" if self.hold is not None and self.phase is Phase.LOITER else "AUTO"
 
     # Engagement and commands -----------------------------------------------------------------
     def engage(self, s: AircraftState, current_index: int, controls: Controls) -> None:
