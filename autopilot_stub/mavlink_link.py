@@ -163,8 +163,9 @@ class AutopilotLink:
         if phase in (Phase.ROLLOUT, Phase.LANDED):
             return M.MAV_LANDED_STATE_ON_GROUND
         if phase is Phase.TAKEOFF:
-            on_ground = self.state is not None and self.state.on_ground
-            return M.MAV_LANDED_STATE_ON_GROUND if on_ground and self.state.airspeed_m_s < 1 else M.MAV_LANDED_STATE_TAKEOFF
+            s = self.state
+            at_rest = s is not None and s.on_ground and s.airspeed_m_s < 1.0
+            return M.MAV_LANDED_STATE_ON_GROUND if at_rest else M.MAV_LANDED_STATE_TAKEOFF
         if self.ap.landing_sequence or phase in (Phase.APPROACH, Phase.FINAL, Phase.FLARE):
             return M.MAV_LANDED_STATE_LANDING
         return M.MAV_LANDED_STATE_IN_AIR

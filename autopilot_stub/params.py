@@ -33,7 +33,9 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("ROLL_LIMIT_DEG", "bank_limit_deg", 10.0, 45.0, "bank limit, deg"),
     ParamSpec("WP_RADIUS", "waypoint_radius_m", 5.0, 500.0, "waypoint acceptance radius, m"),
     ParamSpec("WP_LOITER_RAD", "loiter_radius_m", 30.0, 1000.0, "loiter radius, m"),
-    ParamSpec("LINK_LOST_ACT", "link.lost_link_action", 0.0, 1.0, "onboard link lost on approach: 0 continue, 1 go around"),
+    ParamSpec(
+        "LINK_LOST_ACT", "link.lost_link_action", 0.0, 1.0, "onboard link lost on approach: 0 continue, 1 go around"
+    ),
     ParamSpec("LINK_LOST_TMO", "link.lost_link_timeout_s", 1.0, 60.0, "seconds without onboard heartbeat = lost"),
 )
 BY_NAME = {s.name: s for s in SPECS}
