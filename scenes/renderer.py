@@ -1,0 +1,551 @@
+"""The renderer: one moderngl EGL context, built once and reused for many frames.
+
+``Renderer.draw(airport, pose, intrinsics, weather, model)`` returns a ``Frame`` with the RGB
+image and, from the same draw (multiple render targets), the surface ids and the camera depth.
+
+Pass order (one frame):
+1. flat layers with depth test 'always' in painter's order — ground, taxiways/apron, other
+   runways, the landing runway. They are all on z = 0, so ordering them avoids z-fighting at
+   any range without depth bias; they still write correct depth for what follows.
+2. solids (buildings, trees) with depth test '<'; 3. the sky at the far plane ('<=');
+4. runway lights as additive point sprites into the radiance target only;
+5. a 1×1 metering pass (auto-exposure) and the final lens/sensor pass (``post_shaders``);
+6. readback, then the image model on the CPU (``scenes.camera``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import moderngl
+import numpy as np
+
+from scenes import camera as camera_model
+from scenes import post_shaders as post
+from scenes import shaders
+from scenes.airport import FlatQuad, build_geometry, runway_albedo, runway_quad
+from scenes.geometry import camera_from_world, gl_projection
+from scenes.textures import FIELDS_EXTENT_M, fields_texture, runway_texture
+from scenes.types import (
+    Airport,
+    CameraIntrinsics,
+    CameraModel,
+    CameraPose,
+    Frame,
+    SurfaceId,
+    Weather,
+)
+from scenes.weather import (
+    HAZE_LAYER_M,
+    Lighting,
+    auto_exposure,
+    lens_drops,
+    lighting,
+    rain_streaks,
+    snowflakes,
+)
+
+SYSTEM_PACKAGES = "libegl1 libegl-mesa0 libgl1-mesa-dri"
+GROUND_HALF_EXTENT_M = 120_000.0
+_WEAR = {"asphalt": 0.15, "concrete": 0.1, "asphalt-worn": 0.75, "concrete-patched": 0.5, "grass-edge": 0.4}
+
+
+class RendererUnavailable(RuntimeError):
+    """No EGL / OpenGL 3.3 context could be created."""
+
+
+def create_context() -> moderngl.Context:
+    """A headless OpenGL ≥ 3.3 context through EGL, or a clear error saying what to install."""
+    try:
+        ctx = moderngl.create_standalone_context(backend="egl", require=330)
+    except Exception as exc:  # moderngl raises plain Exception subclasses from the loader
+        raise RendererUnavailable(
+            "scenes: could not create an OpenGL 3.3 context through EGL "
+            f"({type(exc).__name__}: {exc}). On Debian/Ubuntu install the Mesa EGL drivers: "
+            f"apt-get install {SYSTEM_PACKAGES}"
+        ) from exc
+    if ctx.version_code < 330:
+        version = ctx.version_code
+        ctx.release()
+        raise RendererUnavailable(f"scenes: OpenGL {version} < 3.3; install {SYSTEM_PACKAGES}")
+    return ctx
+
+
+def _set(prog: moderngl.Program, name: str, value) -> None:
+    """Set a uniform if the compiler kept it (unused uniforms are optimised away)."""
+    if name in prog:
+        prog[name].value = value
+
+
+def _mat(prog: moderngl.Program, name: str, m: np.ndarray) -> None:
+    if name in prog:
+        prog[name].write(np.ascontiguousarray(m.T, dtype="f4").tobytes())  # GL is column-major
+
+
+@dataclass
+class _Targets:
+    """Framebuffers of one (width, height, samples). With MSAA the scene is drawn into the
+    multisampled set and resolved into the single-sampled one, where overlays are drawn."""
+
+    scene_full: moderngl.Framebuffer  # colour + ids + depth (+ z buffer)
+    scene_colour: moderngl.Framebuffer  # colour (+ z buffer): when ids/depth are not asked for
+    scene_textures: tuple[moderngl.Texture, moderngl.Texture, moderngl.Texture]
+    final_colour: moderngl.Framebuffer  # single-sampled colour (the same as the scene without MSAA)
+    final_idd: moderngl.Framebuffer  # single-sampled ids + depth
+    final_colour_tex: moderngl.Texture
+    drop_src: moderngl.Framebuffer  # copy of the final colour that lens drops refract
+    drop_src_tex: moderngl.Texture
+    rgb_buf: np.ndarray
+    ids_buf: np.ndarray
+    depth_buf: np.ndarray
+
+
+@dataclass
+class _Runway:
+    vao: moderngl.VertexArray
+    paint: moderngl.Texture
+    paint_map: tuple[float, float, float, float]
+    albedo: tuple[float, float, float]
+    surface: str
+    width_m: float
+    surface_id: SurfaceId
+    paint_id: SurfaceId
+
+
+@dataclass
+class _AirportGPU:
+    fields: moderngl.Texture
+    ground: moderngl.VertexArray
+    pavements: list[tuple[moderngl.VertexArray, FlatQuad]]
+    runways: list[_Runway]
+    solids: moderngl.VertexArray | None
+    lights: moderngl.VertexArray | None
+    n_lights: int
+
+
+class Renderer:
+    """Owns the GL context, programs and framebuffers; draws frames on request.
+
+    Not thread-safe; use one per process. Airports and framebuffer sizes are cached, so the
+    first frame of a new airport or size is slower than the next ones.
+    """
+
+    def __init__(self) -> None:
+        self.ctx = create_context()
+        c, ctx = shaders.COMMON, self.ctx
+        self._ground = ctx.program(vertex_shader=c + shaders.FLAT_VS, fragment_shader=c + shaders.GROUND_FS)
+        self._pave = ctx.program(vertex_shader=c + shaders.FLAT_VS, fragment_shader=c + shaders.PAVEMENT_FS)
+        self._solid = ctx.program(vertex_shader=c + shaders.SOLID_VS, fragment_shader=c + shaders.SOLID_FS)
+        self._sky = ctx.program(vertex_shader=c + shaders.SKY_VS, fragment_shader=c + shaders.SKY_FS)
+        self._light = ctx.program(vertex_shader=c + shaders.LIGHT_VS, fragment_shader=c + shaders.LIGHT_FS)
+        self._resolve = ctx.program(vertex_shader=post.FULLSCREEN_VS, fragment_shader=post.RESOLVE_FS)
+        self._sprite = ctx.program(vertex_shader=post.SPRITE_VS, fragment_shader=post.SPRITE_FS)
+        self._veil = ctx.program(vertex_shader=post.FULLSCREEN_VS, fragment_shader=post.VEIL_FS)
+        self._glare = ctx.program(vertex_shader=post.FULLSCREEN_VS, fragment_shader=post.GLARE_FS)
+        self._drop = ctx.program(vertex_shader=post.DROP_VS, fragment_shader=post.DROP_FS)
+        self._sun = ctx.program(vertex_shader=c + shaders.SUN_VS, fragment_shader=c + shaders.SUN_FS)
+        self._fullscreen = {id(p): ctx.vertex_array(p, []) for p in (self._resolve, self._veil, self._glare)}
+        dome, dome_idx = sky_dome()
+        self._dome = ctx.vertex_array(
+            self._sky, [(ctx.buffer(dome.tobytes()), "3f", "in_dir")], ctx.buffer(dome_idx.tobytes())
+        )
+        quad = np.array([[-1, -1], [1, -1], [1, 1], [-1, -1], [1, 1], [-1, 1]], "f4")
+        self._sun_quad = ctx.vertex_array(self._sun, [(ctx.buffer(quad.tobytes()), "2f", "in_corner")])
+        self._targets: dict[tuple[int, int, int], _Targets] = {}
+        self._airports: dict[Airport, _AirportGPU] = {}
+
+    def _screen(self, prog: moderngl.Program) -> None:
+        self._fullscreen[id(prog)].render(moderngl.TRIANGLES, vertices=3)
+
+    # -- resources -------------------------------------------------------------------------
+    def _get_targets(self, w: int, h: int, samples: int) -> _Targets:
+        key = (w, h, samples)
+        if key in self._targets:
+            return self._targets[key]
+        ctx, size = self.ctx, (w, h)
+        colour = ctx.texture(size, 4, samples=samples)
+        ids = ctx.texture(size, 1, samples=samples, dtype="u1")
+        lin = ctx.texture(size, 1, samples=samples, dtype="f4")
+        zbuf = ctx.depth_renderbuffer(size, samples=samples)
+        full = ctx.framebuffer([colour, ids, lin], zbuf)
+        col_only = ctx.framebuffer([colour], zbuf)
+        if samples:
+            final_tex = ctx.texture(size, 4)
+            final_colour = ctx.framebuffer([final_tex])
+            final_idd = ctx.framebuffer([ctx.texture(size, 1, dtype="u1"), ctx.texture(size, 1, dtype="f4")])
+        else:
+            final_tex, final_colour = colour, col_only
+            final_idd = ctx.framebuffer([ids, lin])
+        drop_tex = ctx.texture(size, 4)
+        drop_tex.repeat_x = drop_tex.repeat_y = False
+        t = _Targets(
+            full,
+            col_only,
+            (colour, ids, lin),
+            final_colour,
+            final_idd,
+            final_tex,
+            ctx.framebuffer([drop_tex]),
+            drop_tex,
+            np.empty((h, w, 3), np.uint8),
+            np.empty((h, w), np.uint8),
+            np.empty((h, w), np.float32),
+        )
+        self._targets[key] = t
+        return t
+
+    def _flat_vao(self, xy: np.ndarray, local: np.ndarray, prog: moderngl.Program) -> moderngl.VertexArray:
+        data = np.column_stack([xy, local]).astype("f4")
+        vbo = self.ctx.buffer(data.tobytes())
+        ibo = self.ctx.buffer(np.array([0, 1, 2, 0, 2, 3], "i4").tobytes())
+        if "in_local" in prog:
+            return self.ctx.vertex_array(prog, [(vbo, "2f 2f", "in_xy", "in_local")], ibo)
+        return self.ctx.vertex_array(prog, [(vbo, "2f 8x", "in_xy")], ibo)  # unused, optimised away
+
+    def _airport(self, airport: Airport) -> _AirportGPU:
+        if airport in self._airports:
+            return self._airports[airport]
+        ctx = self.ctx
+        fimg = fields_texture(airport)
+        fields = ctx.texture(fimg.shape[1::-1], 4, fimg.tobytes())
+        fields.filter = (moderngl.LINEAR_MIPMAP_NEAREST, moderngl.LINEAR)
+        fields.build_mipmaps()
+        g = GROUND_HALF_EXTENT_M
+        gxy = np.array([[-g, -g], [g, -g], [g, g], [-g, g]])
+        ground = self._flat_vao(gxy, gxy, self._ground)
+        geo = build_geometry(airport)
+        pavements = [(self._flat_vao(q.xy, q.local, self._pave), q) for q in geo.pavements]
+        runways = []
+        for k, rwy in enumerate((*airport.other_runways, airport.runway)):
+            landing = k == len(airport.other_runways)
+            tex = runway_texture(rwy, airport.seed + k)
+            paint = ctx.texture((tex.rgba.shape[1], tex.rgba.shape[0]), 4, tex.rgba.tobytes())
+            paint.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+            paint.repeat_x = paint.repeat_y = False
+            paint.build_mipmaps()
+            q = runway_quad(rwy)
+            runways.append(
+                _Runway(
+                    self._flat_vao(q.xy, q.local, self._pave),
+                    paint,
+                    (tex.along_start_m, tex.along_end_m - tex.along_start_m, tex.width_m, 1.0),
+                    runway_albedo(rwy),
+                    rwy.surface,
+                    rwy.width_m,
+                    SurfaceId.RUNWAY if landing else SurfaceId.OTHER_RUNWAY,
+                    SurfaceId.MARKING if landing else SurfaceId.OTHER_RUNWAY,
+                )
+            )
+        solids = None
+        if len(geo.solids):
+            vbo = ctx.buffer(geo.solids.astype("f4").tobytes())
+            solids = ctx.vertex_array(self._solid, [(vbo, "3f 3f 3f 1f", "in_pos", "in_normal", "in_albedo", "in_id")])
+        lights = None
+        if len(geo.lights):
+            vbo = ctx.buffer(geo.lights.astype("f4").tobytes())
+            lights = ctx.vertex_array(self._light, [(vbo, "3f 3f 4f 1f", "in_pos", "in_rgb", "in_dir", "in_papi_deg")])
+        gpu = _AirportGPU(fields, ground, pavements, runways, solids, lights, len(geo.lights))
+        self._airports[airport] = gpu
+        return gpu
+
+    # -- drawing ---------------------------------------------------------------------------
+    def _common_uniforms(
+        self, prog: moderngl.Program, mvp: np.ndarray, pose: CameraPose, lit: Lighting, exposure: float
+    ) -> None:
+        _mat(prog, "u_mvp", mvp)
+        _set(prog, "u_cam_pos", tuple(pose.position))
+        _set(prog, "u_cam_fwd", tuple(pose.R[:, 2]))
+        _set(prog, "u_sun_dir", tuple(lit.sun_dir))
+        _set(prog, "u_sun_rgb", tuple(lit.sun_rgb))
+        _set(prog, "u_sky_rgb", tuple(lit.sky_rgb))
+        _set(prog, "u_zenith_rgb", tuple(lit.zenith_rgb))
+        _set(prog, "u_horizon_rgb", tuple(lit.horizon_rgb))
+        _set(prog, "u_fog_rgb", tuple(lit.fog_rgb))
+        _set(prog, "u_beta", lit.beta_per_m)
+        _set(prog, "u_sun_disc", lit.sun_disc)
+        _set(prog, "u_haze_m", HAZE_LAYER_M)
+        _set(prog, "u_exposure", exposure)
+
+    def _draw_scene(
+        self,
+        gpu: _AirportGPU,
+        fbo: moderngl.Framebuffer,
+        mvp: np.ndarray,
+        pose: CameraPose,
+        intr: CameraIntrinsics,
+        lit: Lighting,
+        model: CameraModel,
+        exposure: float,
+    ) -> None:
+        ctx = self.ctx
+        fbo.use()
+        fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
+        ctx.enable(moderngl.DEPTH_TEST)
+        ctx.depth_func = "1"
+        for p in (self._ground, self._pave, self._solid, self._sky, self._light, self._sun):
+            self._common_uniforms(p, mvp, pose, lit, exposure)
+        gpu.fields.use(0)
+        _set(self._ground, "u_fields", 0)
+        _set(self._ground, "u_fields_extent", FIELDS_EXTENT_M)
+        _set(self._ground, "u_snow_cover", lit.snow_cover)
+        gpu.ground.render()
+        pv = self._pave
+        for name, v in (
+            ("u_paint", 0),
+            ("u_wetness", lit.wetness),
+            ("u_snow_cover", lit.snow_cover),
+            ("u_taps", int(model.anisotropy)),
+            ("u_paint_map", (0.0, 1.0, 1.0, 0.0)),
+            ("u_wear", 0.0),
+            ("u_grass_edge_m", 0.0),
+        ):
+            _set(pv, name, v)
+        for vao, q in gpu.pavements:
+            _set(pv, "u_albedo", q.albedo)
+            _set(pv, "u_id", int(q.surface_id))
+            _set(pv, "u_paint_id", int(q.surface_id))
+            vao.render()
+        for r in gpu.runways:
+            r.paint.use(0)
+            _set(pv, "u_paint_map", r.paint_map)
+            _set(pv, "u_albedo", r.albedo)
+            _set(pv, "u_wear", _WEAR[r.surface])
+            _set(pv, "u_paint_albedo", 0.72 - 0.2 * _WEAR[r.surface])
+            _set(pv, "u_grass_edge_m", 2.5 if r.surface == "grass-edge" else 0.0)
+            _set(pv, "u_id", int(r.surface_id))
+            _set(pv, "u_paint_id", int(r.paint_id))
+            r.vao.render()
+        if gpu.solids is not None:
+            ctx.depth_func = "<"
+            gpu.solids.render()
+        ctx.depth_func = "<="
+        self._dome.render()
+        self._draw_sun(lit, exposure)
+        if lit.lights_on and gpu.lights is not None:
+            ctx.depth_func = "<"
+            fbo.depth_mask = False
+            ctx.enable(moderngl.BLEND | moderngl.PROGRAM_POINT_SIZE)
+            ctx.blend_func = moderngl.ONE, moderngl.ONE
+            _set(self._light, "u_fy", float(intr.fy))
+            _set(self._light, "u_gain", lit.light_gain)
+            _set(self._light, "u_glow_px", intr.fy / 60.0)  # about 1° at most
+            gpu.lights.render(moderngl.POINTS)
+            ctx.disable(moderngl.BLEND)
+            fbo.depth_mask = True
+
+    def _draw_sun(self, lit: Lighting, exposure: float) -> None:
+        """The sun's disc and aureole, additively over the sky (the depth test hides it behind
+        anything nearer than the far plane)."""
+        trans = math.exp(-lit.beta_per_m * HAZE_LAYER_M / max(lit.sun_dir[2], 0.004))
+        k = lit.sun_disc * trans
+        if k < 1e-3:
+            return
+        d = lit.sun_dir
+        right = np.cross(d, [0.0, 0.0, 1.0])
+        right = right / max(np.linalg.norm(right), 1e-9) if np.linalg.norm(right) > 1e-6 else np.array([1.0, 0, 0])
+        up = np.cross(right, d)
+        _set(self._sun, "u_right", tuple(right))
+        _set(self._sun, "u_up", tuple(up))
+        _set(self._sun, "u_half_angle", math.radians(3.0))
+        _set(self._sun, "u_disc_rgb", tuple(float(v) for v in lit.sun_rgb * 40.0 * k * exposure))
+        self.ctx.enable(moderngl.BLEND)
+        self.ctx.blend_func = moderngl.ONE, moderngl.ONE
+        self._sun_quad.render()
+        self.ctx.disable(moderngl.BLEND)
+
+    def _sprites(self, data: np.ndarray, mode: int, rgb: tuple[float, float, float], w: int, h: int) -> None:
+        if not len(data):
+            return
+        vbo = self.ctx.buffer(data.astype("f4").tobytes())
+        vao = self.ctx.vertex_array(self._sprite, [(vbo, "2f 1f 1f", "in_px", "in_size", "in_alpha")])
+        _set(self._sprite, "u_size", (float(w), float(h)))
+        _set(self._sprite, "u_rgb", rgb)
+        _set(self._sprite, "u_points", int(mode == moderngl.POINTS))
+        vao.render(mode)
+        vao.release()
+        vbo.release()
+
+    def _overlays(
+        self,
+        t: _Targets,
+        w: int,
+        h: int,
+        lit: Lighting,
+        weather: Weather,
+        pose: CameraPose,
+        intr: CameraIntrinsics,
+        exposure: float,
+        seed: int,
+    ) -> None:
+        """Lens drops, rain, snow and glare, on the single-sampled colour target."""
+        ctx = self.ctx
+        ctx.disable(moderngl.DEPTH_TEST)
+        drops = lens_drops(w, h, weather.rain, weather.seed)
+        if len(drops):
+            ctx.copy_framebuffer(t.drop_src, t.final_colour)
+            t.final_colour.use()
+            t.drop_src_tex.use(0)
+            corners = np.array([[-1, -1], [1, -1], [1, 1], [-1, -1], [1, 1], [-1, 1]], "f4")
+            inst = np.repeat(drops, 6, axis=0)
+            data = np.column_stack([np.tile(corners, (len(drops), 1)), inst]).astype("f4")
+            vbo = ctx.buffer(data.tobytes())
+            vao = ctx.vertex_array(self._drop, [(vbo, "2f 3f", "in_corner", "in_drop")])
+            _set(self._drop, "u_scene", 0)
+            _set(self._drop, "u_size", (float(w), float(h)))
+            vao.render()
+            vao.release()
+            vbo.release()
+        t.final_colour.use()
+        ctx.enable(moderngl.BLEND | moderngl.PROGRAM_POINT_SIZE)
+        ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
+        fog_seen = np.clip(lit.fog_rgb * exposure, 0, 1) ** (1 / 2.2)
+        if weather.rain > 0:
+            _set(self._veil, "u_rgba", (*fog_seen, 0.12 * weather.rain))  # contrast loss
+            self._screen(self._veil)
+            streak = tuple(float(v) for v in np.clip(fog_seen * 1.25 + 0.08, 0, 1))
+            self._sprites(rain_streaks(w, h, weather.rain, seed), moderngl.LINES, streak, w, h)
+        if weather.snow > 0:
+            flake = tuple(float(v) for v in np.clip(np.maximum(fog_seen, 0.75), 0, 1))
+            self._sprites(snowflakes(w, h, weather.snow, seed), moderngl.POINTS, flake, w, h)
+        glare, sun_px = _glare(lit, pose, intr)
+        if glare != (0.0, 0.0, 0.0):
+            ctx.blend_func = moderngl.ONE, moderngl.ONE
+            _set(self._glare, "u_glare_rgb", glare)
+            _set(self._glare, "u_sun_px", sun_px)
+            _set(self._glare, "u_width", float(w))
+            self._screen(self._glare)
+        ctx.disable(moderngl.BLEND)
+
+    def exposure_for(self, pose: CameraPose, intrinsics: CameraIntrinsics, weather: Weather) -> float:
+        """The exposure ``draw`` uses: auto (metering model) or fixed, times ``weather.exposure``."""
+        lit = lighting(weather)
+        if weather.auto_exposure:
+            base = auto_exposure(lit, pose.R[:, 2], float(pose.position[2]), intrinsics.vfov_deg)
+        else:
+            base = lit.base_exposure
+        return base * weather.exposure
+
+    def draw(
+        self,
+        airport: Airport,
+        pose: CameraPose,
+        intrinsics: CameraIntrinsics,
+        weather: Weather | None = None,
+        model: CameraModel | None = None,
+        *,
+        ids: bool = False,
+        depth: bool = False,
+        seed: int = 0,
+    ) -> Frame:
+        """Render one frame.
+
+        ``seed`` drives what changes from frame to frame (rain streaks, snowflakes, sensor
+        noise); the airport's and the weather's own seeds drive what persists. The same
+        arguments give the same bytes.
+        """
+        for name, value, kind in (
+            ("airport", airport, Airport),
+            ("pose", pose, CameraPose),
+            ("intrinsics", intrinsics, CameraIntrinsics),
+        ):
+            if not isinstance(value, kind):
+                raise TypeError(f"{name} must be a {kind.__name__}, got {type(value).__name__}")
+        weather = Weather() if weather is None else weather
+        model = CameraModel() if model is None else model
+        if not isinstance(weather, Weather) or not isinstance(model, CameraModel):
+            raise TypeError("weather must be a Weather and model a CameraModel")
+        canvas = camera_model.render_canvas(intrinsics)
+        intr = canvas.intrinsics
+        w, h, samples = intr.width, intr.height, model.msaa_samples
+        lit = lighting(weather)
+        exposure = self.exposure_for(pose, intr, weather)
+        gpu = self._airport(airport)
+        t = self._get_targets(w, h, samples)
+        mvp = gl_projection(intr) @ camera_from_world(pose)
+        want_idd = ids or depth
+        self._draw_scene(gpu, t.scene_full if want_idd else t.scene_colour, mvp, pose, intr, lit, model, exposure)
+        if samples:
+            self.ctx.copy_framebuffer(t.final_colour, t.scene_colour)  # colour MSAA resolve
+            if want_idd:
+                self.ctx.disable(moderngl.DEPTH_TEST | moderngl.BLEND)
+                t.final_idd.use()
+                t.scene_textures[1].use(1)
+                t.scene_textures[2].use(2)
+                _set(self._resolve, "u_ids", 1)
+                _set(self._resolve, "u_depth", 2)
+                _set(self._resolve, "u_samples", samples)
+                self._screen(self._resolve)
+        self._overlays(t, w, h, lit, weather, pose, intr, exposure, seed)
+        t.final_colour.read_into(t.rgb_buf, components=3, attachment=0)
+        frame_ids = frame_depth = None
+        if ids:
+            t.final_idd.read_into(t.ids_buf, components=1, attachment=0, dtype="u1")
+            frame_ids = t.ids_buf.copy()
+        if depth:
+            t.final_idd.read_into(t.depth_buf, components=1, attachment=1, dtype="f4")
+            frame_depth = t.depth_buf.copy()
+        grey = (
+            0.06
+            if weather.is_dark
+            else float(
+                np.clip(
+                    0.35 + 0.5 * exposure * float(lit.sky_rgb.mean() + lit.sun_rgb.mean() * max(lit.sun_dir[2], 0)),
+                    0.1,
+                    0.95,
+                )
+            )
+        )
+        frame = Frame(
+            t.rgb_buf.copy(),
+            frame_ids,
+            frame_depth,
+            {"samples": samples, "lights_on": lit.lights_on, "exposure": exposure, "airframe_grey": grey},
+        )
+        return camera_model.apply_image_model(frame, intrinsics, canvas, model, seed)
+
+    def close(self) -> None:
+        self.ctx.release()
+
+    def __enter__(self) -> Renderer:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def sky_dome(n_az: int = 64, n_el: int = 40) -> tuple[np.ndarray, np.ndarray]:
+    """Unit directions (N, 3) float32 and triangle indices of the sky dome, from 12° below the
+    horizon to the zenith, rings crowded towards the horizon."""
+    el = -12.0 + 102.0 * np.linspace(0.0, 1.0, n_el) ** 2.2
+    el = np.sort(np.concatenate([el, [-0.5, 0.0, 0.25, 0.5, 1.0]]))
+    az = np.linspace(0.0, 2 * np.pi, n_az + 1)
+    e, a = np.meshgrid(np.radians(el), az, indexing="ij")
+    dirs = np.stack([np.cos(e) * np.sin(a), np.cos(e) * np.cos(a), np.sin(e)], axis=-1).reshape(-1, 3)
+    n_ring = n_az + 1
+    idx = []
+    for i in range(len(el) - 1):
+        for j in range(n_az):
+            p, q = i * n_ring + j, (i + 1) * n_ring + j
+            idx += [p, p + 1, q + 1, p, q + 1, q]
+    return dirs.astype("f4"), np.array(idx, "i4")
+
+
+def _glare(
+    lit: Lighting, pose: CameraPose, intr: CameraIntrinsics
+) -> tuple[tuple[float, float, float], tuple[float, float]]:
+    """Glare colour and the sun's pixel position; none when the sun is behind or far off-frame."""
+    d_cam = pose.R.T @ lit.sun_dir
+    if d_cam[2] <= 0.05 or lit.sun_disc <= 0.0 or lit.sun_dir[2] < -0.01:
+        return (0.0, 0.0, 0.0), (0.0, 0.0)
+    u = intr.fx * d_cam[0] / d_cam[2] + intr.cx
+    v = intr.fy * d_cam[1] / d_cam[2] + intr.cy
+    # the haze the sun is seen through (same law as the sky), and how far off-frame it is
+    trans = math.exp(-lit.beta_per_m * HAZE_LAYER_M / max(lit.sun_dir[2], 0.004))
+    off = max(0.0, -u, u - intr.width, -v, v - intr.height) / intr.width
+    k = lit.sun_disc * trans * math.exp(-off * 6.0)
+    if k < 0.02:
+        return (0.0, 0.0, 0.0), (0.0, 0.0)
+    rgb = lit.sun_rgb / max(float(lit.sun_rgb.max()), 1e-6) * k
+    return (float(rgb[0]), float(rgb[1]), float(rgb[2])), (float(u), float(v))

@@ -1,0 +1,344 @@
+"""GLSL 3.30 sources. Kept as Python strings so the package needs no data files.
+
+Every scene shader writes three outputs from one draw: the display colour (exposed and
+sRGB-encoded), the surface id (``scenes.types.SurfaceId``) and the camera depth in metres.
+
+Written for llvmpipe, where one trilinear texture fetch costs about as much as the rest of a
+fragment: the ground takes one fetch plus a little arithmetic noise near the camera, the sky
+none, and exposure and encoding happen here rather than in a separate full-screen pass.
+"""
+
+COMMON = """
+#version 330
+uniform mat4 u_mvp;            // clip from ENU
+uniform vec3 u_cam_pos;        // ENU
+uniform vec3 u_cam_fwd;        // ENU, optical axis
+uniform vec3 u_sun_dir;
+uniform vec3 u_sun_rgb;
+uniform vec3 u_sky_rgb;
+uniform vec3 u_zenith_rgb;
+uniform vec3 u_horizon_rgb;
+uniform vec3 u_fog_rgb;
+uniform float u_beta;
+uniform float u_sun_disc;
+uniform float u_haze_m;
+uniform float u_exposure;
+
+vec3 sky_radiance(vec3 d) {
+    float e = d.z;
+    float h = 1.0 - clamp(e, 0.0, 1.0);
+    float h2 = h * h;
+    vec3 c = mix(u_zenith_rgb, u_horizon_rgb, h2 * h2 * h);
+    float mu = max(dot(d, u_sun_dir), 0.0);
+    float m2 = mu * mu, m4 = m2 * m2, m8 = m4 * m4, m16 = m8 * m8, m64 = m16 * m16 * m16 * m16;
+    c += u_sun_rgb * (u_sun_disc * (0.10 * m8 * m4 + 0.25 * m64 * m64));
+    float path = u_haze_m / max(e, 0.004);
+    return mix(u_fog_rgb, c, exp(-u_beta * path));
+}
+
+// Koschmieder: transmittance exp(-beta d), in-scattering towards the fog radiance, a little
+// brighter towards the sun (forward scattering), as in real haze.
+vec3 apply_fog(vec3 radiance, vec3 to_point, float d) {
+    float T = exp(-u_beta * d);
+    float mu = max(dot(to_point, u_sun_dir) / d, 0.0);
+    float m2 = mu * mu, m4 = m2 * m2;
+    vec3 fog = u_fog_rgb + u_sun_rgb * (u_sun_disc * 0.15 * m4 * m4);
+    return radiance * T + fog * (1.0 - T);
+}
+
+// Exposure, a soft shoulder above 0.8 (linear below, so photometric tests stay exact), and
+// sRGB encoding by a three-root approximation (within 0.5 % of the exact curve).
+vec3 encode(vec3 c) {
+    c *= u_exposure;
+    vec3 over = max(c - 0.8, 0.0);
+    c = min(c, 0.8) + 0.2 * over / (over + 0.2);
+    vec3 s1 = sqrt(c), s2 = sqrt(s1), s3 = sqrt(s2);
+    return clamp(0.585122381 * s1 + 0.783140355 * s2 - 0.368262736 * s3, 0.0, 1.0);
+}
+
+// Value noise from an integer hash, for close-range detail without a texture fetch.
+float hash(ivec2 p) {
+    uint h = uint(p.x) * 0x8da6b343u ^ uint(p.y) * 0xd8163841u;
+    h ^= h >> 13; h *= 0x5bd1e995u; h ^= h >> 15;
+    return float(h & 0xffffu) / 65535.0;
+}
+float value_noise(vec2 x) {
+    vec2 i = floor(x), f = x - i;
+    vec2 u = f * f * (3.0 - 2.0 * f);
+    ivec2 p = ivec2(i);
+    return mix(mix(hash(p), hash(p + ivec2(1, 0)), u.x),
+               mix(hash(p + ivec2(0, 1)), hash(p + ivec2(1, 1)), u.x), u.y);
+}
+"""
+
+SCENE_OUTPUTS = """
+layout(location = 0) out vec4 o_rgb;
+layout(location = 1) out uint o_id;
+layout(location = 2) out float o_depth;
+"""
+
+FLAT_VS = """
+in vec2 in_xy;        // ENU x, y (z = 0)
+in vec2 in_local;     // runway frame (along, right)
+out vec3 v_world;
+out vec2 v_local;
+void main() {
+    v_world = vec3(in_xy, 0.0);
+    v_local = in_local;
+    gl_Position = u_mvp * vec4(v_world, 1.0);
+}
+"""
+
+GROUND_FS = (
+    SCENE_OUTPUTS
+    + """
+in vec3 v_world;
+in vec2 v_local;
+uniform sampler2D u_fields;
+uniform float u_fields_extent;
+uniform float u_snow_cover;
+void main() {
+    vec2 uv = v_world.xy / u_fields_extent + 0.5;
+    uv = 1.0 - abs(mod(uv, 2.0) - 1.0);              // mirror beyond the texture
+    vec4 f = texture(u_fields, uv);                   // rgb albedo, a: texel-scale variation
+    vec3 albedo = f.rgb;
+    vec3 v = v_world - u_cam_pos;
+    float d = length(v);
+    if (d < 900.0) {                                   // grass detail where it can be seen
+        float n = value_noise(v_world.xy * 0.45) * 0.6 + value_noise(v_world.xy * 0.11) * 0.4;
+        albedo *= mix(0.72 + 0.56 * n, 1.0, smoothstep(400.0, 900.0, d));
+    }
+    float snow = smoothstep(1.0 - u_snow_cover, 1.0 - u_snow_cover + 0.25, f.a);
+    albedo = mix(albedo, vec3(0.80, 0.82, 0.86), snow * step(0.001, u_snow_cover));
+    vec3 L = albedo * (u_sun_rgb * max(u_sun_dir.z, 0.0) + u_sky_rgb);
+    o_rgb = vec4(encode(apply_fog(L, v, d)), 1.0);
+    o_id = 1u;
+    o_depth = dot(v, u_cam_fwd);
+}
+"""
+)
+
+# Pavement: runways (with their paint texture), taxiways and the apron. Paint is filtered with a
+# few taps along the longer axis of the pixel footprint at the LOD of the shorter one: a cheap
+# anisotropic filter, so threshold stripes stay crisp at grazing angles instead of going grey.
+PAVEMENT_FS = (
+    SCENE_OUTPUTS
+    + """
+in vec3 v_world;
+in vec2 v_local;
+uniform sampler2D u_paint;       // R paint, G rubber, B joints/patches, A stain
+uniform vec4 u_paint_map;        // along start, along length, width, has paint (0/1)
+uniform vec3 u_albedo;
+uniform float u_paint_albedo;
+uniform float u_wear;            // 0..1 paint wear (worn variants)
+uniform float u_wetness;
+uniform float u_snow_cover;
+uniform float u_grass_edge_m;    // grass creeping over the edges (the grass-edge variant)
+uniform int u_taps;              // anisotropic taps, 1 = plain trilinear
+uniform uint u_id;
+uniform uint u_paint_id;
+
+vec4 sample_paint(vec2 uv) {
+    if (u_taps <= 1) return texture(u_paint, uv);
+    vec2 size = vec2(textureSize(u_paint, 0));
+    vec2 gx = dFdx(uv), gy = dFdy(uv);
+    float lx = length(gx * size), ly = length(gy * size);
+    vec2 major = lx > ly ? gx : gy;
+    float lmaj = max(lx, ly), lmin = max(min(lx, ly), 1e-4);
+    float n = clamp(ceil(lmaj / lmin), 1.0, float(u_taps));
+    float lod = log2(max(lmaj / n, lmin));
+    vec4 acc = vec4(0.0);
+    for (int i = 0; i < u_taps; i++) {
+        if (float(i) >= n) break;
+        acc += textureLod(u_paint, uv + major * ((float(i) + 0.5) / n - 0.5), lod);
+    }
+    return acc / n;
+}
+
+void main() {
+    vec2 uv = vec2((v_local.y + 0.5 * u_paint_map.z) / u_paint_map.z,
+                   (v_local.x - u_paint_map.x) / u_paint_map.y);
+    vec4 p = u_paint_map.w > 0.5 ? sample_paint(uv) : vec4(0.0, 0.0, 0.0, 0.5);
+    vec3 v = v_world - u_cam_pos;
+    float d = length(v);
+    float g1 = 0.5, g2 = value_noise(v_world.xy * 0.08);
+    if (d < 1500.0) g1 = value_noise(v_world.xy * 1.7);
+    vec3 albedo = u_albedo * (0.85 + 0.3 * g1) * (0.8 + 0.4 * p.a) * (0.9 + 0.2 * g2);
+    albedo *= 1.0 - 0.55 * p.g;                               // tyre rubber
+    albedo *= 1.0 - 0.35 * p.b;                               // joints / repairs
+    float paint = p.r * (1.0 - u_wear * smoothstep(0.3, 0.8, g2 + 0.3 * g1));
+    albedo = mix(albedo, vec3(u_paint_albedo), paint);
+    // snow lies on the edges first and creeps inwards as the cover grows
+    float edge = 0.5 * u_paint_map.z - abs(v_local.y);
+    float band = u_snow_cover * 0.35 * u_paint_map.z;
+    float snow = (1.0 - smoothstep(band * 0.6, band, edge + 2.0 * (g2 - 0.5))) * step(0.001, u_snow_cover);
+    albedo = mix(albedo, vec3(0.78, 0.80, 0.84), snow);
+    if (u_grass_edge_m > 0.0) {
+        float grass = 1.0 - smoothstep(0.0, u_grass_edge_m, edge + 1.5 * (g1 - 0.5));
+        albedo = mix(albedo, vec3(0.16, 0.26, 0.08) * (0.7 + 0.6 * g2), grass);
+    }
+    float wet = u_wetness * (1.0 - snow);
+    albedo *= 1.0 - 0.45 * wet;
+    vec3 L = albedo * (u_sun_rgb * max(u_sun_dir.z, 0.0) + u_sky_rgb);
+    if (wet > 0.0) {
+        // water film: Fresnel-weighted mirror of the sky, puddles from the noise
+        vec3 vd = v / d;
+        float c5 = 1.0 - clamp(-vd.z, 0.0, 1.0);
+        float fres = 0.02 + 0.98 * c5 * c5 * c5 * c5 * c5;
+        float puddle = smoothstep(0.35, 0.65, g2 * 0.7 + g1 * 0.3);
+        L += wet * (0.35 + 0.65 * puddle) * fres * sky_radiance(vec3(vd.xy, -vd.z));
+    }
+    o_rgb = vec4(encode(apply_fog(L, v, d)), 1.0);
+    uint id = u_id;
+    if (u_paint_map.w > 0.5) {
+        // ids from the level-0 texel under the pixel centre: exact, no filtering
+        ivec2 size = textureSize(u_paint, 0);
+        ivec2 t = clamp(ivec2(uv * vec2(size)), ivec2(0), size - 1);
+        if (texelFetch(u_paint, t, 0).r >= 0.5) id = u_paint_id;
+    }
+    o_id = id;
+    o_depth = dot(v, u_cam_fwd);
+}
+"""
+)
+
+SOLID_VS = """
+in vec3 in_pos;
+in vec3 in_normal;
+in vec3 in_albedo;
+in float in_id;
+out vec3 v_world;
+flat out vec3 v_shade;
+flat out uint v_id;
+void main() {
+    v_world = in_pos;
+    // flat faces: light them per vertex
+    float sky = 0.6 + 0.4 * in_normal.z;
+    v_shade = in_albedo * (u_sun_rgb * max(dot(in_normal, u_sun_dir), 0.0) + u_sky_rgb * sky);
+    v_id = uint(in_id + 0.5);
+    gl_Position = u_mvp * vec4(in_pos, 1.0);
+}
+"""
+
+SOLID_FS = (
+    SCENE_OUTPUTS
+    + """
+in vec3 v_world;
+flat in vec3 v_shade;
+flat in uint v_id;
+void main() {
+    vec3 v = v_world - u_cam_pos;
+    float d = length(v);
+    float g = value_noise(v_world.xy * 0.7 + v_world.z * 0.9);
+    o_rgb = vec4(encode(apply_fog(v_shade * (0.8 + 0.4 * g), v, d)), 1.0);
+    o_id = v_id;
+    o_depth = dot(v, u_cam_fwd);
+}
+"""
+)
+
+# The sky is a dome around the camera shaded per vertex (it is smooth, and a per-pixel sky costs
+# as much as the ground on llvmpipe); rings crowd towards the horizon where the haze changes
+# fast. The sun's disc is a small additive billboard (SUN_*).
+SKY_VS = """
+in vec3 in_dir;                // unit direction, ENU
+out vec3 v_rgb;
+void main() {
+    v_rgb = encode(sky_radiance(in_dir));
+    vec4 p = u_mvp * vec4(u_cam_pos + in_dir * 1000.0, 1.0);
+    gl_Position = p.xyww;                      // at the far plane: only where nothing else is
+}
+"""
+
+SKY_FS = (
+    SCENE_OUTPUTS
+    + """
+in vec3 v_rgb;
+void main() {
+    o_rgb = vec4(v_rgb, 1.0);
+    o_id = 0u;
+    o_depth = uintBitsToFloat(0x7F800000u);  // +inf
+}
+"""
+)
+
+SUN_VS = """
+in vec2 in_corner;             // -1..1
+uniform vec3 u_right;          // ENU unit vectors across the billboard
+uniform vec3 u_up;
+uniform float u_half_angle;    // radians
+out vec2 v_q;
+void main() {
+    v_q = in_corner;
+    vec3 d = u_sun_dir + (in_corner.x * u_right + in_corner.y * u_up) * tan(u_half_angle);
+    vec4 p = u_mvp * vec4(u_cam_pos + d * 1000.0, 1.0);
+    gl_Position = p.xyww;
+}
+"""
+
+SUN_FS = """
+in vec2 v_q;
+uniform float u_half_angle;
+uniform vec3 u_disc_rgb;       // exposed, fogged
+layout(location = 0) out vec4 o_rgb;
+void main() {
+    float r = length(v_q) * degrees(u_half_angle);   // degrees from the sun's centre
+    float disc = 1.0 - smoothstep(0.24, 0.30, r);
+    float aureole = exp(-r * 2.2) * 0.35;
+    o_rgb = vec4(u_disc_rgb * (disc + aureole), 0.0);
+}
+"""
+
+LIGHT_VS = """
+in vec3 in_pos;
+in vec3 in_rgb;
+in vec4 in_dir;        // xyz emission axis (unit), w: 0 omni, 1 directional, 2 PAPI
+in float in_papi_deg;  // PAPI unit setting: white above, red below
+uniform float u_fy;
+uniform float u_gain;
+uniform float u_glow_px;
+out vec3 v_rgb;
+out vec3 v_glow_rgb;
+out float v_core;
+out float v_glow;
+void main() {
+    vec3 to_cam = u_cam_pos - in_pos;
+    float d = length(to_cam);
+    vec3 tc = to_cam / d;
+    float k = 1.0;
+    if (in_dir.w > 0.5) k = smoothstep(-0.05, 0.35, dot(tc, in_dir.xyz));
+    vec3 rgb = in_rgb;
+    if (in_dir.w > 1.5) {
+        float elev = degrees(asin(clamp(tc.z, -1.0, 1.0)));
+        rgb = elev > in_papi_deg ? vec3(1.0, 0.95, 0.85) : vec3(1.0, 0.08, 0.04);
+    }
+    float T = exp(-u_beta * d);
+    // the lamp shrinks with distance; fog scatters part of its light into a halo around it
+    float core_px = max(1.5, u_fy * 0.5 / d);
+    float glow_px = u_glow_px * (1.0 - T);
+    gl_PointSize = min(2.0 * core_px + 2.0 * glow_px, 64.0);
+    v_core = core_px / gl_PointSize;
+    v_glow = glow_px / gl_PointSize;
+    vec3 lamp = rgb * k * u_gain * u_exposure;
+    v_rgb = lamp * T;
+    v_glow_rgb = lamp * 0.02 * (1.0 - T) * sqrt(T);
+    // pull the sprite towards the camera so the ground under the lamp does not hide it
+    vec3 p = in_pos + tc * min(0.003 * d + 0.5, 30.0);
+    gl_Position = u_mvp * vec4(p, 1.0);
+}
+"""
+
+LIGHT_FS = """
+in vec3 v_rgb;
+in vec3 v_glow_rgb;
+in float v_core;
+in float v_glow;
+layout(location = 0) out vec4 o_rgb;
+void main() {
+    vec2 q = gl_PointCoord - 0.5;
+    float r2 = dot(q, q) * 4.0;
+    float core = exp(-r2 / max(v_core * v_core, 1e-6) * 2.5);
+    float glow = exp(-r2 / max(v_glow * v_glow, 1e-6) * 2.0);
+    o_rgb = vec4(v_rgb * core + v_glow_rgb * glow, 0.0);
+}
+"""

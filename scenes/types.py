@@ -1,0 +1,296 @@
+"""Plain types that scenes/ draws from and returns.
+
+The hall (sitl/) builds these from the scenario and the runway data; scenes/ never imports the
+hall. Everything is a frozen dataclass with units in the field names.
+
+Frame convention used by the whole project: local ENU (x east, y north, z up, metres) with the
+origin at the *landing threshold* of the landing runway, at runway elevation. The landing runway
+runs from the threshold along ``heading_deg`` (true, the landing direction). Along that axis the
+paved surface spans ``-displaced_threshold_m .. length_m - displaced_threshold_m``.
+
+Camera convention: OpenCV (x right, y down, z forward); ``CameraPose.rotation`` maps camera
+coordinates to ENU (``p_enu = R @ p_cam + position_enu_m``). Pixel centres are at integer
+coordinates, as in OpenCV.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import IntEnum
+from typing import Literal
+
+import numpy as np
+
+Surface = Literal["asphalt", "concrete", "asphalt-worn", "concrete-patched", "grass-edge"]
+SURFACES: tuple[str, ...] = ("asphalt", "concrete", "asphalt-worn", "concrete-patched", "grass-edge")
+Mount = Literal["nose", "belly"]
+
+
+class SurfaceId(IntEnum):
+    """Values of ``Frame.ids``: what each pixel shows (the id table)."""
+
+    SKY = 0
+    GRASS = 1  # ground: grass and fields
+    RUNWAY = 2  # paved surface of the landing runway, unpainted
+    MARKING = 3  # paint on the landing runway
+    TAXIWAY = 4
+    APRON = 5
+    BUILDING = 6
+    TREE = 7
+    OTHER_RUNWAY = 8  # any other runway of the airport, paint included
+    AIRFRAME = 9  # the aircraft's own nose, seen by a nose camera
+
+
+def _check(condition: bool, message: str) -> None:
+    if not condition:
+        raise ValueError(message)
+
+
+@dataclass(frozen=True)
+class RunwayGeometry:
+    """One runway, placed in the airport's ENU frame.
+
+    For the landing runway ``threshold_enu_m`` is (0, 0, 0) and ``heading_deg`` the landing
+    direction. Other runways carry their own landing threshold position and heading.
+    """
+
+    designator: str  # e.g. "17", "16L", "05"
+    opposite_designator: str  # e.g. "35", "34R", "23"
+    width_m: float
+    length_m: float  # full paved length
+    displaced_threshold_m: float = 0.0  # landing threshold distance from the paved start
+    opposite_displaced_threshold_m: float = 0.0
+    heading_deg: float = 0.0  # true, landing direction
+    threshold_enu_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    surface: Surface = "asphalt"
+    lighted: bool = True
+
+    def __post_init__(self) -> None:
+        _check(self.width_m > 0 and math.isfinite(self.width_m), f"width_m must be > 0, got {self.width_m}")
+        _check(self.length_m > 0 and math.isfinite(self.length_m), f"length_m must be > 0, got {self.length_m}")
+        _check(
+            0 <= self.displaced_threshold_m < self.length_m,
+            f"displaced_threshold_m must be in [0, length_m), got {self.displaced_threshold_m}",
+        )
+        _check(
+            0 <= self.opposite_displaced_threshold_m < self.length_m - self.displaced_threshold_m,
+            f"opposite_displaced_threshold_m out of range: {self.opposite_displaced_threshold_m}",
+        )
+        _check(self.surface in SURFACES, f"surface must be one of {SURFACES}, got {self.surface!r}")
+        _check(len(self.threshold_enu_m) == 3, f"threshold_enu_m must have 3 values, got {self.threshold_enu_m}")
+        _check(bool(self.designator), "designator must not be empty")
+
+    @property
+    def axis_enu(self) -> np.ndarray:
+        """Unit vector (3,) along the landing direction."""
+        h = math.radians(self.heading_deg)
+        return np.array([math.sin(h), math.cos(h), 0.0])
+
+    @property
+    def right_enu(self) -> np.ndarray:
+        """Unit vector (3,) to the right of the landing direction."""
+        h = math.radians(self.heading_deg)
+        return np.array([math.cos(h), -math.sin(h), 0.0])
+
+    @property
+    def landing_distance_available_m(self) -> float:
+        return self.length_m - self.displaced_threshold_m - self.opposite_displaced_threshold_m
+
+    def to_enu(self, along_m: np.ndarray, right_m: np.ndarray) -> np.ndarray:
+        """Runway-frame (along, right) points → ENU, shape (..., 3)."""
+        a = np.asarray(along_m, dtype=np.float64)[..., None]
+        r = np.asarray(right_m, dtype=np.float64)[..., None]
+        return np.asarray(self.threshold_enu_m) + a * self.axis_enu + r * self.right_enu
+
+    def paved_corners_enu(self) -> np.ndarray:
+        """(4, 3) corners of the paved surface: near-left, near-right, far-right, far-left."""
+        s0, s1 = -self.displaced_threshold_m, self.length_m - self.displaced_threshold_m
+        h = self.width_m / 2
+        return self.to_enu(np.array([s0, s0, s1, s1]), np.array([-h, h, h, -h]))
+
+
+@dataclass(frozen=True)
+class Airport:
+    """The landing runway, the other runways, and a seed for the procedural surroundings."""
+
+    icao: str
+    runway: RunwayGeometry
+    other_runways: tuple[RunwayGeometry, ...] = ()
+    seed: int = 0
+    buildings: bool = True
+    trees: bool = True
+
+    def __post_init__(self) -> None:
+        _check(
+            tuple(self.runway.threshold_enu_m) == (0.0, 0.0, 0.0),
+            f"the landing runway's threshold must be the ENU origin, got {self.runway.threshold_enu_m}",
+        )
+
+
+@dataclass(frozen=True)
+class CameraIntrinsics:
+    """Pinhole intrinsics with OpenCV radial distortion (k1, k2)."""
+
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    k1: float = 0.0
+    k2: float = 0.0
+
+    def __post_init__(self) -> None:
+        _check(self.width >= 8 and self.height >= 8, f"image size must be at least 8×8, got {self.width}×{self.height}")
+        _check(self.fx > 0 and self.fy > 0, f"focal lengths must be > 0, got {self.fx}, {self.fy}")
+
+    @classmethod
+    def from_fov(
+        cls, width: int = 1280, height: int = 720, hfov_deg: float = 60.0, k1: float = 0.0, k2: float = 0.0
+    ) -> CameraIntrinsics:
+        """Square pixels, principal point at the image centre."""
+        _check(0 < hfov_deg < 170, f"hfov_deg must be in (0, 170), got {hfov_deg}")
+        f = (width / 2) / math.tan(math.radians(hfov_deg) / 2)
+        return cls(width, height, f, f, (width - 1) / 2, (height - 1) / 2, k1, k2)
+
+    @property
+    def K(self) -> np.ndarray:  # noqa: N802 - the conventional name
+        """(3, 3) camera matrix."""
+        return np.array([[self.fx, 0, self.cx], [0, self.fy, self.cy], [0, 0, 1.0]])
+
+    @property
+    def dist_coeffs(self) -> np.ndarray:
+        """(5,) OpenCV distortion vector (k1, k2, p1, p2, k3)."""
+        return np.array([self.k1, self.k2, 0.0, 0.0, 0.0])
+
+    @property
+    def hfov_deg(self) -> float:
+        return math.degrees(2 * math.atan(self.width / 2 / self.fx))
+
+    @property
+    def vfov_deg(self) -> float:
+        return math.degrees(2 * math.atan(self.height / 2 / self.fy))
+
+    @property
+    def distorted(self) -> bool:
+        return self.k1 != 0.0 or self.k2 != 0.0
+
+
+@dataclass(frozen=True)
+class CameraPose:
+    """Camera position in ENU and rotation world_from_camera (OpenCV camera axes)."""
+
+    position_enu_m: tuple[float, float, float]
+    rotation: tuple[tuple[float, float, float], ...]  # 3×3, row-major
+
+    def __post_init__(self) -> None:
+        p = np.asarray(self.position_enu_m, dtype=np.float64)
+        _check(
+            p.shape == (3,) and bool(np.all(np.isfinite(p))),
+            f"position_enu_m must be 3 finite values, got {self.position_enu_m}",
+        )
+        r = np.asarray(self.rotation, dtype=np.float64)
+        _check(r.shape == (3, 3), f"rotation must be 3×3, got shape {r.shape}")
+        _check(
+            bool(np.allclose(r.T @ r, np.eye(3), atol=1e-6)) and np.linalg.det(r) > 0,
+            "rotation must be a proper rotation matrix (orthonormal, det +1)",
+        )
+
+    @classmethod
+    def from_arrays(cls, position_enu_m: np.ndarray, rotation: np.ndarray) -> CameraPose:
+        p = np.asarray(position_enu_m, dtype=np.float64).reshape(-1)
+        r = np.asarray(rotation, dtype=np.float64)
+        _check(p.shape == (3,), f"position_enu_m must have shape (3,), got {p.shape}")
+        _check(r.shape == (3, 3), f"rotation must have shape (3, 3), got {r.shape}")
+        return cls(tuple(float(v) for v in p), tuple(tuple(float(v) for v in row) for row in r))
+
+    @property
+    def position(self) -> np.ndarray:
+        return np.asarray(self.position_enu_m, dtype=np.float64)
+
+    @property
+    def R(self) -> np.ndarray:  # noqa: N802
+        """(3, 3) world_from_camera."""
+        return np.asarray(self.rotation, dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class Weather:
+    """Weather and light. Visibility sets the fog by Koschmieder: β = 3.912 / visibility_m."""
+
+    visibility_m: float = 40_000.0
+    fog_colour_rgb: tuple[float, float, float] | None = None  # linear 0..1; None: from the sky
+    rain: float = 0.0  # 0..1
+    snow: float = 0.0  # 0..1, falling snow
+    snow_cover: float = 0.0  # 0..1, snow lying on the grass and the runway edges
+    wet_runway: bool | None = None  # None: wet when rain > 0.2
+    sun_azimuth_deg: float = 200.0  # true, clockwise from north
+    sun_elevation_deg: float = 35.0
+    night: bool = False
+    overcast: float = 0.0  # 0..1
+    auto_exposure: bool = True
+    exposure: float = 1.0  # multiplies the auto (or fixed) exposure
+    seed: int = 0  # lens drops and other weather randomness that persists over a run
+
+    def __post_init__(self) -> None:
+        _check(
+            self.visibility_m > 0 and not math.isnan(self.visibility_m),
+            f"visibility_m must be > 0, got {self.visibility_m}",
+        )
+        for name in ("rain", "snow", "snow_cover", "overcast"):
+            v = getattr(self, name)
+            _check(0.0 <= v <= 1.0, f"{name} must be in [0, 1], got {v}")
+        _check(
+            -90 <= self.sun_elevation_deg <= 90, f"sun_elevation_deg must be in [-90, 90], got {self.sun_elevation_deg}"
+        )
+        _check(self.exposure > 0, f"exposure must be > 0, got {self.exposure}")
+        if self.fog_colour_rgb is not None:
+            _check(len(self.fog_colour_rgb) == 3, "fog_colour_rgb must have 3 values")
+
+    @property
+    def beta_per_m(self) -> float:
+        """Koschmieder extinction coefficient (contrast threshold 2 %)."""
+        return 3.912 / self.visibility_m
+
+    @property
+    def is_wet(self) -> bool:
+        return self.rain > 0.2 if self.wet_runway is None else self.wet_runway
+
+    @property
+    def is_dark(self) -> bool:
+        return self.night or self.sun_elevation_deg < -4.0
+
+
+@dataclass(frozen=True)
+class CameraModel:
+    """Image-model options applied after the render (scenes.camera)."""
+
+    mount: Mount = "belly"
+    noise_sigma: float = 0.0  # Gaussian sensor noise, in 8-bit grey levels
+    motion_blur_px: float = 0.0  # length of a linear blur, pixels
+    motion_blur_angle_deg: float = 0.0  # direction in the image, 0 = along +x
+    nose_top_deg: float = 3.5  # nose camera: the nose's top edge, degrees below the optical axis
+    msaa_samples: int = 0  # 0 (off), 2 or 4
+    anisotropy: int = 8  # taps of the runway-paint filter along the view direction (1 = plain trilinear)
+
+    def __post_init__(self) -> None:
+        _check(self.mount in ("nose", "belly"), f"mount must be 'nose' or 'belly', got {self.mount!r}")
+        _check(self.noise_sigma >= 0, f"noise_sigma must be >= 0, got {self.noise_sigma}")
+        _check(self.motion_blur_px >= 0, f"motion_blur_px must be >= 0, got {self.motion_blur_px}")
+        _check(self.msaa_samples in (0, 2, 4), f"msaa_samples must be 0, 2 or 4, got {self.msaa_samples}")
+        _check(1 <= self.anisotropy <= 16, f"anisotropy must be in 1..16, got {self.anisotropy}")
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One rendered frame.
+
+    rgb: (H, W, 3) uint8. ids: (H, W) uint8 ``SurfaceId`` values or None. depth: (H, W) float32,
+    metres along the optical axis (camera z), ``inf`` for the sky, or None.
+    """
+
+    rgb: np.ndarray
+    ids: np.ndarray | None = None
+    depth: np.ndarray | None = None
+    meta: dict = field(default_factory=dict, compare=False)
