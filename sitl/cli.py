@@ -7,7 +7,9 @@ Exit codes: 0 the run finished and its criteria held (or it had none); 1 a crite
 from __future__ import annotations
 
 import argparse
+import shutil
 import sys
+import tempfile
 from pathlib import Path
 
 import yaml
@@ -29,12 +31,23 @@ def _parse_set(values: list[str]) -> dict:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from autopilot_stub.mission import save_mission
-    from sitl.results import table_from_columns, write_csv, write_parquet, write_run_folder
-    from sitl.runner import execute, prepare
+    from sitl.runner import prepare
 
     prep = prepare(args.scenario, _parse_set(args.set))  # all validation happens here
-    out = execute(prep)
+    scratch = Path(tempfile.mkdtemp(prefix="runway-sitl-"))
+    try:
+        return _run_and_write(args, prep, scratch)
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+
+
+def _run_and_write(args: argparse.Namespace, prep, scratch: Path) -> int:
+    from autopilot_stub.mission import save_mission
+    from sitl.results import table_from_columns, write_csv, write_parquet, write_run_folder
+    from sitl.runner import execute
+
+    tlog = scratch / "telemetry.tlog"
+    out = execute(prep, tlog_path=tlog)
     table = table_from_columns(out.trajectory)
     writers = {
         "trajectory.parquet": lambda p: write_parquet(table, p),
@@ -45,6 +58,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     }
     if args.csv:
         writers["trajectory.csv"] = lambda p: write_csv(table, p)
+    writers["telemetry.tlog"] = lambda p: shutil.copyfile(tlog, p)
     out_dir = Path(args.out) if args.out else Path("runs") / prep.scenario.name
     write_run_folder(out_dir, writers, out.result)
     if not args.quiet:

@@ -51,7 +51,6 @@ class Monitor:
 
     world: World
     autopilot: Autopilot
-    go_around_at_height_m: float | None = None
     touchdown: Touchdown | None = None
     touchdowns: int = 0
     go_around_time_s: float | None = None
@@ -63,6 +62,7 @@ class Monitor:
     _last_vdown: float = 0.0
     _airborne_steps: int = 0
     _landed_since: float | None = None
+    _events_seen: int = 0
 
     # FDM rate -------------------------------------------------------------------------------
     def on_fdm_step(self, fm: FlightModel) -> None:
@@ -113,23 +113,19 @@ class Monitor:
             vg = max(s.groundspeed_m_s, 1.0)
             fpa = math.degrees(math.atan2(-s.vel_down_m_s, vg))
             self.fpa_err_deg.append(fpa + math.degrees(ap.glide.glideslope_rad))
-        if (
-            self.go_around_at_height_m is not None
-            and self.go_around_time_s is None
-            and phase in (Phase.FINAL, Phase.APPROACH, Phase.FLARE)
-            and s.height_agl_m <= self.go_around_at_height_m
-        ):
-            ok, why = ap.command_go_around(s.time_s)
-            if ok:
-                self.go_around_time_s = s.time_s
+        # Whoever commanded it (the companion over MAVLink, the lost-link policy), a go-around
+        # shows in the autopilot's phase log.
+        while self._events_seen < len(ap.events):
+            e = ap.events[self._events_seen]
+            self._events_seen += 1
+            if self.go_around_time_s is None and e.kind == "phase" and e.text.endswith("-> go-around"):
+                self.go_around_time_s = e.time_s
                 self.go_around_height_m = s.height_agl_m
-        if ap.phase is Phase.GO_AROUND or (self.go_around_time_s is not None):
+        if self.go_around_time_s is not None:
             h = s.height_agl_m
-            self.min_height_after_go_around_m = min(h, self.min_height_after_go_around_m or h)
-            self.max_height_after_go_around_m = max(h, self.max_height_after_go_around_m or h)
-        if any(e.text == "go-around commanded" for e in ap.events[-2:]) and self.go_around_time_s is None:
-            self.go_around_time_s = s.time_s
-            self.go_around_height_m = s.height_agl_m
+            lo, hi = self.min_height_after_go_around_m, self.max_height_after_go_around_m
+            self.min_height_after_go_around_m = h if lo is None else min(h, lo)
+            self.max_height_after_go_around_m = h if hi is None else max(h, hi)
         if ap.hold is not None and self.go_around_time_s is not None and s.time_s - self.go_around_time_s > 10.0:
             raise Stop("go-around", "climbed away to the missed-approach altitude")
         if phase is Phase.LANDED:

@@ -5,16 +5,19 @@ world, the mission, JSBSim and the autopilot, fly in lockstep, and judge the rec
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from autopilot_stub import mission as ms
 from autopilot_stub.autopilot import Autopilot, AutopilotParams
+from autopilot_stub.endpoint import Endpoint, MemoryPipe
 from autopilot_stub.guidance import Phase
+from autopilot_stub.mavlink_link import AutopilotLink
 from autopilot_stub.state import AircraftState, Controls
 from sitl import world as wd
+from sitl.companion import ScriptedCompanion
 from sitl.errors import InputError
 from sitl.flight import KT, FlightModel
 from sitl.loop import LockstepLoop, LoopConfig, LoopStats
@@ -156,7 +159,6 @@ class RunOutput:
     trajectory: dict[str, list]
     mission: ms.Mission
     stats: LoopStats
-    extra_files: dict[str, bytes] = field(default_factory=dict)
 
 
 TRAJECTORY_COLUMNS = (
@@ -167,8 +169,9 @@ TRAJECTORY_COLUMNS = (
 )
 
 
-def execute(prep: Prepared, frame_hooks: list | None = None) -> RunOutput:
-    """Fly a prepared scenario in lockstep and judge it."""
+def execute(prep: Prepared, frame_hooks: list | None = None, tlog_path: Path | None = None) -> RunOutput:
+    """Fly a prepared scenario in lockstep and judge it. The vehicle's MAVLink traffic is logged to
+    ``tlog_path`` when given (the CLI puts it in the run folder as telemetry.tlog)."""
     sc = prep.scenario
     world = prep.world
     rng = np.random.default_rng(sc.seed)
@@ -212,7 +215,18 @@ def execute(prep: Prepared, frame_hooks: list | None = None) -> RunOutput:
     else:
         ap.engage(state0, prep.start_index, controls)
 
-    monitor = Monitor(world, ap, go_around_at_height_m=sc.approach.go_around_at_height_m)
+    # MAVLink between the vehicle and the companion's seat, as encoded bytes in memory.
+    vehicle_pipe, companion_pipe = MemoryPipe.pair()
+    vehicle = Endpoint(vehicle_pipe, 1, 1, tlog_path=tlog_path, clock=lambda: fm.time_s)
+    link = AutopilotLink(vehicle, ap)
+    companion = ScriptedCompanion(Endpoint(companion_pipe, 1, 191, clock=lambda: fm.time_s),
+                                  go_around_at_height_m=sc.approach.go_around_at_height_m)
+
+    def mavlink_hook(s: AircraftState, c: Controls) -> None:
+        link.update(s, c)
+        companion.update(s.time_s)
+
+    monitor = Monitor(world, ap)
     traj: dict[str, list] = {c: [] for c in TRAJECTORY_COLUMNS}
     record_every = max(1, round(50 / sc.record_hz))
     tick_count = [0]
@@ -245,10 +259,13 @@ def execute(prep: Prepared, frame_hooks: list | None = None) -> RunOutput:
         fm, ap,
         LoopConfig(camera_hz=sc.camera.fps if frame_hooks else None, max_sim_time_s=sc.limits.max_sim_time_s),
         on_fdm_step=[monitor.on_fdm_step],
-        on_tick=[gust_hook, monitor.on_tick, record],
+        on_tick=[gust_hook, mavlink_hook, monitor.on_tick, record],
         on_frame=list(frame_hooks or []),
     )
-    stop, stats = loop.run(controls)
+    try:
+        stop, stats = loop.run(controls)
+    finally:
+        vehicle.close()
     outcome = stop.reason
     if outcome == "landed" and monitor.go_around_time_s is not None:
         outcome = "landed"  # a go-around that still touched down stays a landing: criteria judge it
@@ -280,6 +297,11 @@ def execute(prep: Prepared, frame_hooks: list | None = None) -> RunOutput:
         "wind": {
             "north_m_s": round(wn, 4), "east_m_s": round(we, 4), "speed_kt": round(wind_kt, 3),
             "turbulence": sc.wind.turbulence, "gusts": [g.__dict__ for g in gusts if g.time_s <= stats.sim_s],
+        },
+        "mavlink": {
+            "commands": [c.__dict__ | {"source": list(c.source)} for c in link.commands],
+            "vehicle": vehicle.counters.__dict__,
+            "companion_go_around_sent_at_s": companion.sent_at_s,
         },
         "criteria": criteria,
         "passed": all(c["passed"] for c in criteria),

@@ -18,7 +18,7 @@ def test_run_default_writes_the_result_folder_and_is_deterministic(tmp_path, roo
     assert "LANDED" in p1.stdout
     p2 = cli("run", "default", "--out", str(b), "--quiet", cwd=root)
     assert p2.returncode == 0 and p2.stdout == ""
-    for name in ("result.json", "trajectory.parquet", "mission.waypoints", "scenario.yaml"):
+    for name in ("result.json", "trajectory.parquet", "mission.waypoints", "scenario.yaml", "telemetry.tlog"):
         assert (a / name).read_bytes() == (b / name).read_bytes(), name
     r = json.loads((a / "result.json").read_text())
     assert r["outcome"] == "landed" and r["passed"] is True
@@ -76,3 +76,19 @@ def test_help_and_scenarios(root):
     assert p.returncode == 0 and "--out" in p.stdout and "--set" in p.stdout
     p = cli("scenarios", cwd=root)
     assert p.returncode == 0 and "default" in p.stdout and "circuit" in p.stdout
+
+
+def test_tlog_opens_in_mavlogdump_with_the_decision(tmp_path, root, data_dir):
+    from pathlib import Path
+
+    out = tmp_path / "ga"
+    p = cli("run", "default", "--out", str(out), "--set", "approach.go_around_at_height_m=30", "--quiet", cwd=root)
+    assert p.returncode == 1  # the default scenario expects a landing
+    dump = Path(sys.executable).with_name("mavlogdump.py")
+    types = "COMMAND_LONG,COMMAND_ACK,HEARTBEAT"
+    d = subprocess.run([sys.executable, str(dump), "--types", types, str(out / "telemetry.tlog")],
+                       capture_output=True, text=True)
+    assert d.returncode == 0, d.stderr
+    assert "COMMAND_LONG {target_system : 1, target_component : 1, command : 191" in d.stdout  # DO_GO_AROUND
+    assert "COMMAND_ACK {command : 191, result : 0" in d.stdout  # ACCEPTED
+    assert d.stdout.count("HEARTBEAT") > 100

@@ -32,7 +32,11 @@ def test_go_around_at_30_m_climbs_away(data_dir):
     r = fly(**{"approach.go_around_at_height_m": 30.0, "approach.glideslope_deg": 10.0})
     assert r["outcome"] == "go-around"
     ga = r["go_around"]
-    assert ga["height_m"] == pytest.approx(30.0, abs=0.5)
+    # Commanded over MAVLink by the companion at the first 10 Hz position report at or below 30 m,
+    # flown from the vehicle's next 50 Hz tick: a few tenths of a metre below 30 at 3.9 m/s sink.
+    assert 28.5 <= ga["height_m"] <= 30.0
+    cmds = r["mavlink"]["commands"]
+    assert [c["command"] for c in cmds] == ["MAV_CMD_DO_GO_AROUND"] and cmds[0]["result"] == "ACCEPTED"
     assert not ga["touched_down"] and r["touchdown"] is None
     assert ga["min_height_after_m"] > 15.0
     assert ga["max_height_after_m"] > 100.0
