@@ -7,6 +7,7 @@ Exit codes: 0 the run finished and its criteria held (or it had none); 1 a crite
 from __future__ import annotations
 
 import argparse
+import hashlib
 import shutil
 import sys
 import tempfile
@@ -41,13 +42,44 @@ def cmd_run(args: argparse.Namespace) -> int:
         shutil.rmtree(scratch, ignore_errors=True)
 
 
-def _run_and_write(args: argparse.Namespace, prep, scratch: Path) -> int:
+def read_signing_key(path: str) -> bytes:
+    """A 32-byte binary key file, or a text file holding a passphrase (its SHA-256 is the key, as
+    MAVProxy's ``signing setup PASSPHRASE`` derives it)."""
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(path, "--signing-key", "no such file")
+    raw = p.read_bytes()
+    if len(raw) == 32:
+        return raw
+    text = raw.decode("utf-8", errors="strict").strip() if raw else ""
+    if not text:
+        raise InputError(path, "--signing-key", "expected a 32-byte key or a passphrase, the file is empty")
+    return hashlib.sha256(text.encode()).digest()
+
+
+def cmd_autopilot(args: argparse.Namespace) -> int:
+    from sitl.runner import LiveOptions, prepare
+
+    prep = prepare(args.scenario, _parse_set(args.set))
+    key = read_signing_key(args.signing_key) if args.signing_key else None
+    live = LiveOptions(host=args.host, port=args.port, signing_key=key, speedup=args.speedup)
+    if not args.quiet:
+        print(f"autopilot: MAVLink on udp {args.host}:{args.port} (connect with udpout:{args.host}:{args.port})"
+              + (", signing on" if key else ""), flush=True)
+    scratch = Path(tempfile.mkdtemp(prefix="runway-sitl-"))
+    try:
+        return _run_and_write(args, prep, scratch, live)
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+
+
+def _run_and_write(args: argparse.Namespace, prep, scratch: Path, live=None) -> int:
     from autopilot_stub.mission import save_mission
     from sitl.results import table_from_columns, write_csv, write_parquet, write_run_folder
     from sitl.runner import execute
 
     tlog = scratch / "telemetry.tlog"
-    out = execute(prep, tlog_path=tlog)
+    out = execute(prep, tlog_path=tlog, live=live)
     table = table_from_columns(out.trajectory)
     writers = {
         "trajectory.parquet": lambda p: write_parquet(table, p),
@@ -56,10 +88,11 @@ def _run_and_write(args: argparse.Namespace, prep, scratch: Path) -> int:
             yaml.safe_dump(prep.scenario.model_dump(mode="json"), sort_keys=False), encoding="utf-8"
         ),
     }
-    if args.csv:
+    if getattr(args, "csv", False):
         writers["trajectory.csv"] = lambda p: write_csv(table, p)
     writers["telemetry.tlog"] = lambda p: shutil.copyfile(tlog, p)
-    out_dir = Path(args.out) if args.out else Path("runs") / prep.scenario.name
+    default_name = prep.scenario.name + ("-live" if live is not None else "")
+    out_dir = Path(args.out) if args.out else Path("runs") / default_name
     write_run_folder(out_dir, writers, out.result)
     if not args.quiet:
         print(summary(out.result, out.stats.real_time_factor, out_dir))
@@ -123,6 +156,22 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--csv", action="store_true", help="also write trajectory.csv")
     run.add_argument("--quiet", action="store_true", help="print nothing on success")
     run.set_defaults(func=cmd_run)
+    ap = sub.add_parser(
+        "autopilot", help="fly a scenario in real time with MAVLink on UDP (for a ground station or onboard module)",
+        description="The autopilot stub as its own process: JSBSim paced to the wall clock, MAVLink 2 on a UDP "
+        "port (it answers every peer that sends to it: connect with udpout:HOST:PORT). Writes the run folder "
+        "at the end, as 'run' does.",
+    )
+    ap.add_argument("scenario", help="scenario YAML file or shipped scenario name")
+    ap.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1)")
+    ap.add_argument("--port", type=int, default=14550, help="UDP port (default 14550)")
+    ap.add_argument("--signing-key", metavar="FILE", help="accept only commands signed with this key "
+                    "(32-byte file, or a passphrase file)")
+    ap.add_argument("--speedup", type=float, default=1.0, help="simulated seconds per wall second (default 1)")
+    ap.add_argument("--out", metavar="DIR", help="output folder (default runs/<scenario name>-live)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a scenario field")
+    ap.add_argument("--quiet", action="store_true")
+    ap.set_defaults(func=cmd_autopilot)
     sc = sub.add_parser("scenarios", help="list the shipped scenarios")
     sc.set_defaults(func=cmd_scenarios)
     return parser

@@ -5,6 +5,7 @@ world, the mission, JSBSim and the autopilot, fly in lockstep, and judge the rec
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -12,9 +13,9 @@ import numpy as np
 
 from autopilot_stub import mission as ms
 from autopilot_stub.autopilot import Autopilot, AutopilotParams
-from autopilot_stub.endpoint import Endpoint, MemoryPipe
+from autopilot_stub.endpoint import Endpoint, MemoryPipe, UdpServer
 from autopilot_stub.guidance import Phase
-from autopilot_stub.mavlink_link import AutopilotLink
+from autopilot_stub.mavlink_link import AutopilotLink, allow_unsigned
 from autopilot_stub.state import AircraftState, Controls
 from sitl import world as wd
 from sitl.companion import ScriptedCompanion
@@ -153,6 +154,18 @@ def gust_schedule(sc: Scenario, world: wd.World, rng: np.random.Generator) -> li
                         float(rng.uniform(0.8, 2.0)), float(rng.uniform(0.5, 2.0)), float(rng.uniform(0.8, 2.0))))
 
 
+@dataclass(frozen=True)
+class LiveOptions:
+    """Live mode: MAVLink on a UDP port for outside peers (a ground station, the onboard module),
+    the loop paced to the wall clock."""
+
+    host: str = "127.0.0.1"
+    port: int = 14550
+    signing_key: bytes | None = None
+    speedup: float = 1.0
+    video_stream: dict | None = None
+
+
 @dataclass
 class RunOutput:
     result: dict
@@ -169,8 +182,11 @@ TRAJECTORY_COLUMNS = (
 )
 
 
-def execute(prep: Prepared, frame_hooks: list | None = None, tlog_path: Path | None = None) -> RunOutput:
-    """Fly a prepared scenario in lockstep and judge it. The vehicle's MAVLink traffic is logged to
+def execute(
+    prep: Prepared, frame_hooks: list | None = None, tlog_path: Path | None = None, live: LiveOptions | None = None
+) -> RunOutput:
+    """Fly a prepared scenario and judge it: in lockstep by default, or paced to the wall clock
+    with MAVLink on UDP when ``live`` is given. The vehicle's MAVLink traffic is logged to
     ``tlog_path`` when given (the CLI puts it in the run folder as telemetry.tlog)."""
     sc = prep.scenario
     world = prep.world
@@ -215,16 +231,28 @@ def execute(prep: Prepared, frame_hooks: list | None = None, tlog_path: Path | N
     else:
         ap.engage(state0, prep.start_index, controls)
 
-    # MAVLink between the vehicle and the companion's seat, as encoded bytes in memory.
-    vehicle_pipe, companion_pipe = MemoryPipe.pair()
-    vehicle = Endpoint(vehicle_pipe, 1, 1, tlog_path=tlog_path, clock=lambda: fm.time_s)
-    link = AutopilotLink(vehicle, ap)
-    companion = ScriptedCompanion(Endpoint(companion_pipe, 1, 191, clock=lambda: fm.time_s),
-                                  go_around_at_height_m=sc.approach.go_around_at_height_m)
+    companion: ScriptedCompanion | None = None
+    if live is None:
+        # MAVLink between the vehicle and the companion's seat, as encoded bytes in memory.
+        vehicle_pipe, companion_pipe = MemoryPipe.pair()
+        vehicle = Endpoint(vehicle_pipe, 1, 1, tlog_path=tlog_path, clock=lambda: fm.time_s)
+        companion = ScriptedCompanion(Endpoint(companion_pipe, 1, 191, clock=lambda: fm.time_s),
+                                      go_around_at_height_m=sc.approach.go_around_at_height_m)
+    else:
+        vehicle = Endpoint(UdpServer(live.host, live.port), 1, 1, tlog_path=tlog_path, clock=lambda: fm.time_s)
+        if live.signing_key is not None:
+            vehicle.setup_signing(live.signing_key, allow_unsigned)
+    link = AutopilotLink(vehicle, ap, video_stream=live.video_stream if live else None)
+    wall0 = time.monotonic()
 
     def mavlink_hook(s: AircraftState, c: Controls) -> None:
         link.update(s, c)
-        companion.update(s.time_s)
+        if companion is not None:
+            companion.update(s.time_s)
+        if live is not None:  # pace to the wall clock
+            ahead = s.time_s / live.speedup - (time.monotonic() - wall0)
+            if ahead > 0:
+                time.sleep(ahead)
 
     monitor = Monitor(world, ap)
     traj: dict[str, list] = {c: [] for c in TRAJECTORY_COLUMNS}
@@ -301,7 +329,8 @@ def execute(prep: Prepared, frame_hooks: list | None = None, tlog_path: Path | N
         "mavlink": {
             "commands": [c.__dict__ | {"source": list(c.source)} for c in link.commands],
             "vehicle": vehicle.counters.__dict__,
-            "companion_go_around_sent_at_s": companion.sent_at_s,
+            "companion_go_around_sent_at_s": companion.sent_at_s if companion else [],
+            "rejected": [list(r) for r in vehicle.rejections[:100]],
         },
         "criteria": criteria,
         "passed": all(c["passed"] for c in criteria),
