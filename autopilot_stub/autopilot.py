@@ -37,8 +37,9 @@ class AutopilotParams:
     sink_rate_max_m_s: float = 6.0
     bank_limit_deg: float = 30.0
     final_bank_limit_deg: float = 15.0
-    flare_bank_limit_deg: float = 5.0
-    decrab_height_m: float = 3.0
+    flare_bank_limit_deg: float = 8.0
+    decrab_height_m: float = 6.0
+    final_l1_period_s: float = 14.0
     waypoint_radius_m: float = 40.0
     loiter_radius_m: float = 80.0
     brake: float = 0.6
@@ -392,7 +393,7 @@ class Autopilot:
             self.landing_sequence = True
         glide = self.glide
         far = (land.e + 5000 * math.sin(course), land.n + 5000 * math.cos(course))
-        accel, _ = gd.l1_line((self.e, self.n), self._vel(s), (a.e, a.n), far, L1Params(period_s=14.0))
+        accel, _ = gd.l1_line((self.e, self.n), self._vel(s), (a.e, a.n), far, L1Params(period_s=self.params.final_l1_period_s))
         vg_along = s.vel_east_m_s * math.sin(course) + s.vel_north_m_s * math.cos(course)
         glide_alt = glide.target_alt_msl_m(self.e, self.n)
         tan_gs = math.tan(glide.glideslope_rad)
@@ -439,7 +440,7 @@ class Autopilot:
             cross = (self.e - a.aim_e_m) * math.cos(course) - (self.n - a.aim_n_m) * math.sin(course)
         heading_err = wrap_pi(course - s.yaw_rad)
         on_ground_for = s.time_s - (self.ground_time_s if self.ground_time_s is not None else s.time_s)
-        if self.phase is Phase.ROLLOUT and s.groundspeed_m_s < 0.5:
+        if self.phase is Phase.ROLLOUT and s.groundspeed_m_s < 1.0:
             self._set_phase(Phase.LANDED, s.time_s)
         elevator = self.loops.elevator_for_pitch(s, math.radians(-1.0), self.dt)
         return Controls(
@@ -449,7 +450,9 @@ class Autopilot:
             throttle=0.0,
             flap=p.land_flap,
             speedbrake=1.0,
-            brake=(p.brake if on_ground_for > 1.0 else 0.0) if self.phase is Phase.ROLLOUT else 1.0,
+            # Full brakes once slow: a light aircraft rolling slowly in a crosswind weathervanes.
+            brake=(0.0 if on_ground_for <= 1.0 else p.brake if s.groundspeed_m_s > 6.0 else 1.0)
+            if self.phase is Phase.ROLLOUT else 1.0,
             steering=self.loops.steering(cross, heading_err),
         )
 

@@ -57,8 +57,8 @@ class Gains:
     roll_ki: float = 0.3
     roll_rate_kd: float = 0.15
     # yaw: sideslip (norm per rad) and yaw-rate damping around the coordinated rate
-    yaw_beta_k: float = 1.5
-    yaw_rate_kd: float = 0.6
+    yaw_beta_k: float = 3.0
+    yaw_rate_kd: float = 1.2
     # heading hold with the rudder (decrab, ground), norm per rad
     heading_k: float = 1.8
     # nosewheel steering on the ground: cross-track (per m) and heading (per rad)

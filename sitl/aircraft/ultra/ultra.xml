@@ -349,11 +349,20 @@
 
     <axis name="SIDE">
       <function name="aero/force/Side_beta">
+        <description>Linear for small sideslip, bounded beyond 20 deg (tables hold the end values)</description>
         <product>
           <property>aero/qbar-psf</property>
           <property>metrics/Sw-sqft</property>
-          <property>aero/beta-rad</property>
-          <value> -0.40 </value>
+          <table>
+            <independentVar>aero/beta-rad</independentVar>
+            <tableData>
+              -1.57   0.20
+              -0.35   0.14
+               0.00   0.00
+               0.35  -0.14
+               1.57  -0.20
+            </tableData>
+          </table>
         </product>
       </function>
       <function name="aero/force/Side_rudder">
@@ -361,19 +370,28 @@
           <property>aero/qbar-psf</property>
           <property>metrics/Sw-sqft</property>
           <property>fcs/rudder-pos-rad</property>
-          <value> -0.15 </value>
+          <value> -0.20 </value>
         </product>
       </function>
     </axis>
 
     <axis name="ROLL">
       <function name="aero/moment/Roll_beta">
+        <description>Dihedral effect, Cl_beta -0.08/rad for small sideslip, fading at large sideslip</description>
         <product>
           <property>aero/qbar-psf</property>
           <property>metrics/Sw-sqft</property>
           <property>metrics/bw-ft</property>
-          <property>aero/beta-rad</property>
-          <value> -0.08 </value>
+          <table>
+            <independentVar>aero/beta-rad</independentVar>
+            <tableData>
+              -1.57   0.008
+              -0.35   0.028
+               0.00   0.000
+               0.35  -0.028
+               1.57  -0.008
+            </tableData>
+          </table>
         </product>
       </function>
       <function name="aero/moment/Roll_damp">
@@ -474,12 +492,21 @@
 
     <axis name="YAW">
       <function name="aero/moment/Yaw_beta">
+        <description>Weathercock stability, Cn_beta 0.07/rad for small sideslip, bounded beyond</description>
         <product>
           <property>aero/qbar-psf</property>
           <property>metrics/Sw-sqft</property>
           <property>metrics/bw-ft</property>
-          <property>aero/beta-rad</property>
-          <value> 0.07 </value>
+          <table>
+            <independentVar>aero/beta-rad</independentVar>
+            <tableData>
+              -1.57  -0.030
+              -0.35  -0.0245
+               0.00   0.000
+               0.35   0.0245
+               1.57   0.030
+            </tableData>
+          </table>
         </product>
       </function>
       <function name="aero/moment/Yaw_damp">
@@ -508,7 +535,7 @@
           <property>metrics/Sw-sqft</property>
           <property>metrics/bw-ft</property>
           <property>fcs/rudder-pos-rad</property>
-          <value> 0.06 </value>
+          <value> 0.09 </value>
         </product>
       </function>
       <function name="aero/moment/Yaw_aileron">
