@@ -15,6 +15,8 @@ $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e '.[dev]'
+	$(PY) -m pip install -q --no-deps MAVProxy==1.8.75  # see pyproject.toml: its deps break cv2
+	$(PY) -c "import cv2; cv2.ximgproc" || { echo "cv2 lacks ximgproc: opencv-python displaced opencv-contrib-python-headless" >&2; exit 1; }
 	@touch $(STAMP)
 
 setup: $(STAMP)

@@ -126,6 +126,35 @@ def summary(r: dict, rtf: float, out_dir: Path) -> str:
     return "\n".join(lines)
 
 
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+    from sitl.sweep import load_sweep, run_sweep
+
+    sweep = load_sweep(args.sweep)  # every run validated before the first starts
+    if args.executor == "dask" and not args.scheduler:
+        raise InputError("--scheduler", "", "the dask executor needs --scheduler ADDRESS (e.g. tcp://host:8786)")
+    out_dir = Path(args.out) if args.out else Path("runs") / "sweeps" / sweep.name
+    columns = [TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
+               TextColumn("failed {task.fields[failed]} running {task.fields[running]}"),
+               TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn()]
+    with Progress(*columns, disable=args.quiet, transient=False) as bar:
+        task = bar.add_task(sweep.name, total=len(sweep.runs), failed=0, running=0)
+
+        def on_progress(p) -> None:
+            bar.update(task, completed=p.done + p.skipped, failed=p.failed, running=p.running)
+
+        summary = run_sweep(sweep, out_dir, workers=args.workers, executor=args.executor,
+                            scheduler=args.scheduler, on_progress=on_progress)
+        bar.update(task, completed=len(sweep.runs))
+    if not args.quiet:
+        print(f"{sweep.name}: {summary['runs']} runs ({summary['ran']} run now, {summary['skipped']} already done), "
+              f"{summary['passed']} passed, {summary['failed_criteria']} failed criteria, {summary['errors']} errors; "
+              f"{summary['wall_s']:.1f} s; results in {out_dir}/ (results.parquet, results.csv, summary.json, "
+              f"junit.xml)")
+    return EXIT_OK if summary["errors"] == 0 and summary["failed_criteria"] == 0 else EXIT_CRITERIA_FAILED
+
+
 def cmd_scenarios(args: argparse.Namespace) -> int:
     from sitl.scenario import shipped_scenarios
 
@@ -172,6 +201,17 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a scenario field")
     ap.add_argument("--quiet", action="store_true")
     ap.set_defaults(func=cmd_autopilot)
+    sw = sub.add_parser("sweep", help="run a batch: a base scenario over axes (grid or random)",
+                        description="Run every combination of a sweep file's axes; results are written as "
+                        "each run finishes, finished runs are skipped on a rerun, failed runs are recorded. "
+                        "Exit 0 when every run passed its criteria.")
+    sw.add_argument("sweep", help="sweep YAML file, or the name of one in scenarios/sweeps/")
+    sw.add_argument("--workers", type=int, default=1, help="local worker processes (default 1)")
+    sw.add_argument("--executor", choices=["local", "dask"], default="local")
+    sw.add_argument("--scheduler", metavar="ADDRESS", help="dask scheduler address, with --executor dask")
+    sw.add_argument("--out", metavar="DIR", help="output folder (default runs/sweeps/<name>)")
+    sw.add_argument("--quiet", action="store_true")
+    sw.set_defaults(func=cmd_sweep)
     sc = sub.add_parser("scenarios", help="list the shipped scenarios")
     sc.set_defaults(func=cmd_scenarios)
     return parser
