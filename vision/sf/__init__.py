@@ -1,0 +1,1 @@
+"""Structured Forests edge detection: features, model files, inference, training, evaluation."""
