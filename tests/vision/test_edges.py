@@ -1,0 +1,99 @@
+"""Edge maps inside the RoI: Canny baseline and Structured Forests (random model until ours ships)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from vision_synth import Approach, render
+
+from vision.edges import EdgeConfig, EdgeDetector, crop_roi
+from vision.geometry import polygon_bbox
+from vision.sf.model import ModelError, random_model, save_model
+from vision.types import Roi
+
+
+@pytest.fixture(scope="module")
+def frame():
+    return render(Approach(distance_m=500, lateral_m=8, yaw_deg=1.0), 640, 360)
+
+
+def _roi(f) -> Roi:
+    return Roi(f.polygon, polygon_bbox(f.polygon, 640, 360))
+
+
+def test_crop_maps_frame_pixels_exactly(frame) -> None:
+    cfg = EdgeConfig(work_size_px=256)
+    crop = crop_roi(frame.image, _roi(frame), cfg)
+    assert max(crop.image.shape[:2]) <= 256 and crop.scale > 1  # a small RoI is enlarged
+    # the polygon in crop pixels maps back onto the frame polygon
+    back = crop.polygon / crop.scale + np.array(crop.origin)
+    np.testing.assert_allclose(back, frame.polygon, atol=1e-9)
+
+
+def test_canny_edges_lie_on_the_runway_outline_and_only_near_it(frame) -> None:
+    cfg = EdgeConfig()
+    crop = crop_roi(frame.image, _roi(frame), cfg)
+    det = EdgeDetector(cfg)
+    edges = det.detect(crop.image, crop.polygon)
+    assert edges.dtype == np.uint8 and set(np.unique(edges)) <= {0, 255}
+    vs, us = np.nonzero(edges)
+    pts = np.stack([us, vs], 1) / crop.scale + np.array(crop.origin)  # frame px
+    d_left = np.abs(frame.left.distance(pts))
+    d_right = np.abs(frame.right.distance(pts))
+    # both sidelines are traced: many edge pixels within 1.5 px of each
+    expected = np.linalg.norm(frame.polygon[0] - frame.polygon[3]) * crop.scale
+    assert (d_left < 1.5).sum() > 0.6 * expected and (d_right < 1.5).sum() > 0.6 * expected
+    # nothing far outside the polygon survives the mask (grass texture, field boundaries)
+    from cv2 import pointPolygonTest
+    poly = frame.polygon.astype(np.float32)
+    dist = np.array([pointPolygonTest(poly, (float(u), float(v)), True) for u, v in pts])
+    assert dist.min() > -(cfg.mask_margin_px + 2) / crop.scale
+    unmasked = det.detect(crop.image, None)
+    assert (unmasked > 0).sum() >= (edges > 0).sum()
+
+
+def test_auto_canny_thresholds_follow_contrast(frame) -> None:
+    det = EdgeDetector(EdgeConfig())
+    crop = crop_roi(frame.image, _roi(frame), EdgeConfig()).image
+    lo1, hi1 = det.canny_thresholds(crop[:, :, 1])
+    low_contrast = (crop[:, :, 1] // 3 + 80).astype(np.uint8)
+    lo2, hi2 = det.canny_thresholds(low_contrast)
+    assert hi2 < hi1 and lo1 == pytest.approx(0.4 * hi1)
+    flat = np.full((100, 100, 3), 90, np.uint8)
+    assert det.detect(flat).sum() == 0  # the floor keeps noise-free flat crops edge-free
+    fixed = EdgeDetector(EdgeConfig(canny_low=10, canny_high=30))
+    assert fixed.canny_thresholds(crop[:, :, 1]) == (10.0, 30.0)
+
+
+def test_structured_forests_with_a_random_model(frame, tmp_path) -> None:
+    path = save_model(random_model(np.random.default_rng(0), n_trees=4, depth=5), tmp_path / "m.yml")
+    cfg = EdgeConfig(method="sf", model_path=str(path), sf_threshold=0.05)
+    det = EdgeDetector(cfg)
+    crop = crop_roi(frame.image, _roi(frame), cfg)
+    strength = det.strength(crop.image)
+    assert strength.shape == crop.image.shape[:2] and strength.dtype == np.float32
+    assert np.isfinite(strength).all() and strength.max() > 0
+    edges = det.detect(crop.image, crop.polygon)
+    assert edges.shape == crop.image.shape[:2] and set(np.unique(edges)) <= {0, 255}
+    assert ((strength > 0.05) * 255 >= edges).all()  # the mask only removes
+
+
+def test_invalid_model_is_refused_before_opencv_sees_it(tmp_path) -> None:
+    path = save_model(random_model(np.random.default_rng(1), n_trees=2, depth=3), tmp_path / "bad.yml")
+    text = path.read_text().replace("numberOfTreesToEvaluate: 2", "numberOfTreesToEvaluate: 0")
+    path.write_text(text)  # 0 would crash OpenCV with SIGFPE
+    with pytest.raises(ModelError, match="numberOfTreesToEvaluate"):
+        EdgeDetector(EdgeConfig(method="sf", model_path=str(path)))
+    with pytest.raises(ModelError, match="does not exist"):
+        EdgeDetector(EdgeConfig(method="sf", model_path=str(tmp_path / "missing.yml")))
+
+
+def test_config_errors() -> None:
+    with pytest.raises(ValueError, match="needs model_path"):
+        EdgeConfig(method="sf")
+    with pytest.raises(ValueError, match="both canny_low and canny_high"):
+        EdgeConfig(canny_low=10)
+    with pytest.raises(ValueError, match="method"):
+        EdgeConfig(method="sobel")
+    with pytest.raises(ValueError, match="uint8 BGR crop"):
+        EdgeDetector().detect(np.zeros((10, 10), np.uint8))

@@ -1,0 +1,99 @@
+"""Hough sidelines on synthetic approach frames with exact truth; line geometry helpers."""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+import pytest
+from vision_synth import Approach, render
+
+from vision.edges import EdgeConfig, EdgeDetector, crop_roi
+from vision.geometry import clip_line_to_box, intersect, line_from_points, line_to_frame, polygon_bbox
+from vision.lines import LinesConfig, find_sidelines, merge_lines, side_of
+from vision.types import Line, Roi
+
+POSES = [
+    (Approach(distance_m=600, lateral_m=10, yaw_deg=2.0), 640, 360),
+    (Approach(distance_m=400, lateral_m=-12, yaw_deg=-1.0, roll_deg=4.0), 1280, 720),
+    (Approach(distance_m=1000, glide_deg=4.0), 1280, 720),
+]
+
+
+def _measure(f, w: int, h: int, cfg: LinesConfig | None = None):
+    roi = Roi(f.polygon, polygon_bbox(f.polygon, w, h))
+    ecfg = EdgeConfig()
+    crop = crop_roi(f.image, roi, ecfg)
+    edges = EdgeDetector(ecfg).detect(crop.image, crop.polygon)
+    return find_sidelines(edges, crop, roi, cfg or LinesConfig()), roi
+
+
+@pytest.mark.parametrize("pose", POSES, ids=["600m-640", "400m-roll-1280", "1000m-1280"])
+def test_sidelines_within_three_px_and_one_degree_of_truth(pose) -> None:
+    # The truth is the pavement edge; its 0.9 m white side stripe is up to 2.5 px wide at the
+    # threshold at 400 m (1280x720), and the edge found lies within it.
+    a, w, h = pose
+    f = render(a, w, h)
+    m, roi = _measure(f, w, h)
+    assert m.left is not None and m.right is not None
+    for meas, truth in ((m.left, f.left), (m.right, f.right)):
+        # distance between the lines along the runway's extent in the image (near and far rows)
+        for v in (f.polygon[0, 1], f.polygon[3, 1], m.v_ref):
+            assert abs(meas.u_at(v) - truth.u_at(v)) < 3.0, (v, meas, truth)
+        assert abs(math.degrees(meas.theta - truth.theta)) < 1.0
+    # association: every line given a side lies on that side of the centre line
+    near, far = roi.centre_line
+    for hl in m.lines:
+        assert abs(hl.line.theta) <= math.radians(45)  # the near-vertical rule
+        if hl.side:
+            assert side_of(hl.line, near, far, m.v_ref) == hl.side
+    assert sum(hl.side == -1 for hl in m.lines) >= 1 and sum(hl.side == 1 for hl in m.lines) >= 1
+
+
+def test_left_and_right_not_swapped_under_roll_and_yaw() -> None:
+    f = render(Approach(distance_m=500, lateral_m=-20, yaw_deg=-3.0, roll_deg=-5.0), 640, 360)
+    m, _ = _measure(f, 640, 360)
+    v = m.v_ref
+    assert m.left.u_at(v) < m.right.u_at(v)
+    assert abs(m.left.u_at(v) - f.left.u_at(v)) < 2.5 and abs(m.right.u_at(v) - f.right.u_at(v)) < 2.5
+
+
+def test_horizontal_lines_are_dropped() -> None:
+    img = np.zeros((200, 200), np.uint8)
+    cv2.line(img, (10, 100), (190, 104), 255, 1)  # near-horizontal: the threshold bar, a field edge
+    cv2.line(img, (45, 190), (82, 10), 255, 1)  # near-vertical, near the polygon's left side
+    crop_poly = np.array([[40, 190], [160, 190], [120, 10], [80, 10]], float)
+    from vision.edges import Crop
+    crop = Crop(np.zeros((200, 200, 3), np.uint8), (0.0, 0.0), 1.0, crop_poly)
+    roi = Roi(crop_poly, (0, 0, 200, 200))
+    m = find_sidelines(img, crop, roi, LinesConfig(min_votes=40, votes_frac=0.2))
+    assert m.lines and all(abs(hl.line.theta) <= math.radians(45) for hl in m.lines)
+    assert m.left is not None and m.right is None
+    assert abs(m.left.u_at(100) - 63.5) < 1.5
+
+
+def test_merge_is_vote_weighted() -> None:
+    a = line_from_points(np.array([100.0, 300]), np.array([120.0, 100]))
+    b = line_from_points(np.array([110.0, 300]), np.array([130.0, 100]))
+    m = merge_lines([(a, 3.0), (b, 1.0)], v_ref=200)
+    assert m.u_at(200) == pytest.approx(0.75 * a.u_at(200) + 0.25 * b.u_at(200))
+    assert merge_lines([], 0) is None
+
+
+def test_line_geometry_round_trips() -> None:
+    ln = line_from_points(np.array([10.0, 200.0]), np.array([40.0, 20.0]))
+    assert abs(ln.theta) < math.pi / 2 and ln.distance(np.array([25.0, 110.0])) == pytest.approx(0, abs=1e-9)
+    same = Line.canonical(-ln.r, ln.theta + math.pi)  # the same line, other representation
+    assert same.r == pytest.approx(ln.r) and same.theta == pytest.approx(ln.theta)
+    # crop -> frame: a crop at origin (50, 30) scaled 2x
+    crop_line = line_from_points(np.array([0.0, 0.0]), np.array([10.0, 100.0]))
+    fr = line_to_frame(crop_line, (50.0, 30.0), 2.0)
+    for p in ((0.0, 0.0), (10.0, 100.0)):
+        assert fr.distance(np.array(p) / 2 + [50, 30]) == pytest.approx(0, abs=1e-9)
+    seg = clip_line_to_box(ln, (0, 0, 100, 100))
+    assert seg is not None and seg[0, 1] >= seg[1, 1]  # lower end first
+    assert np.all(seg >= -1e-9) and np.all(seg <= 100 + 1e-9)
+    assert clip_line_to_box(Line(500.0, 0.0), (0, 0, 100, 100)) is None
+    assert intersect(Line(0.0, 0.0), Line(5.0, 0.0)) is None
+    np.testing.assert_allclose(intersect(Line(3.0, 0.0), Line(4.0, math.pi / 2 - 1e-12 - math.pi)), [3, -4], atol=1e-6)

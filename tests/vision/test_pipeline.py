@@ -1,0 +1,133 @@
+"""The whole pipeline on a synthetic approach: statuses, lines, offset and heading, bad frames."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from vision_synth import Approach, reference_bank, render, up_vector
+
+from vision.geometry import body_forward_in_camera, estimate_runway
+from vision.pipeline import PipelineConfig, VisionPipeline, validate_frame
+from vision.tracker import TrackerConfig
+from vision.types import FrameError, Intrinsics, Status, Telemetry
+
+INTR = Intrinsics.from_fov(640, 360, 60.0)
+
+
+def approach(k: int) -> Approach:
+    return Approach(distance_m=1000 - 25 * k, lateral_m=12 - 0.2 * k, yaw_deg=1.5, glide_deg=5.5)
+
+
+@pytest.fixture(scope="module")
+def frames():
+    return [render(approach(k)) for k in range(14)]
+
+
+def test_offset_and_heading_from_exact_sidelines() -> None:
+    """Geometry alone: exact lines -> offset within 1% and heading within 0.05 deg."""
+    for a in (Approach(distance_m=800, lateral_m=12, yaw_deg=2), Approach(distance_m=400, lateral_m=-8,
+              yaw_deg=-3, roll_deg=5, mount_pitch_deg=3, pitch_deg=-1)):
+        f = render(a)
+        est = estimate_runway(f.left, f.right, f.intrinsics, up_vector(a), height_m=a.height_m,
+                              forward_cam=body_forward_in_camera(a.mount_pitch_deg))
+        assert est.lateral_offset_m == pytest.approx(a.lateral_m, rel=0.01)
+        assert est.heading_error_deg == pytest.approx(a.yaw_deg, abs=0.05)
+        assert est.runway_width_m == pytest.approx(a.width_m, rel=0.01)
+        by_width = estimate_runway(f.left, f.right, f.intrinsics, up_vector(a), runway_width_m=a.width_m)
+        assert by_width.height_m == pytest.approx(a.height_m, rel=0.01)
+        assert estimate_runway(f.right, f.left, f.intrinsics, up_vector(a), height_m=a.height_m) is None  # swapped
+
+
+def test_approach_sequence(frames) -> None:
+    pipe = VisionPipeline(PipelineConfig(tracker=TrackerConfig(redetect_every=5)), reference_bank(), INTR)
+    dets = [pipe.process(f.image, f.telemetry) for f in frames]
+    statuses = [d.status for d in dets]
+    assert statuses[0] is Status.DETECTING and statuses[1] is Status.TRACKING
+    assert [i for i, s in enumerate(statuses) if s is Status.DETECTING] == [0, 6, 12]  # every 5 tracked frames
+    for d, f in zip(dets, frames, strict=True):
+        assert d.left is not None and d.right is not None and d.confidence > 0.5
+        v = d.roi.polygon[:, 1].mean()
+        assert abs(d.left.line.u_at(v) - f.left.u_at(v)) < 3 and abs(d.right.line.u_at(v) - f.right.u_at(v)) < 3
+        a = f.approach
+        assert d.lateral_offset_m == pytest.approx(a.lateral_m, rel=0.10)  # within 10%
+        assert d.heading_error_deg == pytest.approx(a.yaw_deg, abs=0.5)
+        assert d.centreline is not None and d.centreline.segment is not None
+        assert {"edges", "lines", "kalman", "geometry", "total"} <= set(d.timings_ms)
+        assert ("detect" in d.timings_ms) == (d.status is Status.DETECTING)
+    rec = dets[3].as_record()
+    assert rec["status"] == "tracking" and rec["left_r_px"] == dets[3].left.line.r
+
+
+def test_offset_scaled_by_runway_width_without_height(frames) -> None:
+    # Scaling by the width needs the width in pixels: at 800 m the runway is ~30 px wide at
+    # 640x360 and each detected edge sits ~0.5-1 px inside its painted side stripe, so 10% holds
+    # from here on in (further out it is ~15%).
+    cfg = PipelineConfig(runway_width_m=45.0)
+    pipe = VisionPipeline(cfg, reference_bank(), INTR)
+    for f in frames[8:12]:
+        t = f.telemetry
+        d = pipe.process(f.image, Telemetry(t.roll_deg, t.pitch_deg, None))
+    assert d.lateral_offset_m == pytest.approx(f.approach.lateral_m, rel=0.10)
+    # neither height nor width: no metric offset, but lines still reported
+    pipe2 = VisionPipeline(PipelineConfig(), reference_bank(), INTR)
+    d2 = pipe2.process(frames[0].image, Telemetry(0.0, -5.5, None))
+    assert d2.lateral_offset_m is None and d2.left is not None
+
+
+def test_bad_frames_counted_then_coast_then_lost(frames) -> None:
+    pipe = VisionPipeline(PipelineConfig(coast_frames=4), reference_bank(), INTR)
+    for f in frames[:3]:
+        good = pipe.process(f.image, f.telemetry)
+    assert good.found
+    bad_inputs = [None, np.zeros((360, 640, 3), np.float32), np.zeros((720, 1280, 3), np.uint8)]
+    outs = [pipe.process(b) for b in bad_inputs]
+    assert [o.status for o in outs] == [Status.COASTING] * 3
+    assert [o.bad_frames for o in outs] == [1, 2, 3] and pipe.bad_frames == 3
+    assert "None" in outs[0].note and "float32" in outs[1].note and "1280x720" in outs[2].note
+    assert outs[0].left is not None and outs[0].confidence < good.confidence  # the prediction, less sure
+    assert outs[2].confidence < outs[0].confidence
+    lost = pipe.process(None)
+    assert lost.status is Status.LOST and lost.confidence == 0 and lost.left is None and lost.bad_frames == 4
+    again = pipe.process(frames[3].image, frames[3].telemetry)  # recovers by re-detection
+    assert again.status is Status.DETECTING and again.bad_frames == 4
+
+
+def test_no_runway_is_lost_not_an_error() -> None:
+    pipe = VisionPipeline(PipelineConfig(), reference_bank(), INTR)
+    d = pipe.process(np.full((360, 640, 3), 180, np.uint8))
+    assert d.status is Status.LOST and "runway not found" in d.note
+
+
+def test_validate_frame_messages_and_strict_mode() -> None:
+    with pytest.raises(FrameError, match="None"):
+        validate_frame(None, INTR)
+    with pytest.raises(FrameError, match="uint8, got dtype float64"):
+        validate_frame(np.zeros((360, 640, 3)), INTR)
+    with pytest.raises(FrameError, match=r"shape \(360, 640, 4\)"):
+        validate_frame(np.zeros((360, 640, 4), np.uint8), INTR)
+    with pytest.raises(FrameError, match="numpy array, got list"):
+        validate_frame([[0]], INTR)
+    assert validate_frame(np.zeros((360, 640), np.uint8), INTR).shape == (360, 640, 3)
+    pipe = VisionPipeline(PipelineConfig(strict_frames=True), reference_bank(), INTR)
+    with pytest.raises(FrameError, match="intrinsics are for 640x360"):
+        pipe.process(np.zeros((10, 10, 3), np.uint8))
+
+
+def test_vision_imports_no_other_room() -> None:
+    code = ("import sys, vision.pipeline, vision.io, vision.overlay, vision.decision; "
+            "bad = [m for m in sys.modules if m.split('.')[0] in ('sitl', 'scenes', 'autopilot_stub')]; "
+            "print(bad); sys.exit(1 if bad else 0)")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_config_errors() -> None:
+    with pytest.raises(ValueError, match="scale_source"):
+        PipelineConfig(scale_source="gps")
+    with pytest.raises(ValueError, match="runway_width_m"):
+        PipelineConfig(runway_width_m=0.0)
+    assert math.isfinite(PipelineConfig().coast_decay)

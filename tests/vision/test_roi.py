@@ -1,0 +1,80 @@
+"""RoI by matching against the reference bank: polygon recovered, degenerate results rejected."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from vision_synth import Approach, reference_bank, render
+
+from vision.geometry import polygon_iou
+from vision.roi import RoiConfig, RoiDetector
+
+TARGETS = [
+    Approach(distance_m=1100, lateral_m=15, yaw_deg=1.5, glide_deg=5.0),
+    Approach(distance_m=700, lateral_m=-15, yaw_deg=-2.0, glide_deg=4.0, roll_deg=3.0),
+]
+
+
+@pytest.mark.parametrize("detector", ["surf", "sift", "orb"])
+def test_polygon_recovered_from_references_at_other_poses(detector: str) -> None:
+    bank = reference_bank(detector=detector)
+    det = RoiDetector(bank, RoiConfig())
+    for a in TARGETS:
+        f = render(a, seed=0)
+        res = det.detect(f.image)
+        assert res.roi is not None, res.reason
+        iou = polygon_iou(res.roi.polygon, f.polygon)
+        assert iou > 0.8, (detector, a, iou, res.inliers)
+        assert res.roi.inliers >= RoiConfig().min_inliers
+        x, y, w, h = res.roi.bbox
+        assert x <= f.polygon[:, 0].min() + 3 and x + w >= f.polygon[:, 0].max() - 3
+        # the winner is the reference with most inliers, among those fitted
+        assert res.roi.reference == int(np.argmax(res.inliers))
+
+
+def test_magsac_also_recovers_the_polygon() -> None:
+    f = render(TARGETS[0], seed=0)
+    res = RoiDetector(reference_bank(), RoiConfig(method="magsac")).detect(f.image)
+    assert res.roi is not None and polygon_iou(res.roi.polygon, f.polygon) > 0.8
+
+
+def test_no_runway_is_not_found_with_a_reason() -> None:
+    rng = np.random.default_rng(3)
+    noise = rng.integers(0, 255, (360, 640, 3), dtype=np.uint8)  # nothing of the airfield in it
+    res = RoiDetector(reference_bank()).detect(noise)
+    assert res.roi is None and res.reason and "ok" != res.reason
+    sky = np.full((360, 640, 3), 200, np.uint8)
+    res = RoiDetector(reference_bank()).detect(sky)
+    assert res.roi is None and "ratio-test matches" in res.reason
+
+
+def test_degenerate_homographies_are_rejected() -> None:
+    det = RoiDetector(reference_bank())
+    ref = det.bank.references[0]
+    ok, why = det.check_homography(np.eye(3), 0, 100, 120, 640, 360)
+    assert ok is not None and why == "ok"
+    np.testing.assert_allclose(ok.polygon, ref.polygon)
+    mirror = np.array([[-1.0, 0, 639], [0, 1, 0], [0, 0, 1]])
+    assert "mirrors" in det.check_homography(mirror, 0, 100, 120, 640, 360)[1]
+    cy = ref.polygon[:, 1].mean()  # a horizon through the runway: part of it goes behind the camera
+    through = np.array([[1.0, 0, 0], [0, 1, 0], [0, -1 / cy, 1]])
+    assert "infinity" in det.check_homography(through, 0, 100, 120, 640, 360)[1]
+    assert "inliers" in det.check_homography(np.eye(3), 0, 5, 120, 640, 360)[1]
+    assert "inlier ratio" in det.check_homography(np.eye(3), 0, 20, 200, 640, 360)[1]
+    far = np.array([[1.0, 0, 5000], [0, 1, 0], [0, 0, 1]])
+    assert "inside the frame" in det.check_homography(far, 0, 100, 120, 640, 360)[1]
+    tiny = np.diag([0.01, 0.01, 1.0])  # the runway shrunk to a few pixels
+    assert "covers" in det.check_homography(tiny, 0, 100, 120, 640, 360)[1]
+
+
+def test_implausible_area_rejected() -> None:
+    f = render(TARGETS[0], seed=0)
+    res = RoiDetector(reference_bank(), RoiConfig(min_area_frac=0.5)).detect(f.image)
+    assert res.roi is None and "covers" in res.reason
+
+
+def test_config_errors() -> None:
+    with pytest.raises(ValueError, match="method must be one of"):
+        RoiConfig(method="prosac")
+    with pytest.raises(ValueError, match="ratio"):
+        RoiConfig(ratio=1.5)

@@ -1,0 +1,61 @@
+"""CSRT tracking of the runway RoI between re-detections."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+from vision_synth import Approach, render
+
+from vision.geometry import polygon_bbox
+from vision.tracker import RoiTracker, TrackerConfig, csrt_params
+from vision.types import Roi
+
+
+def _shifted(img: np.ndarray, dx: float, dy: float) -> np.ndarray:
+    m = np.float32([[1, 0, dx], [0, 1, dy]])
+    return cv2.warpAffine(img, m, (img.shape[1], img.shape[0]), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
+
+
+def test_csrt_follows_a_moving_roi() -> None:
+    f = render(Approach(distance_m=500, lateral_m=5), 640, 360)
+    roi = Roi(f.polygon, polygon_bbox(f.polygon, 640, 360))
+    tr = RoiTracker(TrackerConfig(redetect_every=100))
+    tr.init(f.image, roi)
+    errors = []
+    for k in range(1, 16):  # the runway drifts 3 px right and 1.5 px down per frame
+        dx, dy = 3.0 * k, 1.5 * k
+        moved = tr.update(_shifted(f.image, dx, dy))
+        assert moved is not None, f"lost at frame {k}"
+        errors.append(np.abs(moved.polygon.mean(axis=0) - (f.polygon.mean(axis=0) + [dx, dy])).max())
+    assert max(errors) < 4.0, errors  # px, after 45 px of motion
+    assert tr.frames_since_detection == 15 and not tr.needs_redetection
+
+
+def test_redetection_due_every_k_frames_and_after_failure() -> None:
+    f = render(Approach(distance_m=500), 640, 360)
+    roi = Roi(f.polygon, polygon_bbox(f.polygon, 640, 360))
+    tr = RoiTracker(TrackerConfig(redetect_every=3))
+    assert tr.needs_redetection  # never initialised
+    tr.init(f.image, roi)
+    due = []
+    for _ in range(3):
+        tr.update(f.image)
+        due.append(tr.needs_redetection)
+    assert due == [False, False, True]
+    tr.init(f.image, roi)
+    assert not tr.needs_redetection
+    # a frame where the runway has vanished (uniform grey): CSRT reports failure or the box jumps
+    blank = np.full_like(f.image, 120)
+    results = [tr.update(blank) for _ in range(5)]
+    assert any(r is None for r in results) and tr.needs_redetection
+
+
+def test_update_before_init_and_bad_params() -> None:
+    with pytest.raises(RuntimeError, match="before init"):
+        RoiTracker().update(np.zeros((360, 640, 3), np.uint8))
+    with pytest.raises(ValueError, match="unknown CSRT parameter 'use_segmentaton'"):
+        TrackerConfig(csrt={"use_segmentaton": False})
+    with pytest.raises(ValueError, match="redetect_every"):
+        TrackerConfig(redetect_every=0)
+    assert csrt_params({"number_of_scales": 5}).number_of_scales == 5

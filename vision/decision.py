@@ -1,0 +1,119 @@
+"""Land or abort at the decision height, from the recent detections.
+
+At the decision height the aircraft LANDs only if, over the last ``window_frames`` frames, the
+runway was found often enough (detected or tracked, both sidelines measured or filtered) with
+enough confidence, and the estimated lateral offset and heading error (medians over the window,
+robust to a stray frame) are within limits; otherwise it ABORTs (goes around). Every failed
+condition is listed, so a go-around can be explained afterwards.
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+from collections import deque
+from collections.abc import Sequence
+from dataclasses import dataclass
+from enum import StrEnum
+
+from vision.types import Detection, Telemetry
+
+__all__ = ["Action", "Decision", "DecisionConfig", "DecisionMaker", "decide"]
+
+
+class Action(StrEnum):
+    LAND = "land"
+    ABORT = "abort"
+
+
+@dataclass(frozen=True)
+class DecisionConfig:
+    decision_height_m: float = 30.0
+    window_frames: int = 15
+    min_found_fraction: float = 0.8  # of the window's frames with the runway found
+    min_confidence: float = 0.6  # mean confidence over the window
+    max_lateral_offset_m: float = 5.0
+    max_heading_error_deg: float = 5.0
+    require_estimate: bool = True  # no offset/heading estimate in the window -> abort
+
+    def __post_init__(self) -> None:
+        if self.window_frames < 1:
+            raise ValueError(f"window_frames must be >= 1, got {self.window_frames}")
+        if not 0 <= self.min_found_fraction <= 1 or not 0 <= self.min_confidence <= 1:
+            raise ValueError("min_found_fraction and min_confidence must be in [0, 1]")
+        if self.decision_height_m < 0 or self.max_lateral_offset_m < 0 or self.max_heading_error_deg < 0:
+            raise ValueError("decision_height_m and the limits must be >= 0")
+
+
+@dataclass(frozen=True)
+class Decision:
+    """The decision and why. Statistics are over the window of detections used."""
+
+    action: Action
+    reasons: tuple[str, ...]
+    frame_index: int
+    height_m: float | None
+    found_fraction: float
+    mean_confidence: float
+    lateral_offset_m: float | None
+    heading_error_deg: float | None
+
+    @property
+    def land(self) -> bool:
+        return self.action is Action.LAND
+
+
+def _found(d: Detection) -> bool:
+    return d.found and d.left is not None and d.right is not None
+
+
+def decide(history: Sequence[Detection], config: DecisionConfig, height_m: float | None = None) -> Decision:
+    """Decide from the last ``config.window_frames`` detections of ``history`` (oldest first)."""
+    win = list(history)[-config.window_frames:]
+    if not win:
+        return Decision(Action.ABORT, ("no detections",), -1, height_m, 0.0, 0.0, None, None)
+    n = len(win)
+    found = sum(_found(d) for d in win) / config.window_frames  # missing frames count as not found
+    conf = sum(d.confidence for d in win) / config.window_frames
+    offs = [d.lateral_offset_m for d in win if _found(d) and d.lateral_offset_m is not None]
+    heads = [d.heading_error_deg for d in win if _found(d) and d.heading_error_deg is not None]
+    off = statistics.median(offs) if offs else None
+    head = statistics.median(heads) if heads else None
+    reasons = []
+    if n < config.window_frames:
+        reasons.append(f"only {n} of {config.window_frames} frames seen")
+    if found < config.min_found_fraction:
+        reasons.append(f"runway found in {found:.0%} of frames < {config.min_found_fraction:.0%}")
+    if conf < config.min_confidence:
+        reasons.append(f"mean confidence {conf:.2f} < {config.min_confidence:.2f}")
+    if off is None or head is None:
+        if config.require_estimate:
+            reasons.append("no lateral offset / heading estimate (telemetry or sidelines missing)")
+    else:
+        if abs(off) > config.max_lateral_offset_m:
+            reasons.append(f"lateral offset {off:+.1f} m beyond +-{config.max_lateral_offset_m:.1f} m")
+        if abs(head) > config.max_heading_error_deg:
+            reasons.append(f"heading error {head:+.1f} deg beyond +-{config.max_heading_error_deg:.1f} deg")
+    action = Action.ABORT if reasons else Action.LAND
+    return Decision(action, tuple(reasons) or ("all criteria met",), win[-1].frame_index, height_m, found, conf,
+                    off, head)
+
+
+class DecisionMaker:
+    """Keeps the recent detections and decides once, when the height first reaches the decision
+    height (returns None before, and None after the decision has been made)."""
+
+    def __init__(self, config: DecisionConfig | None = None) -> None:
+        self.config = config or DecisionConfig()
+        self.history: deque[Detection] = deque(maxlen=self.config.window_frames)
+        self.decision: Decision | None = None
+
+    def update(self, detection: Detection, telemetry: Telemetry | None) -> Decision | None:
+        self.history.append(detection)
+        if self.decision is not None or telemetry is None:
+            return None
+        h = telemetry.height_above_runway_m
+        if h is None or not math.isfinite(h) or h > self.config.decision_height_m:
+            return None
+        self.decision = decide(self.history, self.config, h)
+        return self.decision

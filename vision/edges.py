@@ -1,0 +1,158 @@
+"""Edge maps inside the runway RoI: Structured Forests (the paper's choice) or Canny (baseline).
+
+Only the RoI is processed: the frame is cropped to the RoI box grown by a margin, resized so its
+longer side is ``work_size_px`` (so the Hough vote thresholds and the cost are independent of
+how far away the runway is), and the edge map is masked to the runway polygon grown by
+``mask_margin_px``, which removes field boundaries and taxiways around the runway.
+
+Structured Forests: ``cv2.ximgproc.createStructuredEdgeDetection(model)`` on a float32 RGB image in
+[0, 1], then ``computeOrientation`` and ``edgesNms`` (r=2, s=0, m=1, OpenCV's defaults), then a
+threshold. The model file is checked by :func:`vision.sf.model.validate_model` first, because
+OpenCV's loader trusts it blindly (a bad file can crash the process).
+
+Canny: on the grey crop after a 5x5 Gaussian (sigma 1.0). Thresholds are either fixed
+(``canny_low``/``canny_high``) or, by default, automatic from the crop's gradient magnitude:
+high = the ``canny_high_percentile`` of |Sobel gradient|, low = ``canny_low_ratio`` * high. A
+percentile of the gradient (rather than of intensity, as "median auto-Canny" does) keeps a
+fixed fraction of the strongest gradients whatever the contrast of the day, with a floor
+(``canny_min_high``) so a flat crop yields no edges rather than amplified noise.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from vision.sf.model import validate_model
+from vision.types import Roi
+
+__all__ = ["Crop", "EdgeConfig", "EdgeDetector", "crop_roi"]
+
+
+@dataclass(frozen=True)
+class EdgeConfig:
+    method: str = "canny"  # "canny" or "sf"
+    model_path: str | None = None  # Structured Forests model (.yml / .yml.gz), for method "sf"
+    work_size_px: int = 256  # longer side of the resized crop; 0 keeps the native size
+    max_upscale: float = 2.0  # small (distant) RoIs are enlarged at most this much
+    margin_frac: float = 0.12  # RoI box grown by this fraction of its size on each side
+    mask_margin_px: int = 12  # edges kept within this distance (work px) of the runway polygon
+    blur_sigma: float = 1.0
+    canny_low: float | None = None  # fixed thresholds (both or neither)
+    canny_high: float | None = None
+    canny_high_percentile: float = 92.0
+    canny_low_ratio: float = 0.4
+    canny_min_high: float = 40.0
+    sf_threshold: float = 0.1  # on the NMS'd Structured Forests edge strength
+    nms_radius: int = 2
+    nms_boundary: int = 0
+    nms_multiplier: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.method not in ("canny", "sf"):
+            raise ValueError(f"method must be 'canny' or 'sf', got {self.method!r}")
+        if self.method == "sf" and not self.model_path:
+            raise ValueError("method 'sf' needs model_path (a Structured Forests .yml/.yml.gz)")
+        if (self.canny_low is None) != (self.canny_high is None):
+            raise ValueError("give both canny_low and canny_high, or neither (automatic thresholds)")
+        if self.work_size_px and self.work_size_px < 32:
+            raise ValueError(f"work_size_px must be 0 or >= 32, got {self.work_size_px}")
+
+
+@dataclass(frozen=True)
+class Crop:
+    """A RoI crop: ``image`` ``(h, w, 3)`` uint8; crop pixel = (frame pixel - origin) * scale
+    (``origin`` is fractional: it absorbs the half-pixel shift of resizing); ``polygon`` the runway
+    polygon in crop pixels."""
+
+    image: np.ndarray
+    origin: tuple[float, float]
+    scale: float
+    polygon: np.ndarray
+
+
+def crop_roi(frame: np.ndarray, roi: Roi, cfg: EdgeConfig) -> Crop | None:
+    """Cut the RoI (grown by ``cfg.margin_frac``) out of ``frame`` and resize it; None if empty."""
+    h, w = frame.shape[:2]
+    x, y, bw, bh = roi.bbox
+    gx, gy = round(bw * cfg.margin_frac), round(bh * cfg.margin_frac)
+    x0, y0 = max(0, x - gx), max(0, y - gy)
+    x1, y1 = min(w, x + bw + gx), min(h, y + bh + gy)
+    if x1 - x0 < 4 or y1 - y0 < 4:
+        return None
+    img = frame[y0:y1, x0:x1]
+    if img.ndim == 2:
+        img = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR)
+    s = 1.0
+    if cfg.work_size_px:
+        s = min(cfg.work_size_px / max(img.shape[:2]), cfg.max_upscale)
+        if abs(s - 1.0) > 1e-6:
+            # fx = fy = s and no dsize: OpenCV then maps exactly c = (p + 0.5) s - 0.5
+            img = cv2.resize(img, None, fx=s, fy=s, interpolation=cv2.INTER_AREA if s < 1 else cv2.INTER_LINEAR)
+        else:
+            s = 1.0
+    # c = (p - x0 + 0.5) s - 0.5 = (p - origin) s with origin = x0 - 0.5 + 0.5 / s
+    origin = (x0 - 0.5 + 0.5 / s, y0 - 0.5 + 0.5 / s)
+    poly = (roi.polygon - np.array(origin)) * s
+    return Crop(np.ascontiguousarray(img), origin, float(s), poly)
+
+
+class EdgeDetector:
+    """Binary edge maps of RoI crops with the configured method (the SF model is loaded once)."""
+
+    def __init__(self, config: EdgeConfig | None = None) -> None:
+        self.config = config or EdgeConfig()
+        self._sf = None
+        if self.config.method == "sf":
+            path = Path(self.config.model_path or "")
+            validate_model(path)  # raises ModelError naming the field before OpenCV sees the file
+            self._sf = cv2.ximgproc.createStructuredEdgeDetection(str(path))
+
+    def strength(self, image: np.ndarray) -> np.ndarray:
+        """Structured Forests edge strength after NMS: ``(h, w)`` float32 in ~[0, 1]."""
+        if self._sf is None:
+            raise RuntimeError("strength() needs method 'sf'")
+        rgb = cv2.cvtColor(image, cv2.COLOR_BGR2RGB).astype(np.float32) / 255.0
+        e = self._sf.detectEdges(rgb)
+        o = self._sf.computeOrientation(e)
+        c = self.config
+        return self._sf.edgesNms(e, o, r=c.nms_radius, s=c.nms_boundary, m=c.nms_multiplier)
+
+    def canny_thresholds(self, gray: np.ndarray) -> tuple[float, float]:
+        """(low, high) Canny thresholds for a blurred grey crop (see the module docstring)."""
+        c = self.config
+        if c.canny_low is not None and c.canny_high is not None:
+            return float(c.canny_low), float(c.canny_high)
+        gx = cv2.Sobel(gray, cv2.CV_32F, 1, 0, ksize=3)
+        gy = cv2.Sobel(gray, cv2.CV_32F, 0, 1, ksize=3)
+        mag = cv2.magnitude(gx, gy)
+        high = max(float(np.percentile(mag, c.canny_high_percentile)), c.canny_min_high)
+        return c.canny_low_ratio * high, high
+
+    def detect(self, image: np.ndarray, polygon: np.ndarray | None = None) -> np.ndarray:
+        """``(h, w)`` uint8 edge map (0 / 255) of a ``(h, w, 3)`` uint8 BGR crop, masked to the
+        ``(4, 2)`` polygon (crop px) grown by ``mask_margin_px`` when one is given."""
+        if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
+            raise ValueError(f"expected an (h, w, 3) uint8 BGR crop, got shape {image.shape} dtype {image.dtype}")
+        c = self.config
+        if c.method == "sf":
+            if min(image.shape[:2]) < 16:
+                return np.zeros(image.shape[:2], np.uint8)
+            edges = (self.strength(image) > c.sf_threshold).astype(np.uint8) * 255
+        else:
+            gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+            if c.blur_sigma > 0:
+                gray = cv2.GaussianBlur(gray, (5, 5), c.blur_sigma)
+            lo, hi = self.canny_thresholds(gray)
+            edges = cv2.Canny(gray, lo, hi, L2gradient=True)
+        if polygon is not None:
+            mask = np.zeros(edges.shape, np.uint8)
+            cv2.fillConvexPoly(mask, np.round(polygon).astype(np.int32), 255)
+            if c.mask_margin_px > 0:
+                k = 2 * c.mask_margin_px + 1
+                mask = cv2.dilate(mask, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
+            edges &= mask
+        return edges

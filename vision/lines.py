@@ -1,0 +1,196 @@
+"""Runway sidelines from an RoI edge map: Hough lines, the near-vertical rule, left/right, merge.
+
+Steps (conventions in vision/types.py):
+
+1. ``cv2.HoughLinesWithAccumulator`` on the crop's edge map gives (rho, theta, votes) in crop
+   pixels; the vote threshold is a fraction of the expected sideline length (the polygon's
+   height in the crop), so it adapts to the RoI size.
+2. Lines are moved to full-frame (r, theta) (:func:`vision.geometry.line_to_frame`) and made
+   canonical; only those within ``max_from_vertical_deg`` (45) of vertical are kept: the
+   paper's theta in [pi/4, 3pi/4] rule for the line direction.
+3. Each line gets a side from the sign of the cross product of the RoI's centre line (near
+   midpoint -> far midpoint) with the vector from the near midpoint to the line's crossing of
+   the RoI's middle row: positive is the right.
+4. On each side, lines far from the prior sideline (the Kalman prediction, else the polygon's
+   edge) are dropped: piano keys, the centreline and the runway strip's edge are parallel to
+   the sidelines and would drag a plain mean inwards or outwards.
+5. The survivors are merged by a vote-weighted mean of their crossing of the middle row and
+   their angle (well-conditioned, unlike a mean of r about the far-away frame origin).
+6. The merged line is refined by a robust (Huber) least-squares fit to the edge pixels within
+   ``refine_band_px`` of it: Hough's angle is quantised and its peak smeared, a fit to the
+   pixels is several times more precise.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from vision.edges import Crop
+from vision.geometry import line_from_points, line_to_frame
+from vision.types import HoughLine, Line, Roi
+
+__all__ = ["LinesConfig", "SidelineMeasurement", "find_sidelines", "hough_lines", "merge_lines",
+           "refine_line", "side_of"]
+
+
+@dataclass(frozen=True)
+class LinesConfig:
+    rho_px: float = 1.0
+    theta_deg: float = 0.5
+    votes_frac: float = 0.3  # of the sideline's expected length (crop px)
+    min_votes: int = 15
+    max_lines: int = 60  # strongest lines kept from the accumulator
+    max_from_vertical_deg: float = 45.0
+    gate_frac: float = 0.12  # of the runway's width at the middle row: distance gate to the prior
+    gate_min_px: float = 4.0
+    gate_deg: float = 6.0
+    refine_band_px: float = 2.0  # crop px either side of the merged line; 0 disables the fit
+    refine_min_points: int = 12
+    refine_outermost: bool = False  # fit only the outermost edge pixel per row (see refine_line)
+
+    def __post_init__(self) -> None:
+        if not 0 < self.max_from_vertical_deg <= 90:
+            raise ValueError(f"max_from_vertical_deg must be in (0, 90], got {self.max_from_vertical_deg}")
+        if self.rho_px <= 0 or self.theta_deg <= 0:
+            raise ValueError("rho_px and theta_deg must be > 0")
+
+
+@dataclass(frozen=True)
+class SidelineMeasurement:
+    """This frame's merged sidelines (None where a side had no line) and every kept Hough line."""
+
+    left: Line | None
+    right: Line | None
+    lines: tuple[HoughLine, ...]
+    v_ref: float
+
+
+def hough_lines(edges: np.ndarray, threshold: int, cfg: LinesConfig) -> list[tuple[float, float, int]]:
+    """``(rho, theta, votes)`` of the strongest lines in a ``(h, w)`` uint8 edge map (OpenCV
+    convention, crop pixels), strongest first."""
+    out = cv2.HoughLinesWithAccumulator(edges, cfg.rho_px, math.radians(cfg.theta_deg), int(threshold))
+    if out is None or len(out) == 0:
+        return []
+    arr = out.reshape(-1, 3)
+    arr = arr[np.argsort(-arr[:, 2])][: cfg.max_lines]
+    return [(float(r), float(t), int(v)) for r, t, v in arr]
+
+
+def side_of(line: Line, near: np.ndarray, far: np.ndarray, v_ref: float) -> int:
+    """+1 if ``line`` crosses row ``v_ref`` right of the centre line ``near -> far``, -1 if left."""
+    u = line.u_at(v_ref)
+    c = np.asarray(far, dtype=np.float64) - np.asarray(near, dtype=np.float64)
+    q = np.array([u, v_ref]) - np.asarray(near, dtype=np.float64)
+    cross = c[0] * q[1] - c[1] * q[0]  # image axes: v down, so positive is to the right of c
+    return 1 if cross > 0 else -1
+
+
+def merge_lines(lines: list[tuple[Line, float]], v_ref: float) -> Line | None:
+    """Vote-weighted mean of lines through their crossing of row ``v_ref`` and their angle."""
+    if not lines:
+        return None
+    w = np.array([max(wt, 1e-9) for _, wt in lines])
+    u = np.array([ln.u_at(v_ref) for ln, _ in lines])
+    th = np.array([ln.theta for ln, _ in lines])
+    u_m = float(np.sum(w * u) / w.sum())
+    th_m = float(np.sum(w * th) / w.sum())
+    p0 = np.array([u_m, v_ref])
+    p1 = p0 + np.array([math.sin(th_m), -math.cos(th_m)])
+    return line_from_points(p0, p1)
+
+
+def refine_line(edges: np.ndarray, crop: Crop, line: Line, band_px: float, min_points: int,
+                outward: float = 0.0) -> Line:
+    """Huber fit to the edge pixels of ``edges`` (crop) within ``band_px`` of ``line`` (frame);
+    ``line`` itself when too few pixels support it.
+
+    With ``outward`` = +1 or -1 (the side of the line, along its normal, away from the runway),
+    only the outermost band pixel of each row is fitted: a painted side stripe gives two edges
+    (grass/paint and paint/asphalt) that part near the camera, and the runway edge is the outer one.
+    """
+    n = line.normal
+    r_crop = (line.r - crop.origin[0] * n[0] - crop.origin[1] * n[1]) * crop.scale
+    vs, us = np.nonzero(edges)
+    if us.size < min_points:
+        return line
+    d = us * n[0] + vs * n[1] - r_crop
+    sel = np.abs(d) <= band_px
+    if int(sel.sum()) < min_points:
+        return line
+    us, vs, d = us[sel], vs[sel], d[sel]
+    if outward:
+        order = np.lexsort((-outward * d, vs))  # by row, outermost first within a row
+        first = np.ones(order.size, bool)
+        first[1:] = vs[order][1:] != vs[order][:-1]
+        keep = order[first]
+        us, vs = us[keep], vs[keep]
+        if us.size < min_points:
+            return line
+    pts = np.stack([us, vs], axis=1).astype(np.float32)
+    vx, vy, x0, y0 = cv2.fitLine(pts, cv2.DIST_HUBER, 0, 0.01, 0.01).reshape(4)
+    fit = line_from_points(np.array([x0, y0]), np.array([x0 + vx, y0 + vy]))
+    return line_to_frame(fit, crop.origin, crop.scale)
+
+
+def _polygon_sides(roi: Roi) -> tuple[Line, Line]:
+    p = roi.polygon
+    return line_from_points(p[0], p[3]), line_from_points(p[1], p[2])
+
+
+def find_sidelines(
+    edges: np.ndarray,
+    crop: Crop,
+    roi: Roi,
+    cfg: LinesConfig,
+    prior_left: Line | None = None,
+    prior_right: Line | None = None,
+) -> SidelineMeasurement:
+    """Measure both sidelines in a RoI edge map.
+
+    Args:
+        edges: ``(h, w)`` uint8 edge map of ``crop``.
+        crop: the crop the edges come from (origin and scale back to the frame).
+        roi: the RoI (full-frame polygon) giving the centre line and the fallback priors.
+        prior_left, prior_right: expected sidelines (e.g. the Kalman prediction); the polygon's
+            sides are used where None.
+    """
+    poly_c = crop.polygon
+    expected_len = float(np.linalg.norm((poly_c[0] + poly_c[1]) / 2 - (poly_c[2] + poly_c[3]) / 2))
+    thr = max(cfg.min_votes, int(cfg.votes_frac * expected_len))
+    near, far = roi.centre_line
+    v_ref = float((near[1] + far[1]) / 2)
+    pl, pr = _polygon_sides(roi)
+    prior = {-1: prior_left or pl, 1: prior_right or pr}
+    half_width = abs(prior[1].u_at(v_ref) - prior[-1].u_at(v_ref)) / 2
+    gate_px = max(cfg.gate_min_px, cfg.gate_frac * 2 * half_width)
+    max_th = math.radians(cfg.max_from_vertical_deg)
+    kept: list[HoughLine] = []
+    sides: dict[int, list[tuple[Line, float]]] = {-1: [], 1: []}
+    for rho, theta, votes in hough_lines(edges, thr, cfg):
+        line = line_to_frame(Line.canonical(rho, theta), crop.origin, crop.scale)
+        if abs(line.theta) > max_th:
+            continue
+        s = side_of(line, near, far, v_ref)
+        ref = prior[s]
+        du = abs(line.u_at(v_ref) - ref.u_at(v_ref))
+        dth = abs(line.theta - ref.theta)
+        ok = du <= gate_px and dth <= math.radians(cfg.gate_deg)
+        kept.append(HoughLine(line, votes, s if ok else 0))
+        if ok:
+            sides[s].append((line, float(votes)))
+    merged = {k: merge_lines(v, v_ref) for k, v in sides.items()}
+    if cfg.refine_band_px > 0:
+        for k, m in merged.items():
+            if m is None:
+                continue
+            # outward along the normal: the side of the line the RoI centre is not on
+            out = 0.0
+            if cfg.refine_outermost:
+                centre = (near + far) / 2
+                out = -float(np.sign(m.distance(centre)))
+            merged[k] = refine_line(edges, crop, m, cfg.refine_band_px, cfg.refine_min_points, out)
+    return SidelineMeasurement(merged[-1], merged[1], tuple(kept), v_ref)

@@ -1,0 +1,271 @@
+"""The onboard vision pipeline: frame (+ telemetry) in, :class:`vision.types.Detection` out.
+
+Per frame::
+
+    validate frame ──bad──▶ count it, coast on the Kalman prediction (LOST after coast_frames)
+         │
+    Kalman predict
+         │
+    re-detection due? ──yes──▶ features + matching against the bank + homography (vision.roi)
+         │ no                      │ not found ─▶ coast
+    CSRT update (vision.tracker) ──failed──▶ re-detection
+         │
+    RoI crop ─▶ edges (vision.edges) ─▶ Hough, left/right, merge (vision.lines) ─▶ Kalman update
+         │
+    geometry: centreline, lateral offset and heading error (vision.geometry), confidence
+
+Nothing here knows where frames come from: the same object runs on the rig, on a video file
+(vision.io) or on a companion computer.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from vision.edges import EdgeConfig, EdgeDetector, crop_roi
+from vision.geometry import (
+    RunwayEstimate,
+    body_forward_in_camera,
+    camera_up_vector,
+    clip_line_to_box,
+    estimate_runway,
+    image_centreline,
+)
+from vision.kalman import KalmanConfig, SidelineKalman
+from vision.lines import LinesConfig, find_sidelines
+from vision.references import ReferenceBank
+from vision.roi import RoiConfig, RoiDetector
+from vision.tracker import RoiTracker, TrackerConfig
+from vision.types import Detection, FrameError, Intrinsics, Line, Roi, Sideline, Status, Telemetry
+
+__all__ = ["PipelineConfig", "VisionPipeline", "validate_frame"]
+
+
+@dataclass(frozen=True)
+class PipelineConfig:
+    """Everything the pipeline can be told; the hall maps the scenario into this.
+
+    coast_frames: frames without any sideline measurement (bad frames included) before LOST.
+    mount_pitch_deg: camera tilt below the aircraft's x axis.
+    runway_width_m: known width (from the runway database); scales the offset when no height.
+    scale_source: ``"auto"`` (height if telemetry has it, else width), ``"height"`` or ``"width"``.
+    strict_frames: raise :class:`FrameError` on a bad frame instead of counting it and coasting.
+    coast_decay: confidence multiplier per coasting frame.
+    """
+
+    roi: RoiConfig = field(default_factory=RoiConfig)
+    tracker: TrackerConfig = field(default_factory=TrackerConfig)
+    edges: EdgeConfig = field(default_factory=EdgeConfig)
+    lines: LinesConfig = field(default_factory=LinesConfig)
+    kalman: KalmanConfig = field(default_factory=KalmanConfig)
+    coast_frames: int = 15
+    mount_pitch_deg: float = 0.0
+    runway_width_m: float | None = None
+    scale_source: str = "auto"
+    strict_frames: bool = False
+    coast_decay: float = 0.8
+
+    def __post_init__(self) -> None:
+        if self.scale_source not in ("auto", "height", "width"):
+            raise ValueError(f"scale_source must be 'auto', 'height' or 'width', got {self.scale_source!r}")
+        if self.coast_frames < 1:
+            raise ValueError(f"coast_frames must be >= 1, got {self.coast_frames}")
+        if self.runway_width_m is not None and not self.runway_width_m > 0:
+            raise ValueError(f"runway_width_m must be > 0, got {self.runway_width_m}")
+
+
+def validate_frame(frame: object, intrinsics: Intrinsics) -> np.ndarray:
+    """Check a frame is a ``(H, W, 3)`` BGR or ``(H, W)`` grey uint8 array of the intrinsics' size.
+
+    Returns it as ``(H, W, 3)`` uint8 BGR. Raises :class:`FrameError` saying what it got.
+    """
+    if frame is None:
+        raise FrameError("frame is None (not decoded or corrupt)")
+    if not isinstance(frame, np.ndarray):
+        raise FrameError(f"frame must be a numpy array, got {type(frame).__name__}")
+    if frame.dtype != np.uint8:
+        raise FrameError(f"frame must be uint8, got dtype {frame.dtype} (shape {frame.shape})")
+    want = (intrinsics.height, intrinsics.width)
+    if frame.ndim == 3 and frame.shape[2] == 1:
+        frame = frame[:, :, 0]
+    if frame.ndim not in (2, 3) or (frame.ndim == 3 and frame.shape[2] != 3):
+        raise FrameError(f"frame must be (H, W, 3) BGR or (H, W) grey, got shape {frame.shape}")
+    if frame.shape[:2] != want:
+        raise FrameError(f"frame is {frame.shape[1]}x{frame.shape[0]} but the intrinsics are for "
+                         f"{want[1]}x{want[0]}")
+    if frame.ndim == 2:
+        frame = np.repeat(frame[:, :, None], 3, axis=2)
+    return np.ascontiguousarray(frame)
+
+
+class VisionPipeline:
+    """Runway detection, tracking and sideline estimation on a stream of frames.
+
+    Args:
+        config: pipeline configuration.
+        references: the reference bank of the runway being approached.
+        intrinsics: the camera's intrinsics; frames must be of its size.
+    """
+
+    def __init__(self, config: PipelineConfig | None, references: ReferenceBank, intrinsics: Intrinsics) -> None:
+        self.config = config or PipelineConfig()
+        self.intrinsics = intrinsics
+        self.detector = RoiDetector(references, self.config.roi)
+        self.tracker = RoiTracker(self.config.tracker)
+        self.edges = EdgeDetector(self.config.edges)
+        self.kalman = SidelineKalman(self.config.kalman)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the runway (the next frame re-detects); keeps the frame counters."""
+        self.tracker.reset()
+        self.kalman.reset()
+        self._roi: Roi | None = None
+        self._roi_quality = 0.0
+        self._misses = 0
+        self._confidence = 0.0
+        if not hasattr(self, "frame_index"):
+            self.frame_index = 0
+            self.bad_frames = 0
+
+    # ------------------------------------------------------------------ per frame
+
+    def process(self, frame: np.ndarray | None, telemetry: Telemetry | None = None) -> Detection:
+        """One frame in, one detection out. Never raises on a bad frame unless ``strict_frames``."""
+        t_start = time.perf_counter()
+        timings: dict[str, float] = {}
+        index = self.frame_index
+        self.frame_index += 1
+        try:
+            img = validate_frame(frame, self.intrinsics)
+        except FrameError as exc:
+            if self.config.strict_frames:
+                raise
+            self.bad_frames += 1
+            pred = self.kalman.predict()
+            return self._coast(index, pred, f"bad frame: {exc}", timings, t_start)
+        pred = self.kalman.predict()
+
+        roi, status, note = self._locate(img, timings)
+        if roi is None:
+            return self._coast(index, pred, note, timings, t_start)
+        self._roi = roi
+
+        t = time.perf_counter()
+        crop = crop_roi(img, roi, self.config.edges)
+        edge_map = None if crop is None else self.edges.detect(crop.image, crop.polygon)
+        timings["edges"] = (time.perf_counter() - t) * 1e3
+        t = time.perf_counter()
+        meas = None
+        if crop is not None and edge_map is not None:
+            meas = find_sidelines(edge_map, crop, roi, self.config.lines, pred[0], pred[1])
+        timings["lines"] = (time.perf_counter() - t) * 1e3
+        t = time.perf_counter()
+        acc = self.kalman.update(meas.left if meas else None, meas.right if meas else None)
+        timings["kalman"] = (time.perf_counter() - t) * 1e3
+        n_meas = int(acc[0]) + int(acc[1])
+        if n_meas == 0:
+            self._misses += 1
+            if self._misses >= self.config.coast_frames:
+                return self._lost(index, "no sidelines measured for too long", timings, t_start)
+            status = Status.COASTING
+            self._confidence *= self.config.coast_decay
+            note = note or "RoI found but no sideline measured"
+        else:
+            self._misses = 0
+            self._confidence = 0.5 * n_meas * self._roi_quality
+        return self._finish(index, status, roi, pred, meas, note, timings, t_start, telemetry)
+
+    def _locate(self, img: np.ndarray, timings: dict[str, float]) -> tuple[Roi | None, Status, str]:
+        """Track the RoI, or re-detect it when due or when tracking fails."""
+        if not self.tracker.needs_redetection:
+            t = time.perf_counter()
+            roi = self.tracker.update(img)
+            timings["track"] = (time.perf_counter() - t) * 1e3
+            if roi is not None:
+                return roi, Status.TRACKING, ""
+        t = time.perf_counter()
+        res = self.detector.detect(img)
+        timings["detect"] = (time.perf_counter() - t) * 1e3
+        if res.roi is None:
+            self.tracker.reset()
+            return None, Status.COASTING, f"runway not found: {res.reason}"
+        t = time.perf_counter()
+        self.tracker.init(img, res.roi)
+        timings["track_init"] = (time.perf_counter() - t) * 1e3
+        # inlier count -> quality in [0.5, 1]: a bare minimum match is still a match
+        self._roi_quality = 0.5 + 0.5 * min(1.0, res.roi.inliers / (4.0 * self.config.roi.min_inliers))
+        return res.roi, Status.DETECTING, ""
+
+    def _coast(self, index: int, pred: tuple[Line | None, Line | None], note: str,
+               timings: dict[str, float], t_start: float) -> Detection:
+        self._misses += 1
+        if self._misses >= self.config.coast_frames or (pred[0] is None and pred[1] is None):
+            return self._lost(index, note, timings, t_start)
+        self._confidence *= self.config.coast_decay
+        return self._finish(index, Status.COASTING, self._roi, pred, None, note, timings, t_start, None)
+
+    def _lost(self, index: int, note: str, timings: dict[str, float], t_start: float) -> Detection:
+        self.reset()
+        timings["total"] = (time.perf_counter() - t_start) * 1e3
+        return Detection(index, Status.LOST, 0.0, bad_frames=self.bad_frames, note=note, timings_ms=timings)
+
+    def _finish(self, index: int, status: Status, roi: Roi | None, pred: tuple[Line | None, Line | None],
+                meas: object, note: str, timings: dict[str, float], t_start: float,
+                telemetry: Telemetry | None) -> Detection:
+        t = time.perf_counter()
+        left, right = self.kalman.left, self.kalman.right
+        box = roi.bbox if roi is not None else (0, 0, self.intrinsics.width, self.intrinsics.height)
+
+        def side(line: Line | None) -> Sideline | None:
+            return None if line is None else Sideline(line, clip_line_to_box(line, box))
+
+        est = self._estimate(left, right, telemetry)
+        centre = None
+        if left is not None and right is not None:
+            v_ref = box[1] + box[3] / 2
+            c = image_centreline(left, right, v_ref, est, self.intrinsics)
+            centre = side(c)
+        timings["geometry"] = (time.perf_counter() - t) * 1e3
+        timings["total"] = (time.perf_counter() - t_start) * 1e3
+        return Detection(
+            frame_index=index,
+            status=status,
+            confidence=float(min(1.0, max(0.0, self._confidence))),
+            roi=roi,
+            left=side(left),
+            right=side(right),
+            centreline=centre,
+            measured_left=getattr(meas, "left", None),
+            measured_right=getattr(meas, "right", None),
+            predicted_left=pred[0],
+            predicted_right=pred[1],
+            hough=getattr(meas, "lines", ()),
+            lateral_offset_m=None if est is None else est.lateral_offset_m,
+            heading_error_deg=None if est is None else est.heading_error_deg,
+            runway_width_m=None if est is None else est.runway_width_m,
+            vanishing_point=None if est is None else est.vanishing_point,
+            bad_frames=self.bad_frames,
+            note=note,
+            timings_ms=timings,
+        )
+
+    def _estimate(self, left: Line | None, right: Line | None, tel: Telemetry | None) -> RunwayEstimate | None:
+        if left is None or right is None or tel is None:
+            return None
+        cfg = self.config
+        up = camera_up_vector(tel.roll_deg, tel.pitch_deg, cfg.mount_pitch_deg)
+        h = tel.height_above_runway_m
+        if cfg.scale_source == "width" or (cfg.scale_source == "auto" and h is None):
+            h = None
+        elif cfg.scale_source == "height" and h is None:
+            return None
+        est = estimate_runway(left, right, self.intrinsics, up, height_m=h, runway_width_m=cfg.runway_width_m,
+                              forward_cam=body_forward_in_camera(cfg.mount_pitch_deg))
+        if est is None or not (math.isfinite(est.lateral_offset_m) and math.isfinite(est.heading_error_deg)):
+            return None
+        return est

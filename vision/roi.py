@@ -1,0 +1,178 @@
+"""Runway region of interest by feature matching against the reference bank.
+
+The frame is detected once (at the bank's working scale), matched against every reference with
+Lowe's ratio test, and a homography is fitted for the references with the most matches; the one
+with the most inliers wins and its runway polygon is carried into the frame. The runway and its
+surroundings are (nearly) one plane, so a homography is the right model for the whole view.
+
+A result is rejected as "not found" when it is degenerate: too few inliers, a polygon that is
+not convex, flipped (a mirror homography), of implausible area or outside the frame.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from vision.geometry import polygon_area, polygon_bbox, polygon_intersection_area
+from vision.references import ReferenceBank, detect_features
+from vision.types import Roi
+
+__all__ = ["RoiConfig", "RoiDetector", "RoiResult"]
+
+_METHODS = {"ransac": cv2.RANSAC, "magsac": cv2.USAC_MAGSAC, "lmeds": cv2.LMEDS}
+
+
+@dataclass(frozen=True)
+class RoiConfig:
+    """Matching and acceptance thresholds.
+
+    ratio: Lowe's ratio test (0.75 as in the paper). method: ``"ransac"`` (fastest here),
+    ``"magsac"`` (cv2.USAC_MAGSAC) or ``"lmeds"``. reproj_threshold_px: inlier distance in
+    full-frame pixels. max_candidates: homographies are fitted only for this many references with
+    the most ratio-test matches (the rest cannot win). min_inliers / min_inlier_ratio: below these
+    the match is chance. min_area_frac / max_area_frac: polygon area as a fraction of the frame.
+    min_visible_frac: fraction of the polygon's area that must lie inside the frame.
+    """
+
+    ratio: float = 0.75
+    method: str = "ransac"
+    reproj_threshold_px: float = 4.0
+    max_candidates: int = 4
+    min_inliers: int = 15
+    min_inlier_ratio: float = 0.25
+    min_area_frac: float = 2e-4
+    max_area_frac: float = 0.9
+    min_visible_frac: float = 0.3
+    ransac_iters: int = 2000
+    confidence: float = 0.995
+
+    def __post_init__(self) -> None:
+        if not 0 < self.ratio < 1:
+            raise ValueError(f"ratio must be in (0, 1), got {self.ratio}")
+        if self.method not in _METHODS:
+            raise ValueError(f"method must be one of {sorted(_METHODS)}, got {self.method!r}")
+        if self.min_inliers < 4:
+            raise ValueError(f"min_inliers must be >= 4 (a homography has 8 dof), got {self.min_inliers}")
+        if self.max_candidates < 1:
+            raise ValueError(f"max_candidates must be >= 1, got {self.max_candidates}")
+
+
+@dataclass(frozen=True)
+class RoiResult:
+    """What re-detection found. ``roi`` is None when nothing acceptable was found and ``reason``
+    says why. ``matches[i]`` ratio-test matches with reference i; ``inliers[i]`` homography inliers
+    (-1 where no homography was fitted)."""
+
+    roi: Roi | None
+    reason: str
+    matches: tuple[int, ...]
+    inliers: tuple[int, ...]
+    n_keypoints: int
+    timings_ms: dict[str, float]
+
+
+class RoiDetector:
+    """Finds the runway polygon in a frame with a :class:`ReferenceBank`."""
+
+    def __init__(self, bank: ReferenceBank, config: RoiConfig | None = None) -> None:
+        if len(bank) == 0:
+            raise ValueError("RoiDetector: the reference bank is empty; build it with 10-15 reference images")
+        self.bank = bank
+        self.config = config or RoiConfig()
+        self._matcher = bank.detector.matcher()
+
+    def detect(self, frame: np.ndarray) -> RoiResult:
+        """Find the runway in ``frame`` (``(H, W)`` or ``(H, W, 3)`` uint8)."""
+        cfg = self.config
+        t0 = time.perf_counter()
+        kp, desc = detect_features(self.bank.detector, frame, self.bank.work_scale)
+        t1 = time.perf_counter()
+        n_refs = len(self.bank)
+        matches: list[tuple[np.ndarray, np.ndarray]] = []
+        counts = []
+        for ref in self.bank.references:
+            src, dst = self._match(desc, kp, ref.descriptors, ref.points)
+            matches.append((src, dst))
+            counts.append(len(src))
+        t2 = time.perf_counter()
+        order = np.argsort(counts)[::-1][: cfg.max_candidates]
+        inliers = [-1] * n_refs
+        best: tuple[int, np.ndarray] | None = None
+        for i in order:
+            src, dst = matches[i]
+            if len(src) < cfg.min_inliers:
+                inliers[i] = 0
+                continue
+            H, mask = cv2.findHomography(src, dst, _METHODS[cfg.method], cfg.reproj_threshold_px,
+                                         maxIters=cfg.ransac_iters, confidence=cfg.confidence)
+            n_in = int(mask.sum()) if H is not None and mask is not None else 0
+            inliers[i] = n_in
+            if H is not None and (best is None or n_in > inliers[best[0]]):
+                best = (int(i), H)
+        t3 = time.perf_counter()
+        timings = {"features": (t1 - t0) * 1e3, "match": (t2 - t1) * 1e3, "homography": (t3 - t2) * 1e3}
+        h, w = frame.shape[:2]
+        if best is None:
+            why = f"no reference had {cfg.min_inliers} ratio-test matches (best {max(counts, default=0)})"
+            return RoiResult(None, why, tuple(counts), tuple(inliers), len(kp), timings)
+        i, H = best
+        roi, why = self.check_homography(H, i, inliers[i], counts[i], w, h)
+        return RoiResult(roi, why, tuple(counts), tuple(inliers), len(kp), timings)
+
+    def _match(self, desc: np.ndarray, kp: np.ndarray, ref_desc: np.ndarray,
+               ref_pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Ratio-test matches as ``(M, 1, 2)`` float32 reference points and frame points."""
+        empty = np.zeros((0, 1, 2), np.float32)
+        if len(desc) < 2 or len(ref_desc) < 2:
+            return empty, empty
+        knn = self._matcher.knnMatch(desc, ref_desc, k=2)
+        pairs = [(m[0].queryIdx, m[0].trainIdx) for m in knn
+                 if len(m) == 2 and m[0].distance < self.config.ratio * m[1].distance]
+        if not pairs:
+            return empty, empty
+        q, t = np.array(pairs).T
+        return ref_pts[t].reshape(-1, 1, 2).astype(np.float32), kp[q, :2].reshape(-1, 1, 2).astype(np.float32)
+
+    def check_homography(self, H: np.ndarray, index: int, n_in: int, n_matches: int, w: int,
+                         h: int) -> tuple[Roi | None, str]:
+        """The RoI for homography ``H`` (reference ``index`` -> a ``w`` x ``h`` frame) with ``n_in``
+        inliers of ``n_matches``, or ``(None, why)`` when the result is degenerate."""
+        cfg = self.config
+        ref = self.bank.references[index]
+        name = f"reference {index} ({ref.name})"
+        if n_in < cfg.min_inliers:
+            return None, f"{name}: {n_in} inliers < min_inliers {cfg.min_inliers}"
+        if n_in < cfg.min_inlier_ratio * n_matches:
+            return None, f"{name}: inlier ratio {n_in}/{n_matches} < {cfg.min_inlier_ratio}"
+        src = ref.polygon.reshape(-1, 1, 2)
+        # points must stay in front: w' = h3 . (x, y, 1) keeps one sign over the polygon
+        wp = (np.hstack([ref.polygon, np.ones((4, 1))]) @ H[2])
+        if not (np.all(wp > 0) or np.all(wp < 0)):
+            return None, f"{name}: homography sends the polygon through infinity"
+        poly = cv2.perspectiveTransform(src, H).reshape(4, 2).astype(np.float64)
+        if not np.all(np.isfinite(poly)):
+            return None, f"{name}: non-finite polygon"
+        if not cv2.isContourConvex(poly.astype(np.float32).reshape(-1, 1, 2)):
+            return None, f"{name}: transformed polygon is not convex"
+        if _signed_area(poly) * _signed_area(ref.polygon) <= 0:
+            return None, f"{name}: homography mirrors the runway"
+        frac = polygon_area(poly) / (w * h)
+        if not cfg.min_area_frac <= frac <= cfg.max_area_frac:
+            return None, (f"{name}: polygon covers {frac:.2e} of the frame, outside "
+                          f"[{cfg.min_area_frac:g}, {cfg.max_area_frac:g}]")
+        frame_poly = np.array([[0, 0], [w - 1, 0], [w - 1, h - 1], [0, h - 1]], np.float64)
+        vis = polygon_intersection_area(poly, frame_poly)
+        if vis < cfg.min_visible_frac * polygon_area(poly):
+            return None, f"{name}: only {vis / polygon_area(poly):.0%} of the polygon is inside the frame"
+        bbox = polygon_bbox(poly, w, h)
+        if bbox is None:
+            return None, f"{name}: polygon box is empty inside the frame"
+        return Roi(poly, bbox, index, n_in, H), "ok"
+
+
+def _signed_area(p: np.ndarray) -> float:
+    return 0.5 * float(np.dot(p[:, 0], np.roll(p[:, 1], -1)) - np.dot(p[:, 1], np.roll(p[:, 0], -1)))

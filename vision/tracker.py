@@ -1,0 +1,134 @@
+"""CSRT tracking of the runway box between re-detections.
+
+OpenCV 5.1 exposes CSRT as ``cv2.TrackerCSRT.create(params)`` with ``cv2.TrackerCSRT_Params``
+(HOG + colour-names features, spatial reliability mask, 33 scales by default); ``init(img, box)``
+and ``update(img) -> (ok, box)``. CSRT's cost grows with the frame and its template, so it runs on
+a copy of the frame downscaled by ``TrackerConfig.scale`` (the runway box keeps enough pixels).
+
+CSRT follows a box, not a quadrilateral: the runway polygon found at re-detection is carried
+along by the affine map (shift and per-axis scale) from the box at re-detection to the tracked
+box. The next re-detection corrects the accumulated shape error.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from vision.geometry import polygon_bbox
+from vision.types import Roi
+
+__all__ = ["RoiTracker", "TrackerConfig", "csrt_params"]
+
+
+@dataclass(frozen=True)
+class TrackerConfig:
+    """redetect_every: re-detect (feature matching) every K frames even when tracking is fine
+    (K = 1 disables tracking). scale: CSRT works on the frame resized by this. csrt: overrides of
+    ``cv2.TrackerCSRT_Params`` fields by name (e.g. ``{"use_segmentation": False}``).
+    min_box_px: a tracked box smaller than this (full-frame px, either side) is a failure.
+    max_scale_change: a per-frame box size ratio beyond this is a failure (CSRT jumped)."""
+
+    redetect_every: int = 10
+    scale: float = 0.5
+    # Measured on one core at 1280x720, scale 0.5 (bench/bench_vision.py): OpenCV's defaults cost
+    # ~14 ms per update; without segmentation and colour names, 9 scales and a 64 px template
+    # ~4 ms, and the runway (a high-contrast, textured box) is followed as well.
+    csrt: Mapping[str, object] = field(default_factory=lambda: {
+        "use_segmentation": False, "use_color_names": False, "number_of_scales": 9, "template_size": 64.0})
+    min_box_px: int = 6
+    max_scale_change: float = 1.6
+
+    def __post_init__(self) -> None:
+        if int(self.redetect_every) != self.redetect_every or self.redetect_every < 1:
+            raise ValueError(f"redetect_every must be an integer >= 1, got {self.redetect_every}")
+        if not 0 < self.scale <= 1:
+            raise ValueError(f"scale must be in (0, 1], got {self.scale}")
+        csrt_params(self.csrt)  # fail at configuration time on a misspelled field
+
+
+def csrt_params(overrides: Mapping[str, object]) -> cv2.TrackerCSRT_Params:
+    """``cv2.TrackerCSRT_Params`` with the named fields set; unknown names are errors."""
+    p = cv2.TrackerCSRT_Params()
+    known = sorted(a for a in dir(p) if not a.startswith("_"))
+    for k, v in overrides.items():
+        if k not in known:
+            raise ValueError(f"unknown CSRT parameter {k!r}; known: {known}")
+        setattr(p, k, v)
+    return p
+
+
+class RoiTracker:
+    """Follows the runway RoI with CSRT; says when a re-detection is due."""
+
+    def __init__(self, config: TrackerConfig | None = None) -> None:
+        self.config = config or TrackerConfig()
+        self._tracker: cv2.Tracker | None = None
+        self._roi: Roi | None = None
+        self._box0: np.ndarray | None = None  # (x, y, w, h) float at re-detection, full frame
+        self._last_box: np.ndarray | None = None
+        self.frames_since_detection = 0
+        self.failed = True
+
+    @property
+    def active(self) -> bool:
+        return self._tracker is not None and not self.failed
+
+    @property
+    def needs_redetection(self) -> bool:
+        return (not self.active) or self.frames_since_detection >= self.config.redetect_every
+
+    def _small(self, frame: np.ndarray) -> np.ndarray:
+        s = self.config.scale
+        if s == 1.0:
+            return frame
+        h, w = frame.shape[:2]
+        return cv2.resize(frame, (max(8, round(w * s)), max(8, round(h * s))), interpolation=cv2.INTER_AREA)
+
+    def init(self, frame: np.ndarray, roi: Roi) -> None:
+        """Start tracking ``roi`` (found in ``frame`` by re-detection)."""
+        s = self.config.scale
+        x, y, w, h = roi.bbox
+        box = (int(round(x * s)), int(round(y * s)), max(2, int(round(w * s))), max(2, int(round(h * s))))
+        self._tracker = cv2.TrackerCSRT.create(csrt_params(self.config.csrt))
+        self._tracker.init(self._small(frame), box)
+        self._roi = roi
+        self._box0 = np.array(roi.bbox, dtype=np.float64)
+        self._last_box = self._box0.copy()
+        self.frames_since_detection = 0
+        self.failed = False
+
+    def reset(self) -> None:
+        self._tracker = None
+        self._roi = None
+        self.failed = True
+
+    def update(self, frame: np.ndarray) -> Roi | None:
+        """Track into ``frame``; the moved RoI, or None (and ``failed``) when CSRT loses it."""
+        if self._tracker is None or self._roi is None or self._box0 is None or self._last_box is None:
+            raise RuntimeError("RoiTracker.update before init")
+        self.frames_since_detection += 1
+        ok, box = self._tracker.update(self._small(frame))
+        if not ok:
+            self.failed = True
+            return None
+        b = np.array(box, dtype=np.float64) / self.config.scale
+        cfg = self.config
+        ratio = b[2:] / np.maximum(self._last_box[2:], 1e-9)
+        if min(b[2], b[3]) < cfg.min_box_px or np.any(ratio > cfg.max_scale_change) or \
+                np.any(ratio < 1 / cfg.max_scale_change):
+            self.failed = True
+            return None
+        self._last_box = b
+        # affine map box0 -> b applied to the polygon found at re-detection
+        k = b[2:] / self._box0[2:]
+        poly = (self._roi.polygon - self._box0[:2]) * k + b[:2]
+        h, w = frame.shape[:2]
+        bbox = polygon_bbox(poly, w, h)
+        if bbox is None:
+            self.failed = True
+            return None
+        return Roi(poly, bbox, self._roi.reference, self._roi.inliers, None)
