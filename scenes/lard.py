@@ -25,10 +25,15 @@ def camera_attitude_deg(pose: CameraPose) -> tuple[float, float, float]:
     fwd, down = pose.R[:, 2], pose.R[:, 1]
     heading = math.degrees(math.atan2(fwd[0], fwd[1])) % 360.0
     pitch = math.degrees(math.asin(float(np.clip(fwd[2], -1, 1))))
-    # roll: angle of the camera's down axis from the vertical plane through the optical axis
+    # roll: the rotation about the optical axis that takes the vertical plane through it to the
+    # camera's up axis (-down); measured in the image plane, so it is the Euler roll at any pitch
     right_level = np.cross(fwd, [0.0, 0.0, 1.0])
     n = np.linalg.norm(right_level)
-    roll = 0.0 if n < 1e-9 else math.degrees(math.atan2(float(-down @ (right_level / n)), float(-down[2])))
+    if n < 1e-9:
+        return heading, pitch, 0.0
+    right_level /= n
+    up_in_plane = np.cross(right_level, fwd)
+    roll = math.degrees(math.atan2(float(-down @ right_level), float(-down @ up_in_plane)))
     return heading, pitch, roll
 
 

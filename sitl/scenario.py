@@ -89,6 +89,10 @@ class Camera(_Model):
     noise_sigma: float = Field(default=0.0, ge=0.0, le=50.0)
     motion_blur: bool = False
     enabled: bool = False
+    msaa: Literal[0, 2, 4] = Field(default=0, description="multisample anti-aliasing samples (0: off)")
+    nose_top_deg: float = Field(
+        default=3.5, ge=0.0, le=45.0, description="nose mount: the nose's top edge below the optical axis"
+    )
 
 
 class Weather(_Model):
@@ -100,6 +104,9 @@ class Weather(_Model):
     sun_azimuth_deg: float = Field(default=180.0, ge=0.0, le=360.0)
     night: bool = False
     runway_surface: Literal["auto", "asphalt", "concrete", "worn", "wet", "snow-edges"] = "auto"
+    snow_cover: float | None = Field(
+        default=None, ge=0.0, le=1.0, description="snow lying on the ground; None: 0.6 with snow-edges, else 0"
+    )
 
 
 class Limits(_Model):
