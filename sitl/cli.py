@@ -79,7 +79,20 @@ def _run_and_write(args: argparse.Namespace, prep, scratch: Path, live=None) -> 
     from sitl.runner import execute
 
     tlog = scratch / "telemetry.tlog"
-    out = execute(prep, tlog_path=tlog, live=live)
+    recorder = None
+    video = bool(getattr(args, "video", False))
+    if video or prep.scenario.camera.enabled:
+        from sitl.cli_scenes import shared_renderer
+        from sitl.frames import FrameRecorder
+
+        recorder = FrameRecorder(prep.world, prep.scenario, shared_renderer(),
+                                 video_path=scratch / "camera.mp4" if video else None)
+    try:
+        out = execute(prep, frame_hooks=[recorder] if recorder else None, tlog_path=tlog, live=live)
+    except BaseException:
+        if recorder is not None:
+            recorder.abort()
+        raise
     table = table_from_columns(out.trajectory)
     writers = {
         "trajectory.parquet": lambda p: write_parquet(table, p),
@@ -91,6 +104,12 @@ def _run_and_write(args: argparse.Namespace, prep, scratch: Path, live=None) -> 
     if getattr(args, "csv", False):
         writers["trajectory.csv"] = lambda p: write_csv(table, p)
     writers["telemetry.tlog"] = lambda p: shutil.copyfile(tlog, p)
+    if recorder is not None:
+        truth = table_from_columns(recorder.truth_table())
+        writers["truth.parquet"] = lambda p: write_parquet(truth, p)
+        mp4 = recorder.close()
+        if mp4 is not None:
+            writers["camera.mp4"] = lambda p: shutil.move(str(mp4), p)
     default_name = prep.scenario.name + ("-live" if live is not None else "")
     out_dir = Path(args.out) if args.out else Path("runs") / default_name
     write_run_folder(out_dir, writers, out.result)
@@ -183,6 +202,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                      help="override a scenario field, e.g. --set approach.glideslope_deg=8 (repeatable)")
     run.add_argument("--csv", action="store_true", help="also write trajectory.csv")
+    run.add_argument("--video", action="store_true",
+                     help="render the camera (scenario camera settings) and write camera.mp4 (H.264) and "
+                     "truth.parquet, the per-frame ground truth")
     run.add_argument("--quiet", action="store_true", help="print nothing on success")
     run.set_defaults(func=cmd_run)
     ap = sub.add_parser(
@@ -212,6 +234,9 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--out", metavar="DIR", help="output folder (default runs/sweeps/<name>)")
     sw.add_argument("--quiet", action="store_true")
     sw.set_defaults(func=cmd_sweep)
+    from sitl import cli_scenes
+
+    cli_scenes.add_subcommands(sub)
     sc = sub.add_parser("scenarios", help="list the shipped scenarios")
     sc.set_defaults(func=cmd_scenarios)
     return parser
