@@ -109,6 +109,29 @@ class Weather(_Model):
     )
 
 
+class VisionDecision(_Model):
+    """When the vision module says LAND at the decision height (else ABORT: go around)."""
+
+    window_frames: int = Field(default=15, ge=1, le=300)
+    min_found_fraction: float = Field(default=0.8, ge=0.0, le=1.0)
+    min_confidence: float = Field(default=0.6, ge=0.0, le=1.0)
+    max_lateral_offset_m: float = Field(default=5.0, ge=0.0, le=100.0)
+    max_heading_error_deg: float = Field(default=5.0, ge=0.0, le=45.0)
+
+
+class Vision(_Model):
+    """The onboard vision module in the loop (needs the camera)."""
+
+    enabled: bool = False
+    detector: Literal["surf", "sift", "orb"] = "surf"
+    edges: Literal["sf", "canny"] = "canny"
+    references: int = Field(default=12, ge=1, le=30, description="reference images in the bank")
+    redetect_every: int = Field(default=10, ge=1, le=1000, description="frames between feature re-detections")
+    start_distance_m: float = Field(default=2500.0, ge=100.0, le=20000.0,
+                                    description="camera and vision run once this close to the threshold")
+    decision: VisionDecision = VisionDecision()
+
+
 class Limits(_Model):
     max_sim_time_s: float = Field(default=600.0, gt=0.0, le=7200.0)
 
@@ -141,6 +164,7 @@ class Scenario(_Model):
     wind: Wind = Wind()
     camera: Camera = Camera()
     weather: Weather = Weather()
+    vision: Vision = Vision()
     limits: Limits = Limits()
     expect: Expect = Expect()
     record_hz: float = Field(default=10.0, gt=0.0, le=120.0)

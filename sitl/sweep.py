@@ -110,7 +110,8 @@ def load_sweep(path: str | Path) -> Sweep:
             load_scenario(base, {**spec.fixed, axis: _first_value(spec.axes[axis])})
         except InputError as exc:
             if exc.field.startswith(axis) or "unknown key" in exc.message:
-                raise InputError(str(path), f"axes.{axis}", f"not a valid scenario field or value: {exc.message}") from None
+                why = f"not a valid scenario field or value: {exc.message}"
+                raise InputError(str(path), f"axes.{axis}", why) from None
             raise
     for run in runs:
         try:
@@ -327,7 +328,8 @@ def collect(sweep: Sweep, out_dir: Path) -> list[dict]:
     rows = []
     for r in sweep.runs:
         p = out_dir / "runs" / r.run_id / "result.json"
-        record = json.loads(p.read_text()) if p.is_file() else {"overrides": r.overrides, "result": {"outcome": "missing"}}
+        missing = {"overrides": r.overrides, "result": {"outcome": "missing"}}
+        record = json.loads(p.read_text()) if p.is_file() else missing
         row = {"run_id": r.run_id}
         for axis in sweep.axes:
             row[axis] = r.overrides.get(axis)

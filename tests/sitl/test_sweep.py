@@ -1,0 +1,112 @@
+"""Sweeps: validation before any run, failures recorded, resume, crash isolation, dask."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import pyarrow.parquet as pq
+import pytest
+
+from sitl import sweep as sw
+from sitl.errors import InputError
+
+
+def _sweep_file(tmp_path: Path, root: Path, axes: str, name: str = "t") -> Path:
+    p = tmp_path / f"{name}.yaml"
+    p.write_text(f"name: {name}\nbase: {root / 'scenarios' / 'default.yaml'}\nmode: grid\n"
+                 f"fixed:\n  limits.max_sim_time_s: 30\naxes:\n{axes}")
+    return p
+
+
+def test_typo_in_axis_fails_before_any_run(tmp_path, root, data_dir):
+    p = _sweep_file(tmp_path, root, "  approach.glidslope_deg: [4, 6]\n")
+    with pytest.raises(InputError) as exc:
+        sw.load_sweep(p)
+    assert "axes.approach.glidslope_deg" in exc.value.one_line()
+    p = _sweep_file(tmp_path, root, "  approach.glideslope_deg: [4, 12]\n")
+    with pytest.raises(InputError, match=r"run 1 \(approach.glideslope_deg\)"):
+        sw.load_sweep(p)
+
+
+def test_grid_and_random_expansion(tmp_path, root, data_dir):
+    s = sw.load_sweep(_sweep_file(tmp_path, root, "  approach.glideslope_deg: [4, 6, 8]\n  seed: [1, 2]\n"))
+    assert len(s.runs) == 6 and len({r.run_id for r in s.runs}) == 6
+    assert s.runs[0].overrides == {"limits.max_sim_time_s": 30, "approach.glideslope_deg": 4, "seed": 1}
+    p = tmp_path / "r.yaml"
+    p.write_text(f"name: r\nbase: {root / 'scenarios' / 'default.yaml'}\nmode: random\nsamples: 20\nseed: 3\n"
+                 "axes:\n  approach.glideslope_deg: {min: 4, max: 10}\n  wind.turbulence: [none, light]\n")
+    a, b = sw.load_sweep(p), sw.load_sweep(p)
+    assert [r.overrides for r in a.runs] == [r.overrides for r in b.runs]  # seeded
+    gs = [r.overrides["approach.glideslope_deg"] for r in a.runs]
+    assert all(4 <= g <= 10 for g in gs) and len(set(gs)) == 20
+
+
+def test_failed_run_is_recorded_and_the_sweep_goes_on_and_resumes(tmp_path, root, data_dir):
+    p = _sweep_file(tmp_path, root, "  mission: [null, /nonexistent/x.waypoints]\n  approach.glideslope_deg: [6, 8]\n")
+    s = sw.load_sweep(p)
+    out = tmp_path / "out"
+    summary = sw.run_sweep(s, out, workers=2)
+    assert summary["runs"] == 4 and summary["errors"] == 2 and summary["ran"] == 4
+    table = pq.read_table(out / "results.parquet").to_pydict()
+    errors = [e for e in table["error"] if e]
+    assert len(errors) == 2 and all("no such mission file" in e for e in errors)
+    junit = (out / "junit.xml").read_text()
+    assert junit.count("<testcase") == 4 and junit.count("<error") == 2 and junit.count("<failure") == 2
+    # Kill-and-resume: remove one finished run; only it runs again.
+    victim = s.runs[0].run_id
+    (out / "runs" / victim / "result.json").unlink()
+    again = sw.run_sweep(s, out, workers=1)
+    assert again["ran"] == 1 and again["skipped"] == 3
+    assert json.loads((out / "summary.json").read_text())["runs"] == 4
+
+
+_REAL_RUN_ONE = sw.run_one
+
+
+def _dying_run_one(base, overrides, out_dir):
+    """Kills its worker process for one run, like a segfault in a native library would."""
+    if overrides.get("seed") == 2:
+        os._exit(3)
+    return _REAL_RUN_ONE(base, overrides, out_dir)
+
+
+def test_a_worker_that_dies_is_isolated(tmp_path, root, data_dir, monkeypatch):
+    # The pool forks, so the workers run the patched function (found by name in the fork).
+    monkeypatch.setattr(sw, "run_one", _dying_run_one)
+    s = sw.load_sweep(_sweep_file(tmp_path, root, "  seed: [1, 2, 3, 4]\n"))
+    summary = sw.run_sweep(s, tmp_path / "out", workers=2)
+    assert summary["runs"] == 4 and summary["errors"] == 1
+    rows = pq.read_table(tmp_path / "out" / "results.parquet").to_pydict()
+    crashed = [rid for rid, e in zip(rows["run_id"], rows["error"], strict=True) if e]
+    assert crashed == [s.runs[1].run_id]  # exactly the run that died, not its neighbours
+    assert "crashed" in rows["error"][1]
+
+
+def test_dask_local_cluster_gives_identical_results(tmp_path, root, data_dir):
+    from dask.distributed import LocalCluster
+
+    s = sw.load_sweep(_sweep_file(tmp_path, root, "  approach.glideslope_deg: [4, 10]\n  wind.turbulence: [light]\n"))
+    sw.run_sweep(s, tmp_path / "local", workers=1)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        sw.run_sweep(s, tmp_path / "dask", executor="dask", scheduler=cluster.scheduler_address)
+    for r in s.runs:
+        a = json.loads((tmp_path / "local" / "runs" / r.run_id / "result.json").read_text())
+        b = json.loads((tmp_path / "dask" / "runs" / r.run_id / "result.json").read_text())
+        assert a["result"] == b["result"]
+
+
+def test_cli_sweep(tmp_path, root, data_dir):
+    import subprocess
+    import sys
+
+    p = _sweep_file(tmp_path, root, "  approach.glideslope_deg: [6]\n")
+    r = subprocess.run([sys.executable, "-m", "sitl.cli", "sweep", str(p), "--out", str(tmp_path / "o"), "--quiet"],
+                       capture_output=True, text=True, cwd=root)
+    assert r.returncode == 1  # a 30 s limit cannot land: the criteria fail, and the exit code says so
+    assert (tmp_path / "o" / "junit.xml").is_file()
+    bad = _sweep_file(tmp_path, root, "  wnd.speed_kt: [5]\n", name="bad")
+    r = subprocess.run([sys.executable, "-m", "sitl.cli", "sweep", str(bad), "--out", str(tmp_path / "b")],
+                       capture_output=True, text=True, cwd=root)
+    assert r.returncode == 2 and "axes.wnd.speed_kt" in r.stderr and not (tmp_path / "b").exists()
