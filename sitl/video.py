@@ -26,7 +26,7 @@ machine; see tests/sitl/test_video.py and ``python -m bench video``):
 Determinism of the MP4: identical frames give a byte-identical file (tests/sitl/test_video.py
 writes one three times), with libx264's default frame threads. On this machine that needed
 libx264's AVX-512 code masked out (see :func:`_deterministic_x264_options`): with it the same YUV
-input gave a different file in about one process in two.
+input gave a different file in up to four pytest runs in five here.
 """
 
 from __future__ import annotations
@@ -146,7 +146,8 @@ def _to_pts(time_s: float, last_pts: int | None) -> int:
     pts = round(float(time_s) / TIME_BASE)
     if last_pts is not None and pts <= last_pts:
         raise ValueError(
-            f"frame times must increase (by more than 1/90000 s): got {time_s!r} s after {float(last_pts * TIME_BASE)!r} s"
+            f"frame times must increase (by more than 1/90000 s): got {time_s!r} s "
+            f"after {float(last_pts * TIME_BASE)!r} s"
         )
     return pts
 
