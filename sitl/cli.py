@@ -75,24 +75,13 @@ def cmd_autopilot(args: argparse.Namespace) -> int:
 
 def _run_and_write(args: argparse.Namespace, prep, scratch: Path, live=None) -> int:
     from autopilot_stub.mission import save_mission
+    from sitl.closed_loop import fly
     from sitl.results import table_from_columns, write_csv, write_parquet, write_run_folder
-    from sitl.runner import execute
 
     tlog = scratch / "telemetry.tlog"
-    recorder = None
     video = bool(getattr(args, "video", False))
-    if video or prep.scenario.camera.enabled:
-        from sitl.cli_scenes import shared_renderer
-        from sitl.frames import FrameRecorder
-
-        recorder = FrameRecorder(prep.world, prep.scenario, shared_renderer(),
-                                 video_path=scratch / "camera.mp4" if video else None)
-    try:
-        out = execute(prep, frame_hooks=[recorder] if recorder else None, tlog_path=tlog, live=live)
-    except BaseException:
-        if recorder is not None:
-            recorder.abort()
-        raise
+    flown = fly(prep, video_path=scratch / "camera.mp4" if video else None, tlog_path=tlog, live=live)
+    out, recorder = flown.output, flown.recorder
     table = table_from_columns(out.trajectory)
     writers = {
         "trajectory.parquet": lambda p: write_parquet(table, p),
@@ -107,9 +96,14 @@ def _run_and_write(args: argparse.Namespace, prep, scratch: Path, live=None) -> 
     if recorder is not None:
         truth = table_from_columns(recorder.truth_table())
         writers["truth.parquet"] = lambda p: write_parquet(truth, p)
-        mp4 = recorder.close()
-        if mp4 is not None:
-            writers["camera.mp4"] = lambda p: shutil.move(str(mp4), p)
+    if flown.video is not None:
+        writers["camera.mp4"] = lambda p: shutil.move(str(flown.video), p)
+    if flown.seat is not None:
+        records = [d.as_record() for d in flown.seat.onboard.detections]
+        if records:
+            cols = {k: [r.get(k) for r in records] for k in records[0]}
+            det_table = table_from_columns(cols)
+            writers["detections.parquet"] = lambda p: write_parquet(det_table, p)
     default_name = prep.scenario.name + ("-live" if live is not None else "")
     out_dir = Path(args.out) if args.out else Path("runs") / default_name
     write_run_folder(out_dir, writers, out.result)

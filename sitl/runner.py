@@ -183,11 +183,19 @@ TRAJECTORY_COLUMNS = (
 
 
 def execute(
-    prep: Prepared, frame_hooks: list | None = None, tlog_path: Path | None = None, live: LiveOptions | None = None
+    prep: Prepared,
+    frame_hooks: list | None = None,
+    tlog_path: Path | None = None,
+    live: LiveOptions | None = None,
+    companion_factory=None,
 ) -> RunOutput:
     """Fly a prepared scenario and judge it: in lockstep by default, or paced to the wall clock
     with MAVLink on UDP when ``live`` is given. The vehicle's MAVLink traffic is logged to
-    ``tlog_path`` when given (the CLI puts it in the run folder as telemetry.tlog)."""
+    ``tlog_path`` when given (the CLI puts it in the run folder as telemetry.tlog).
+
+    ``companion_factory(transport, clock)`` makes what sits in the companion's seat of the
+    in-memory MAVLink pipe (an object with ``update(time_s)``); by default the scripted companion.
+    """
     sc = prep.scenario
     world = prep.world
     rng = np.random.default_rng(sc.seed)
@@ -231,13 +239,16 @@ def execute(
     else:
         ap.engage(state0, prep.start_index, controls)
 
-    companion: ScriptedCompanion | None = None
+    companion = None
     if live is None:
         # MAVLink between the vehicle and the companion's seat, as encoded bytes in memory.
         vehicle_pipe, companion_pipe = MemoryPipe.pair()
         vehicle = Endpoint(vehicle_pipe, 1, 1, tlog_path=tlog_path, clock=lambda: fm.time_s)
-        companion = ScriptedCompanion(Endpoint(companion_pipe, 1, 191, clock=lambda: fm.time_s),
-                                      go_around_at_height_m=sc.approach.go_around_at_height_m)
+        if companion_factory is not None:
+            companion = companion_factory(companion_pipe, lambda: fm.time_s)
+        else:
+            companion = ScriptedCompanion(Endpoint(companion_pipe, 1, 191, clock=lambda: fm.time_s),
+                                          go_around_at_height_m=sc.approach.go_around_at_height_m)
     else:
         vehicle = Endpoint(UdpServer(live.host, live.port), 1, 1, tlog_path=tlog_path, clock=lambda: fm.time_s)
         if live.signing_key is not None:
@@ -329,7 +340,7 @@ def execute(
         "mavlink": {
             "commands": [c.__dict__ | {"source": list(c.source)} for c in link.commands],
             "vehicle": vehicle.counters.__dict__,
-            "companion_go_around_sent_at_s": companion.sent_at_s if companion else [],
+            "companion_go_around_sent_at_s": getattr(companion, "sent_at_s", []),
             "rejected": [list(r) for r in vehicle.rejections[:100]],
         },
         "criteria": criteria,

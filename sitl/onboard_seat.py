@@ -1,0 +1,109 @@
+"""The vision module in the companion's seat of a lockstep run.
+
+The hall renders the camera (sitl/frames.py) and hands each frame, as a BGR array, to the same
+``vision.onboard.OnboardComputer`` that `runway-sitl onboard` runs as its own process. It talks to
+the autopilot over the in-memory MAVLink pipe: telemetry in, decision out (MAV_CMD_DO_GO_AROUND on
+ABORT, MAV_CMD_NAV_LAND to confirm a landing). Nothing here short-cuts the protocol.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from autopilot_stub.state import AircraftState
+from scenes.truth import RunwayTruth
+from scenes.types import Frame
+from sitl import scenes_bridge as bridge
+from sitl.frames import FrameRecorder
+from sitl.runner import Prepared
+from vision.decision import DecisionConfig
+from vision.edges import EdgeConfig
+from vision.onboard import OnboardComputer
+from vision.pipeline import PipelineConfig, VisionPipeline
+from vision.roi import RoiConfig
+from vision.tracker import TrackerConfig
+from vision.types import Intrinsics
+
+CACHE_DIR = Path(__file__).resolve().parents[1] / "runs" / ".cache" / "references"
+
+
+def vision_intrinsics(prep: Prepared) -> Intrinsics:
+    """What the onboard computer knows of its camera: the same pinhole model the renderer uses."""
+    cam = bridge.intrinsics_for(prep.scenario.camera)
+    dist = np.array([cam.k1, cam.k2, 0.0, 0.0, 0.0])
+    return Intrinsics(cam.K, dist, cam.width, cam.height)
+
+
+def pipeline_config(prep: Prepared) -> PipelineConfig:
+    sc = prep.scenario
+    v = sc.vision
+    # The feature detector is the reference bank's (built for sc.vision.detector).
+    cfg = PipelineConfig(
+        roi=RoiConfig(),
+        tracker=replace(TrackerConfig(), redetect_every=v.redetect_every),
+        edges=EdgeConfig(method=v.edges),
+        mount_pitch_deg=-sc.camera.pitch_deg,
+        runway_width_m=prep.world.runway.width_m,
+    )
+    return cfg
+
+
+def decision_config(prep: Prepared) -> DecisionConfig:
+    d = prep.scenario.vision.decision
+    return DecisionConfig(
+        decision_height_m=prep.scenario.approach.decision_height_m,
+        window_frames=d.window_frames,
+        min_found_fraction=d.min_found_fraction,
+        min_confidence=d.min_confidence,
+        max_lateral_offset_m=d.max_lateral_offset_m,
+        max_heading_error_deg=d.max_heading_error_deg,
+    )
+
+
+class VisionSeat:
+    """Frames from the recorder -> OnboardComputer; its MAVLink on the companion end of the pipe."""
+
+    def __init__(self, prep: Prepared, recorder: FrameRecorder, transport, clock, bank=None) -> None:
+        from sitl.cli_references import build_reference_bank
+
+        sc = prep.scenario
+        self.prep = prep
+        self.bank = bank if bank is not None else build_reference_bank(
+            prep, count=sc.vision.references, detector=sc.vision.detector, cache_dir=CACHE_DIR,
+            renderer=recorder.renderer)
+        self.pipeline = VisionPipeline(pipeline_config(prep), self.bank, vision_intrinsics(prep))
+        self.onboard = OnboardComputer(transport, self.pipeline, decision_config(prep), clock=clock)
+        self.truths: list[RunwayTruth] = []
+        self.frame_times: list[float] = []
+        recorder.add_listener(self.on_frame)
+
+    def on_frame(self, time_s: float, frame: Frame, truth: RunwayTruth, state: AircraftState) -> None:
+        det = self.onboard.on_frame(cv2.cvtColor(frame.rgb, cv2.COLOR_RGB2BGR), time_s)
+        if det is not None:
+            self.truths.append(truth)
+            self.frame_times.append(time_s)
+
+    def update(self, time_s: float) -> None:
+        self.onboard.update(time_s)
+
+    def summary(self) -> dict:
+        s = self.onboard.summary()
+        s["frames_processed"] = len(self.frame_times)
+        return s
+
+
+def camera_gate(world, start_distance_m: float, hook):
+    """A frame hook that renders only once the aircraft is within ``start_distance_m`` of the
+    threshold (the vision module has nothing to see further out, and rendering costs)."""
+
+    def gated(time_s: float, state: AircraftState) -> None:
+        along = float(world.geodetic_to_runway(state.lat_deg, state.lon_deg, state.alt_msl_m)[0])
+        if -along <= start_distance_m or math.isnan(along):
+            hook(time_s, state)
+
+    return gated
