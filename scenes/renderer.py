@@ -7,7 +7,8 @@ Pass order (one frame):
 1. flat layers with depth test 'always' in painter's order — ground, taxiways/apron, other
    runways, the landing runway. They are all on z = 0, so ordering them avoids z-fighting at
    any range without depth bias; they still write correct depth for what follows.
-2. solids (buildings, trees) with depth test '<'; 3. the sky at the far plane ('<=');
+2. solids (buildings, trees, and the mesh assets of ``scenes.assets``) with depth test '<';
+3. the sky at the far plane ('<=');
 4. runway lights as additive point sprites into the radiance target only;
 5. a 1×1 metering pass (auto-exposure) and the final lens/sensor pass (``post_shaders``);
 6. readback, then the image model on the CPU (``scenes.camera``).
@@ -25,6 +26,7 @@ from scenes import camera as camera_model
 from scenes import post_shaders as post
 from scenes import shaders
 from scenes.airport import FlatQuad, build_geometry, runway_albedo, runway_quad
+from scenes.assets import asset_solid_rows, asset_stamp
 from scenes.geometry import camera_from_world, gl_projection
 from scenes.textures import FIELDS_EXTENT_M, fields_texture, runway_texture
 from scenes.types import (
@@ -153,7 +155,8 @@ class Renderer:
         quad = np.array([[-1, -1], [1, -1], [1, 1], [-1, -1], [1, 1], [-1, 1]], "f4")
         self._sun_quad = ctx.vertex_array(self._sun, [(ctx.buffer(quad.tobytes()), "2f", "in_corner")])
         self._targets: dict[tuple[int, int, int], _Targets] = {}
-        self._airports: dict[Airport, _AirportGPU] = {}
+        # per airport: the asset files' stamps it was built from, and its GPU data
+        self._airports: dict[Airport, tuple[tuple, _AirportGPU]] = {}
 
     def _screen(self, prog: moderngl.Program) -> None:
         self._fullscreen[id(prog)].render(moderngl.TRIANGLES, vertices=3)
@@ -204,8 +207,12 @@ class Renderer:
         return self.ctx.vertex_array(prog, [(vbo, "2f 8x", "in_xy")], ibo)  # unused, optimised away
 
     def _airport(self, airport: Airport) -> _AirportGPU:
-        if airport in self._airports:
-            return self._airports[airport]
+        stamps = tuple(asset_stamp(a) for a in airport.assets)
+        cached = self._airports.get(airport)
+        if cached is not None and cached[0] == stamps:
+            return cached[1]
+        # load the assets first: a bad file fails before any GPU object is made
+        asset_rows = [asset_solid_rows(a, airport.runway) for a in airport.assets]
         ctx = self.ctx
         fimg = fields_texture(airport)
         fields = ctx.texture(fimg.shape[1::-1], 4, fimg.tobytes())
@@ -238,15 +245,18 @@ class Renderer:
                 )
             )
         solids = None
-        if len(geo.solids):
-            vbo = ctx.buffer(geo.solids.astype("f4").tobytes())
+        solid_rows = np.concatenate([geo.solids.astype("f4"), *asset_rows]) if asset_rows else geo.solids
+        if len(solid_rows):
+            vbo = ctx.buffer(solid_rows.astype("f4").tobytes())
             solids = ctx.vertex_array(self._solid, [(vbo, "3f 3f 3f 1f", "in_pos", "in_normal", "in_albedo", "in_id")])
         lights = None
         if len(geo.lights):
             vbo = ctx.buffer(geo.lights.astype("f4").tobytes())
             lights = ctx.vertex_array(self._light, [(vbo, "3f 3f 4f 1f", "in_pos", "in_rgb", "in_dir", "in_papi_deg")])
         gpu = _AirportGPU(fields, ground, pavements, runways, solids, lights, len(geo.lights))
-        self._airports[airport] = gpu
+        if cached is not None:
+            _release(cached[1])  # an asset file changed: the old data is not drawn again
+        self._airports[airport] = (stamps, gpu)
         return gpu
 
     # -- drawing ---------------------------------------------------------------------------
@@ -513,6 +523,21 @@ class Renderer:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def _release(gpu: _AirportGPU) -> None:
+    """Free an airport's textures and vertex arrays (index buffers too; the small vertex buffers
+    stay with the context until it is released)."""
+    objs = [gpu.fields, gpu.ground, *(v for v, _ in gpu.pavements), gpu.solids, gpu.lights]
+    for r in gpu.runways:
+        objs += [r.vao, r.paint]
+    for o in objs:
+        if o is None:
+            continue
+        index = getattr(o, "index_buffer", None)
+        o.release()
+        if index is not None:
+            index.release()
 
 
 def sky_dome(n_az: int = 64, n_el: int = 40) -> tuple[np.ndarray, np.ndarray]:

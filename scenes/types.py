@@ -18,9 +18,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from enum import IntEnum
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from scenes.assets import Asset
 
 Surface = Literal["asphalt", "concrete", "asphalt-worn", "concrete-patched", "grass-edge"]
 SURFACES: tuple[str, ...] = ("asphalt", "concrete", "asphalt-worn", "concrete-patched", "grass-edge")
@@ -112,7 +115,8 @@ class RunwayGeometry:
 
 @dataclass(frozen=True)
 class Airport:
-    """The landing runway, the other runways, and a seed for the procedural surroundings."""
+    """The landing runway, the other runways, a seed for the procedural surroundings, and
+    optional mesh files placed in the scene (``scenes.assets.Asset``)."""
 
     icao: str
     runway: RunwayGeometry
@@ -120,8 +124,16 @@ class Airport:
     seed: int = 0
     buildings: bool = True
     trees: bool = True
+    assets: tuple[Asset, ...] = ()
 
     def __post_init__(self) -> None:
+        from scenes.assets import Asset  # scenes.assets imports this module
+
+        _check(isinstance(self.assets, tuple), f"assets must be a tuple, got {type(self.assets).__name__}")
+        _check(
+            all(isinstance(a, Asset) for a in self.assets),
+            "assets must hold scenes.assets.Asset values",
+        )
         _check(
             tuple(self.runway.threshold_enu_m) == (0.0, 0.0, 0.0),
             f"the landing runway's threshold must be the ENU origin, got {self.runway.threshold_enu_m}",

@@ -31,13 +31,14 @@ def fly(
         return Flown(execute(prep, tlog_path=tlog_path, live=live))
     from sitl.cli_scenes import shared_renderer
     from sitl.frames import FrameRecorder
-    from sitl.onboard_seat import VisionSeat, camera_gate
 
     recorder = FrameRecorder(prep.world, sc, shared_renderer(), video_path=video_path, keep_frames=keep_frames)
     seat_box: list = []
     factory = None
     hook = recorder
     if sc.vision.enabled:
+        from sitl.onboard_seat import VisionSeat, camera_gate
+
         hook = camera_gate(prep.world, sc.vision.start_distance_m, recorder)
 
         def factory(transport, clock):

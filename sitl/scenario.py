@@ -132,6 +132,35 @@ class Vision(_Model):
     decision: VisionDecision = VisionDecision()
 
 
+class SceneAsset(_Model):
+    """A mesh file (OBJ, glTF, GLB) standing in the scene, placed in the runway frame."""
+
+    path: str = Field(min_length=1, description="absolute, or relative to the scenario file")
+    along_m: float = Field(default=0.0, ge=-30000.0, le=30000.0, description="from the threshold, landing direction")
+    cross_m: float = Field(default=0.0, ge=-30000.0, le=30000.0, description="right of the centreline: positive")
+    height_m: float = Field(default=0.0, ge=-100.0, le=1000.0, description="the model's origin above the runway")
+    heading_deg: float = Field(default=0.0, ge=-360.0, le=360.0,
+                               description="the model's north, clockwise from the landing direction")
+    scale: float = Field(default=1.0, gt=0.0, le=1000.0)
+    up_axis: Literal["y", "z"] = Field(default="y", description="y: glTF/OBJ convention; z: already z-up")
+    surface: Literal["building", "tree"] = Field(default="building", description="its id in the id image")
+    colour_rgb: tuple[float, float, float] | None = Field(
+        default=None, description="linear albedo 0..1 overriding the file's colours"
+    )
+
+    @model_validator(mode="after")
+    def _colour_range(self) -> SceneAsset:
+        if self.colour_rgb is not None and not all(0.0 <= c <= 1.0 for c in self.colour_rgb):
+            raise ValueError(f"colour_rgb values must be in [0, 1], got {list(self.colour_rgb)}")
+        return self
+
+
+class Scene(_Model):
+    """What the renderer draws besides the runways and the procedural surroundings."""
+
+    assets: tuple[SceneAsset, ...] = Field(default=(), max_length=64)
+
+
 class Limits(_Model):
     max_sim_time_s: float = Field(default=600.0, gt=0.0, le=7200.0)
 
@@ -165,6 +194,7 @@ class Scenario(_Model):
     camera: Camera = Camera()
     weather: Weather = Weather()
     vision: Vision = Vision()
+    scene: Scene = Scene()
     limits: Limits = Limits()
     expect: Expect = Expect()
     record_hz: float = Field(default=10.0, gt=0.0, le=120.0)

@@ -15,22 +15,29 @@ Decisions made here, once:
 - Mount offset: ``camera.offset_m`` defaults to the nose position (1.5, 0, 0). A belly mount with
   that value is taken as "not set" and gets the belly position from ``MOUNT_OFFSETS_M``. The rule
   depends on the value only, so a scenario dumped to a run folder and re-run gives the same pose.
+- ``scene.assets`` paths are resolved like ``mission`` (``world.scenario_relative``: absolute, the
+  working directory, beside the scenario file, the project root) and loaded here, so a missing or
+  unreadable mesh is an input error before the first frame. They stand on the runway frame's
+  ground plane (``height_m`` above it), with the flat-scene rule above.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 
 from autopilot_stub.state import AircraftState
-from scenes.types import Airport, CameraIntrinsics, CameraModel, CameraPose, RunwayGeometry, Surface
+from scenes.assets import Asset, AssetError, load_asset
+from scenes.types import Airport, CameraIntrinsics, CameraModel, CameraPose, RunwayGeometry, Surface, SurfaceId
 from scenes.types import Weather as SceneWeather
 from sitl import data
 from sitl.camera import MOUNT_OFFSETS_M, Mount, camera_pose_enu, camera_to_body
-from sitl.scenario import Camera, Weather
-from sitl.world import DEFAULT_WIDTH_M, World, _surface
+from sitl.errors import InputError
+from sitl.scenario import Camera, Scene, Weather
+from sitl.world import DEFAULT_WIDTH_M, World, _surface, scenario_relative
 
 SNOW_EDGES_COVER = 0.6  # snow lying on the ground when runway_surface is "snow-edges" and no cover is given
 NOSE_DEFAULT_OFFSET_M = (1.5, 0.0, 0.0)  # the scenario schema's default offset_m
@@ -157,9 +164,57 @@ def other_runways(world: World) -> tuple[RunwayGeometry, ...]:
     return tuple(out)
 
 
-def airport_for(world: World, seed: int, runway_surface: str = "auto") -> Airport:
-    """The whole airport of ``world`` for the renderer; ``seed`` places the procedural surroundings."""
-    return Airport(world.runway.airport, landing_runway(world, runway_surface), other_runways(world), seed=int(seed))
+_ASSET_IDS = {"building": SurfaceId.BUILDING, "tree": SurfaceId.TREE}
+
+
+def assets_for(scene: Scene | None, source: str | Path | None = None) -> tuple[Asset, ...]:
+    """The scenario's ``scene.assets`` as scenes takes them, paths resolved against the scenario
+    file ``source``; each file is loaded (and cached) now, so a bad one is an ``InputError``."""
+    if scene is None or not scene.assets:
+        return ()
+    src = Path(source) if source is not None else Path.cwd() / "<scenario>"
+    out = []
+    for i, a in enumerate(scene.assets):
+        path = scenario_relative(a.path, src)
+        where = f"scene.assets.{i}.path"
+        if not path.is_file():
+            raise InputError(str(src), where, f"no such asset file: {a.path}")
+        try:
+            load_asset(path)
+        except AssetError as exc:
+            raise InputError(str(path), where, exc.problem) from None
+        out.append(
+            Asset(
+                path=str(path.resolve()),
+                position_m=(a.along_m, a.cross_m, a.height_m),
+                frame="runway",
+                heading_deg=a.heading_deg,
+                scale=a.scale,
+                surface_id=_ASSET_IDS[a.surface],
+                colour_rgb=a.colour_rgb,
+                up_axis=a.up_axis,
+            )
+        )
+    return tuple(out)
+
+
+def airport_for(
+    world: World,
+    seed: int,
+    runway_surface: str = "auto",
+    *,
+    scene: Scene | None = None,
+    source: str | Path | None = None,
+) -> Airport:
+    """The whole airport of ``world`` for the renderer; ``seed`` places the procedural surroundings,
+    ``scene`` (the scenario's block, paths relative to the scenario file ``source``) adds assets."""
+    return Airport(
+        world.runway.airport,
+        landing_runway(world, runway_surface),
+        other_runways(world),
+        seed=int(seed),
+        assets=assets_for(scene, source),
+    )
 
 
 # Camera ---------------------------------------------------------------------------------------

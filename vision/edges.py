@@ -29,13 +29,16 @@ import numpy as np
 from vision.sf.model import validate_model
 from vision.types import Roi
 
-__all__ = ["Crop", "EdgeConfig", "EdgeDetector", "crop_roi"]
+__all__ = ["DEFAULT_SF_MODEL", "Crop", "EdgeConfig", "EdgeDetector", "crop_roi"]
+
+# The shipped model, trained on rendered runway scenes (``runway-sitl train-edges``).
+DEFAULT_SF_MODEL = Path(__file__).resolve().parent / "models" / "sf_runway.yml.gz"
 
 
 @dataclass(frozen=True)
 class EdgeConfig:
     method: str = "canny"  # "canny" or "sf"
-    model_path: str | None = None  # Structured Forests model (.yml / .yml.gz), for method "sf"
+    model_path: str | None = None  # Structured Forests model for method "sf"; None: DEFAULT_SF_MODEL
     work_size_px: int = 256  # longer side of the resized crop; 0 keeps the native size
     max_upscale: float = 2.0  # small (distant) RoIs are enlarged at most this much
     margin_frac: float = 0.12  # RoI box grown by this fraction of its size on each side
@@ -55,7 +58,7 @@ class EdgeConfig:
         if self.method not in ("canny", "sf"):
             raise ValueError(f"method must be 'canny' or 'sf', got {self.method!r}")
         if self.method == "sf" and not self.model_path:
-            raise ValueError("method 'sf' needs model_path (a Structured Forests .yml/.yml.gz)")
+            object.__setattr__(self, "model_path", str(DEFAULT_SF_MODEL))
         if (self.canny_low is None) != (self.canny_high is None):
             raise ValueError("give both canny_low and canny_high, or neither (automatic thresholds)")
         if self.work_size_px and self.work_size_px < 32:

@@ -16,6 +16,12 @@ Per frame::
 
 Nothing here knows where frames come from: the same object runs on the rig, on a video file
 (vision.io) or on a companion computer.
+
+The paper's evaluation protocol judges edges, Hough and Kalman alone: ``process(frame, roi=...)``
+takes the RoI from the caller (a labelled polygon, or a box from the user) instead of the feature
+and tracking stages, and the pipeline then needs no reference bank (``references=None``). A box
+(axis-aligned polygon) says nothing of where the sidelines run, so until the Kalman filter has a
+prior the strongest near-vertical Hough line on each side of the box seeds the gate.
 """
 
 from __future__ import annotations
@@ -26,7 +32,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from vision.edges import EdgeConfig, EdgeDetector, crop_roi
+from vision.edges import Crop, EdgeConfig, EdgeDetector, crop_roi
 from vision.geometry import (
     RunwayEstimate,
     body_forward_in_camera,
@@ -34,15 +40,17 @@ from vision.geometry import (
     clip_line_to_box,
     estimate_runway,
     image_centreline,
+    line_to_frame,
+    polygon_bbox,
 )
 from vision.kalman import KalmanConfig, SidelineKalman
-from vision.lines import LinesConfig, find_sidelines
+from vision.lines import LinesConfig, find_sidelines, hough_lines, side_of
 from vision.references import ReferenceBank
 from vision.roi import RoiConfig, RoiDetector
 from vision.tracker import RoiTracker, TrackerConfig
 from vision.types import Detection, FrameError, Intrinsics, Line, Roi, Sideline, Status, Telemetry
 
-__all__ = ["PipelineConfig", "VisionPipeline", "validate_frame"]
+__all__ = ["PipelineConfig", "VisionPipeline", "roi_from_polygon", "validate_frame"]
 
 
 @dataclass(frozen=True)
@@ -102,19 +110,38 @@ def validate_frame(frame: object, intrinsics: Intrinsics) -> np.ndarray:
     return np.ascontiguousarray(frame)
 
 
+def roi_from_polygon(polygon: np.ndarray, width: int, height: int) -> Roi:
+    """A caller-supplied RoI: ``(4, 2)`` polygon near-left, near-right, far-right, far-left (px), or
+    a box ``(x, y, w, h)`` given as its corners. Raises ValueError if it misses the frame."""
+    p = np.asarray(polygon, dtype=np.float64)
+    if p.shape != (4, 2) or not np.all(np.isfinite(p)):
+        raise ValueError(f"RoI polygon must be (4, 2) finite corners, got shape {p.shape}")
+    bbox = polygon_bbox(p, width, height)
+    if bbox is None:
+        raise ValueError(f"RoI {p.round(1).tolist()} lies outside the {width}x{height} frame")
+    return Roi(p, bbox)
+
+
+def _is_box(p: np.ndarray) -> bool:
+    """The polygon is an axis-aligned box: its sides are vertical, so they are no sideline prior."""
+    return bool(abs(p[0, 0] - p[3, 0]) < 1e-6 and abs(p[1, 0] - p[2, 0]) < 1e-6)
+
+
 class VisionPipeline:
     """Runway detection, tracking and sideline estimation on a stream of frames.
 
     Args:
         config: pipeline configuration.
-        references: the reference bank of the runway being approached.
+        references: the reference bank of the runway being approached; None when every frame's RoI
+            is supplied by the caller (``process(frame, roi=...)``).
         intrinsics: the camera's intrinsics; frames must be of its size.
     """
 
-    def __init__(self, config: PipelineConfig | None, references: ReferenceBank, intrinsics: Intrinsics) -> None:
+    def __init__(self, config: PipelineConfig | None, references: ReferenceBank | None,
+                 intrinsics: Intrinsics) -> None:
         self.config = config or PipelineConfig()
         self.intrinsics = intrinsics
-        self.detector = RoiDetector(references, self.config.roi)
+        self.detector = RoiDetector(references, self.config.roi) if references is not None else None
         self.tracker = RoiTracker(self.config.tracker)
         self.edges = EdgeDetector(self.config.edges)
         self.kalman = SidelineKalman(self.config.kalman)
@@ -134,8 +161,12 @@ class VisionPipeline:
 
     # ------------------------------------------------------------------ per frame
 
-    def process(self, frame: np.ndarray | None, telemetry: Telemetry | None = None) -> Detection:
-        """One frame in, one detection out. Never raises on a bad frame unless ``strict_frames``."""
+    def process(self, frame: np.ndarray | None, telemetry: Telemetry | None = None,
+                roi: Roi | None = None) -> Detection:
+        """One frame in, one detection out. Never raises on a bad frame unless ``strict_frames``.
+
+        ``roi``: the runway RoI supplied by the caller (see :func:`roi_from_polygon`); the feature
+        and tracking stages are skipped for this frame."""
         t_start = time.perf_counter()
         timings: dict[str, float] = {}
         index = self.frame_index
@@ -150,7 +181,13 @@ class VisionPipeline:
             return self._coast(index, pred, f"bad frame: {exc}", timings, t_start)
         pred = self.kalman.predict()
 
-        roi, status, note = self._locate(img, timings)
+        supplied = roi is not None
+        if roi is not None:
+            self.tracker.reset()
+            self._roi_quality = 1.0
+            status, note = Status.DETECTING, "RoI supplied"
+        else:
+            roi, status, note = self._locate(img, timings)
         if roi is None:
             return self._coast(index, pred, note, timings, t_start)
         self._roi = roi
@@ -162,7 +199,10 @@ class VisionPipeline:
         t = time.perf_counter()
         meas = None
         if crop is not None and edge_map is not None:
-            meas = find_sidelines(edge_map, crop, roi, self.config.lines, pred[0], pred[1])
+            prior = pred
+            if supplied and _is_box(roi.polygon) and (pred[0] is None or pred[1] is None):
+                prior = self._seed_priors(edge_map, crop, roi, pred)
+            meas = find_sidelines(edge_map, crop, roi, self.config.lines, prior[0], prior[1])
         timings["lines"] = (time.perf_counter() - t) * 1e3
         t = time.perf_counter()
         acc = self.kalman.update(meas.left if meas else None, meas.right if meas else None)
@@ -180,8 +220,27 @@ class VisionPipeline:
             self._confidence = 0.5 * n_meas * self._roi_quality
         return self._finish(index, status, roi, pred, meas, note, timings, t_start, telemetry)
 
+    def _seed_priors(self, edges: np.ndarray, crop: Crop, roi: Roi,
+                     pred: tuple[Line | None, Line | None]) -> tuple[Line | None, Line | None]:
+        """The strongest near-vertical Hough line on each side of a box RoI, where no prediction."""
+        cfg = self.config.lines
+        near, far = roi.centre_line
+        v_ref = float((near[1] + far[1]) / 2)
+        thr = max(cfg.min_votes, int(cfg.votes_frac * float(np.ptp(crop.polygon[:, 1]))))
+        best: dict[int, Line | None] = {-1: pred[0], 1: pred[1]}
+        for rho, theta, _votes in hough_lines(edges, thr, cfg):  # strongest first
+            line = line_to_frame(Line.canonical(rho, theta), crop.origin, crop.scale)
+            if abs(line.theta) > math.radians(cfg.max_from_vertical_deg):
+                continue
+            s = side_of(line, near, far, v_ref)
+            if best[s] is None:
+                best[s] = line
+        return best[-1], best[1]
+
     def _locate(self, img: np.ndarray, timings: dict[str, float]) -> tuple[Roi | None, Status, str]:
         """Track the RoI, or re-detect it when due or when tracking fails."""
+        if self.detector is None:
+            return None, Status.COASTING, "no RoI supplied and no reference bank to find one"
         if not self.tracker.needs_redetection:
             t = time.perf_counter()
             roi = self.tracker.update(img)
