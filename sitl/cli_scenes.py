@@ -104,7 +104,7 @@ def cmd_render(args: argparse.Namespace) -> int:
     if args.look_at is not None:
         state = bridge.aim_state(world, state, sc.camera, world.runway_to_enu(np.array([args.look_at, 0.0, 0.0])))
 
-    airport = bridge.airport_for(world, sc.seed, sc.weather.runway_surface)
+    airport = bridge.airport_for(world, sc.seed, sc.weather.runway_surface, scene=sc.scene, source=prep.source)
     intr = bridge.intrinsics_for(sc.camera)
     model = bridge.camera_model_for(sc.camera, state)
     pose = bridge.pose_for(world, state, sc.camera)

@@ -24,22 +24,30 @@ def fly(
     tlog_path: Path | None = None,
     live: LiveOptions | None = None,
     keep_frames: bool = False,
+    frame_listener=None,
 ) -> Flown:
+    """``frame_listener(time_s, frame, truth, state)`` also gets every rendered frame (live mode
+    streams them to the onboard process)."""
     sc = prep.scenario
-    camera_on = sc.camera.enabled or sc.vision.enabled or video_path is not None
+    camera_on = sc.camera.enabled or sc.vision.enabled or video_path is not None or frame_listener is not None
     if not camera_on:
         return Flown(execute(prep, tlog_path=tlog_path, live=live))
     from sitl.cli_scenes import shared_renderer
     from sitl.frames import FrameRecorder
 
-    recorder = FrameRecorder(prep.world, sc, shared_renderer(), video_path=video_path, keep_frames=keep_frames)
+    recorder = FrameRecorder(prep.world, sc, shared_renderer(), video_path=video_path, keep_frames=keep_frames,
+                             source=prep.source)
     seat_box: list = []
     factory = None
     hook = recorder
+    if frame_listener is not None:
+        recorder.add_listener(frame_listener)
     if sc.vision.enabled:
-        from sitl.onboard_seat import VisionSeat, camera_gate
+        from sitl.onboard_seat import camera_gate
 
         hook = camera_gate(prep.world, sc.vision.start_distance_m, recorder)
+    if sc.vision.enabled and live is None:
+        from sitl.onboard_seat import VisionSeat
 
         def factory(transport, clock):
             seat = VisionSeat(prep, recorder, transport, clock)

@@ -121,12 +121,15 @@ class FrameRecorder:
         keep_frames: bool = False,
         *,
         ids: bool = False,
+        source: str | Path | None = None,
     ) -> None:
         self.world = world
         self.scenario = scenario
         self.renderer = renderer
         self.camera = scenario.camera
-        self.airport = bridge.airport_for(world, scenario.seed, scenario.weather.runway_surface)
+        # source: the scenario file, to resolve scene.assets paths beside it.
+        self.airport = bridge.airport_for(world, scenario.seed, scenario.weather.runway_surface,
+                                          scene=scenario.scene, source=source)
         self.intrinsics = bridge.intrinsics_for(self.camera)
         self.weather = bridge.weather_for(scenario.weather, scenario.seed)
         self.keep_frames = keep_frames

@@ -78,18 +78,38 @@ class VisionSeat:
             renderer=recorder.renderer)
         self.pipeline = VisionPipeline(pipeline_config(prep), self.bank, vision_intrinsics(prep))
         self.onboard = OnboardComputer(transport, self.pipeline, decision_config(prep), clock=clock)
+        self.recorder = recorder
         self.truths: list[RunwayTruth] = []
         self.frame_times: list[float] = []
+        self._frame_of: dict[int, int] = {}  # id(detection) -> camera frame index
         recorder.add_listener(self.on_frame)
 
     def on_frame(self, time_s: float, frame: Frame, truth: RunwayTruth, state: AircraftState) -> None:
         det = self.onboard.on_frame(cv2.cvtColor(frame.rgb, cv2.COLOR_RGB2BGR), time_s)
         if det is not None:
+            self._frame_of[id(det)] = self.recorder.count - 1
             self.truths.append(truth)
             self.frame_times.append(time_s)
 
     def update(self, time_s: float) -> None:
+        if not self.frame_times:
+            # The camera starts at vision.start_distance_m: until its first frame there is no video
+            # to lose, so the onboard computer must not coast on "video lost" steps.
+            self.onboard._landing_since_s = None
         self.onboard.update(time_s)
+
+    def detection_columns(self) -> dict[str, list]:
+        """The detections table, each row with the camera ``frame`` it came from (None for the
+        steps the pipeline coasted without a frame); columns are the union over all rows."""
+        rows = []
+        for det in self.onboard.detections:
+            rec = dict(det.as_record())
+            rec["frame"] = self._frame_of.get(id(det))
+            rows.append(rec)
+        keys: list[str] = []
+        for r in rows:
+            keys.extend(k for k in r if k not in keys)
+        return {k: [r.get(k) for r in rows] for k in keys}
 
     def summary(self) -> dict:
         s = self.onboard.summary()
