@@ -163,12 +163,15 @@ def _expand(spec: SweepFile) -> list[RunSpec]:
 def run_one(base: str, overrides: dict[str, Any], out_dir: str) -> dict:
     """Fly one run of a sweep and write its result atomically. Never raises for a failed run: the
     error is the result. Runs in a worker process (local pool or dask)."""
-    from sitl.runner import execute, prepare
+    from sitl.closed_loop import fly
+    from sitl.runner import prepare
 
     t0 = time.perf_counter()
     try:
-        out = execute(prepare(base, overrides))
-        result = out.result
+        prep = prepare(base, overrides)
+        flown = fly(prep)
+        result = flown.output.result
+        _write_run_files(prep, flown, Path(out_dir))
     except Exception as exc:  # a failed run is a result, not the end of the sweep
         result = {"outcome": "error", "error": f"{type(exc).__name__}: {exc}",
                   "traceback": traceback.format_exc(limit=8), "passed": False, "criteria": []}
@@ -176,6 +179,25 @@ def run_one(base: str, overrides: dict[str, Any], out_dir: str) -> dict:
     path = Path(out_dir) / "result.json"
     atomic_write_text(path, dumps_json(_finite(record)))
     return record
+
+
+def _write_run_files(prep, flown, out_dir: Path) -> None:
+    """Every run keeps its resolved scenario; runs with the camera also keep the ground truth (and
+    the detections, with vision), so `runway-sitl report` can score them."""
+    import yaml
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(out_dir / "scenario.yaml", yaml.safe_dump(prep.scenario.model_dump(mode="json"), sort_keys=False))
+    if flown.recorder is None:
+        return
+    tables = {"truth.parquet": flown.recorder.truth_table()}
+    if flown.seat is not None:
+        tables["detections.parquet"] = flown.seat.detection_columns()
+    for name, cols in tables.items():
+        if cols and any(cols.values()):
+            tmp = out_dir / f".{name}.tmp"
+            write_parquet(table_from_columns(cols), tmp)
+            tmp.replace(out_dir / name)
 
 
 def _finite(obj: Any) -> Any:
