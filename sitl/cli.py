@@ -80,7 +80,17 @@ def _run_and_write(args: argparse.Namespace, prep, scratch: Path, live=None) -> 
 
     tlog = scratch / "telemetry.tlog"
     video = bool(getattr(args, "video", False))
-    flown = fly(prep, video_path=scratch / "camera.mp4" if video else None, tlog_path=tlog, live=live)
+    if getattr(args, "live", False):
+        from sitl.live import run_live
+
+        lr = run_live(prep, scratch, tlog_path=tlog, mavlink_port=args.mavlink_port, speedup=args.speedup)
+        flown = lr.flown
+        flown.output.result["live"] = {"onboard": lr.onboard, "frames_streamed": lr.frames_sent,
+                                       "encode_send_ms_median": lr.send_latency_ms_median,
+                                       "onboard_log_tail": lr.onboard_log.splitlines()[-20:]}
+        live = "live"
+    else:
+        flown = fly(prep, video_path=scratch / "camera.mp4" if video else None, tlog_path=tlog, live=live)
     out, recorder = flown.output, flown.recorder
     table = table_from_columns(out.trajectory)
     writers = {
@@ -99,9 +109,8 @@ def _run_and_write(args: argparse.Namespace, prep, scratch: Path, live=None) -> 
     if flown.video is not None:
         writers["camera.mp4"] = lambda p: shutil.move(str(flown.video), p)
     if flown.seat is not None:
-        records = [d.as_record() for d in flown.seat.onboard.detections]
-        if records:
-            cols = {k: [r.get(k) for r in records] for k in records[0]}
+        cols = flown.seat.detection_columns()
+        if cols:
             det_table = table_from_columns(cols)
             writers["detections.parquet"] = lambda p: write_parquet(det_table, p)
     default_name = prep.scenario.name + ("-live" if live is not None else "")
@@ -196,6 +205,11 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                      help="override a scenario field, e.g. --set approach.glideslope_deg=8 (repeatable)")
     run.add_argument("--csv", action="store_true", help="also write trajectory.csv")
+    run.add_argument("--live", action="store_true",
+                     help="live mode: this process flies and renders in real time, serving MAVLink on UDP and "
+                     "the camera as RTP H.264 on UDP 5600; `runway-sitl onboard` runs as a second process")
+    run.add_argument("--mavlink-port", type=int, default=14550, help="live mode: MAVLink UDP port (default 14550)")
+    run.add_argument("--speedup", type=float, default=1.0, help="live mode: simulated seconds per wall second")
     run.add_argument("--video", action="store_true",
                      help="render the camera (scenario camera settings) and write camera.mp4 (H.264) and "
                      "truth.parquet, the per-frame ground truth")
@@ -228,9 +242,10 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--out", metavar="DIR", help="output folder (default runs/sweeps/<name>)")
     sw.add_argument("--quiet", action="store_true")
     sw.set_defaults(func=cmd_sweep)
-    from sitl import cli_scenes
+    from sitl import cli_edges, cli_onboard, cli_references, cli_report, cli_scenes, cli_vision
 
-    cli_scenes.add_subcommands(sub)
+    for module in (cli_scenes, cli_references, cli_vision, cli_onboard, cli_edges, cli_report):
+        module.add_subcommands(sub)
     sc = sub.add_parser("scenarios", help="list the shipped scenarios")
     sc.set_defaults(func=cmd_scenarios)
     return parser

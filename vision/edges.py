@@ -137,7 +137,8 @@ class EdgeDetector:
 
     def detect(self, image: np.ndarray, polygon: np.ndarray | None = None) -> np.ndarray:
         """``(h, w)`` uint8 edge map (0 / 255) of a ``(h, w, 3)`` uint8 BGR crop, masked to the
-        ``(4, 2)`` polygon (crop px) grown by ``mask_margin_px`` when one is given."""
+        convex ``(N, 2)`` polygon (crop px; the runway's, or a hull around it) grown by
+        ``mask_margin_px`` when one is given."""
         if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
             raise ValueError(f"expected an (h, w, 3) uint8 BGR crop, got shape {image.shape} dtype {image.dtype}")
         c = self.config

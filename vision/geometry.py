@@ -24,6 +24,7 @@ __all__ = [
     "camera_up_vector",
     "clip_line_to_box",
     "estimate_runway",
+    "estimate_runway_one_side",
     "image_centreline",
     "intersect",
     "line_from_points",
@@ -248,6 +249,61 @@ def estimate_runway(
         lateral_offset_m=-h * (sl + sr) / 2,
         heading_error_deg=heading,
         runway_width_m=h * (sr - sl),
+        height_m=h,
+        vanishing_point=vp,
+        direction_cam=d,
+        lateral_cam=e,
+        sigma_left=sl,
+        sigma_right=sr,
+    )
+
+
+def estimate_runway_one_side(
+    line: Line,
+    side: int,
+    intr: Intrinsics,
+    up_cam: np.ndarray,
+    height_m: float,
+    runway_width_m: float,
+    forward_cam: np.ndarray | None = None,
+) -> RunwayEstimate | None:
+    """Lateral offset and heading error from one sideline, the height and the known width.
+
+    The sideline's plane meets the runway plane (``height_m`` below the camera) in the 3D
+    sideline: its direction is the runway's, its lateral position ``s`` (right positive) that of
+    the edge; the centreline is half the width further in. ``side`` is -1 for the left sideline,
+    +1 for the right. The other side's ``sigma`` is implied by the width (not measured), and
+    ``runway_width_m`` is the known width. None when the geometry is degenerate.
+    """
+    if side not in (-1, 1):
+        raise ValueError(f"side must be -1 (left) or +1 (right), got {side}")
+    if not (height_m > 0 and runway_width_m > 0):
+        return None
+    g = np.asarray(up_cam, dtype=np.float64)
+    g = g / np.linalg.norm(g)
+    n = _normalised_line(line, intr)
+    d = np.cross(n, g)
+    if np.linalg.norm(d) < 1e-9:
+        return None
+    d /= np.linalg.norm(d)
+    d = d if d[2] > 0 else -d
+    e = np.cross(d, g)
+    den = float(n @ e)
+    if abs(den) < 1e-12:
+        return None
+    sig = float(n @ g) / den
+    h, w = float(height_m), float(runway_width_m)
+    sl, sr = (sig, sig + w / h) if side < 0 else (sig - w / h, sig)
+    f_ax = np.array([0.0, 0.0, 1.0]) if forward_cam is None else np.asarray(forward_cam, dtype=np.float64)
+    fwd = f_ax - (f_ax @ g) * g
+    fwd /= max(np.linalg.norm(fwd), 1e-12)
+    heading = math.degrees(math.atan2(float(np.cross(d, fwd) @ (-g)), float(d @ fwd)))
+    vp_px = _project(d, intr) if d[2] > 1e-9 else None
+    vp = None if vp_px is None else (float(vp_px[0]), float(vp_px[1]))
+    return RunwayEstimate(
+        lateral_offset_m=-h * (sl + sr) / 2,
+        heading_error_deg=heading,
+        runway_width_m=w,
         height_m=h,
         vanishing_point=vp,
         direction_cam=d,

@@ -15,6 +15,14 @@ within each (r, theta) block, not on their units.
 * Gate: a measurement further than ``gate_px`` (at the prediction's angle) or ``gate_deg`` from
   the prediction is rejected as an outlier; after ``reset_after`` rejections in a row the side is
   re-initialised from the measurement (the prediction, not the world, was wrong).
+* Coasting: ``misses[side]`` counts the frames since the side's last accepted measurement. The
+  constant-velocity model is only trusted for one frame without a measurement: from the second
+  unmeasured frame on, the side's velocities are multiplied by ``coast_damping`` per frame (so the
+  total drift is bounded by ``v / (1 - coast_damping)``), and the predicted angle may not leave
+  ``+-theta_bound_deg`` (the near-vertical rule: no sideline is measured beyond it; a line last
+  measured beyond it is only damped); a clamped angle stops. After ``drop_after``
+  unmeasured frames the side is forgotten (``left``/``right`` None) and the next measurement
+  initialises it afresh: an hours-old prediction is not a prior worth gating on.
 """
 
 from __future__ import annotations
@@ -39,6 +47,9 @@ class KalmanConfig:
     gate_px: float | None = 40.0
     gate_deg: float | None = 8.0
     reset_after: int = 3
+    coast_damping: float = 0.5  # velocity multiplier per unmeasured frame after the first
+    theta_bound_deg: float | None = 45.0  # coasting never takes |theta| beyond this
+    drop_after: int | None = 10  # unmeasured frames before a side is forgotten
 
     def __post_init__(self) -> None:
         for name in ("q_side", "r_side", "p0_side"):
@@ -47,6 +58,12 @@ class KalmanConfig:
                 raise ValueError(f"{name} must be finite and >= 0, got {v}")
         if min(self.r_side) <= 0:
             raise ValueError(f"r_side must be > 0, got {self.r_side}")
+        if not 0 <= self.coast_damping <= 1:
+            raise ValueError(f"coast_damping must be in [0, 1], got {self.coast_damping}")
+        if self.theta_bound_deg is not None and not 0 < self.theta_bound_deg <= 90:
+            raise ValueError(f"theta_bound_deg must be None or in (0, 90], got {self.theta_bound_deg}")
+        if self.drop_after is not None and self.drop_after < 1:
+            raise ValueError(f"drop_after must be None or >= 1, got {self.drop_after}")
 
 
 def _nearest_repr(r: float, theta: float, theta_ref: float) -> tuple[float, float]:
@@ -72,6 +89,8 @@ class SidelineKalman:
         self.kf = kf
         self.initialised = [False, False]
         self._rejected = [0, 0]
+        self.misses = [0, 0]
+        self._theta_meas = [0.0, 0.0]
         self.reset()
 
     def reset(self) -> None:
@@ -79,6 +98,8 @@ class SidelineKalman:
         self.kf.P = np.diag(list(self.config.p0_side) * 2)
         self.initialised = [False, False]
         self._rejected = [0, 0]
+        self.misses = [0, 0]  # frames since the last accepted measurement, per side
+        self._theta_meas = [0.0, 0.0]  # theta after the last accepted measurement
 
     def _line(self, side: int) -> Line | None:
         if not self.initialised[side]:
@@ -110,10 +131,52 @@ class SidelineKalman:
                 self.kf.P = J @ self.kf.P @ J
 
     def predict(self) -> tuple[Line | None, Line | None]:
-        """Advance one frame; the predicted (left, right) lines (None for a side never measured)."""
+        """Advance one frame; the predicted (left, right) lines (None for a side never measured, or
+        forgotten after ``drop_after`` unmeasured frames)."""
+        c = self.config
+        for side in (0, 1):
+            if not self.initialised[side]:
+                continue
+            if c.drop_after is not None and self.misses[side] >= c.drop_after:
+                self._forget(side)
+            elif self.misses[side] >= 1 and c.coast_damping < 1:
+                o = 4 * side
+                J = np.eye(8)
+                J[o + 1, o + 1] = J[o + 3, o + 3] = c.coast_damping
+                self.kf.x = J @ self.kf.x
+                self.kf.P = J @ self.kf.P @ J
         self.kf.predict()
+        for side in (0, 1):
+            if self.initialised[side]:
+                self.misses[side] += 1
+                self._bound_theta(side)
         self._canonicalise()
         return self.left, self.right
+
+    def _bound_theta(self, side: int) -> None:
+        """Keep a predicted angle within the bound; a side last measured beyond it (not a
+        near-vertical line at all) is left to the damping."""
+        if self.config.theta_bound_deg is None:
+            return
+        lim = math.radians(self.config.theta_bound_deg)
+        if abs(self._theta_meas[side]) > lim:
+            return
+        o = 4 * side
+        th = float(self.kf.x[o + 2, 0])
+        if abs(th) > lim:
+            self.kf.x[o + 2, 0] = math.copysign(lim, th)
+            self.kf.x[o + 3, 0] = 0.0
+
+    def _forget(self, side: int) -> None:
+        o = 4 * side
+        self.kf.x[o:o + 4, 0] = 0.0
+        P = self.kf.P
+        P[o:o + 4, :] = 0.0
+        P[:, o:o + 4] = 0.0
+        P[o:o + 4, o:o + 4] = np.diag(self.config.p0_side)
+        self.initialised[side] = False
+        self._rejected[side] = 0
+        self.misses[side] = 0
 
     def _initialise(self, side: int, r: float, theta: float) -> None:
         o = 4 * side
@@ -124,6 +187,8 @@ class SidelineKalman:
         P[o:o + 4, o:o + 4] = np.diag(self.config.p0_side)
         self.initialised[side] = True
         self._rejected[side] = 0
+        self.misses[side] = 0
+        self._theta_meas[side] = theta
 
     def _gate(self, side: int, r: float, theta: float) -> bool:
         c = self.config
@@ -163,4 +228,8 @@ class SidelineKalman:
             x, P = kf_update(self.kf.x, self.kf.P, np.array(z).reshape(-1, 1), R, H)
             self.kf.x, self.kf.P = x, (P + P.T) / 2
             self._canonicalise()
+        for side in (0, 1):
+            if accepted[side]:
+                self.misses[side] = 0
+                self._theta_meas[side] = float(self.kf.x[4 * side + 2, 0])
         return accepted[0], accepted[1]

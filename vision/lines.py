@@ -3,8 +3,9 @@
 Steps (conventions in vision/types.py):
 
 1. ``cv2.HoughLinesWithAccumulator`` on the crop's edge map gives (rho, theta, votes) in crop
-   pixels; the vote threshold is a fraction of the expected sideline length (the polygon's
-   height in the crop), so it adapts to the RoI size.
+   pixels; the vote threshold is a fraction of the expected sideline length (the length of the
+   polygon's centre line inside the crop: close in, the threshold end leaves the frame and only
+   the part in view can vote), so it adapts to the RoI size.
 2. Lines are moved to full-frame (r, theta) (:func:`vision.geometry.line_to_frame`) and made
    canonical; only those within ``max_from_vertical_deg`` (45) of vertical are kept: the
    paper's theta in [pi/4, 3pi/4] rule for the line direction.
@@ -34,7 +35,7 @@ from vision.geometry import line_from_points, line_to_frame
 from vision.types import HoughLine, Line, Roi
 
 __all__ = ["LinesConfig", "SidelineMeasurement", "find_sidelines", "hough_lines", "merge_lines",
-           "refine_line", "side_of"]
+           "refine_line", "side_of", "visible_length"]
 
 
 @dataclass(frozen=True)
@@ -136,6 +137,22 @@ def refine_line(edges: np.ndarray, crop: Crop, line: Line, band_px: float, min_p
     return line_to_frame(fit, crop.origin, crop.scale)
 
 
+def visible_length(p0: np.ndarray, p1: np.ndarray, width: float, height: float) -> float:
+    """Length of the segment ``p0 -> p1`` inside the box ``[0, width] x [0, height]`` (Liang-Barsky)."""
+    p0 = np.asarray(p0, dtype=np.float64)
+    d = np.asarray(p1, dtype=np.float64) - p0
+    t0, t1 = 0.0, 1.0
+    for pk, qk in ((-d[0], p0[0]), (d[0], width - p0[0]), (-d[1], p0[1]), (d[1], height - p0[1])):
+        if abs(pk) < 1e-12:
+            if qk < 0:
+                return 0.0
+        elif pk < 0:
+            t0 = max(t0, qk / pk)
+        else:
+            t1 = min(t1, qk / pk)
+    return float(max(0.0, t1 - t0) * math.hypot(d[0], d[1]))
+
+
 def _polygon_sides(roi: Roi) -> tuple[Line, Line]:
     p = roi.polygon
     return line_from_points(p[0], p[3]), line_from_points(p[1], p[2])
@@ -159,7 +176,8 @@ def find_sidelines(
             sides are used where None.
     """
     poly_c = crop.polygon
-    expected_len = float(np.linalg.norm((poly_c[0] + poly_c[1]) / 2 - (poly_c[2] + poly_c[3]) / 2))
+    expected_len = visible_length((poly_c[0] + poly_c[1]) / 2, (poly_c[2] + poly_c[3]) / 2,
+                                  edges.shape[1], edges.shape[0])
     thr = max(cfg.min_votes, int(cfg.votes_frac * expected_len))
     near, far = roi.centre_line
     v_ref = float((near[1] + far[1]) / 2)

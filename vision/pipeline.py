@@ -14,6 +14,18 @@ Per frame::
          │
     geometry: centreline, lateral offset and heading error (vision.geometry), confidence
 
+The crop and the edge mask cover the RoI polygon *and* the Kalman prediction of each sideline
+between the polygon's near and far edges. CSRT carries the polygon found at re-detection along
+with a box, and the box drifts by a few pixels between re-detections: with the mask taken from
+the polygon alone, a sideline that the drift puts outside it is cut from the edge map (close in,
+where the RoI is upscaled, a few frame pixels are more than the mask's margin), and that side is
+never measured while tracking.
+
+A side is trusted while it was measured within the last ``trust_frames`` frames: only trusted
+sides go into the offset and heading (both: the two-line estimate; one: that line, the height and
+the known runway width; none: no estimate) and into the confidence, which is the RoI's quality
+times the mean of the sides' weights (1 measured this frame, ``coast_decay`` per frame since).
+
 Nothing here knows where frames come from: the same object runs on the rig, on a video file
 (vision.io) or on a companion computer.
 
@@ -30,6 +42,7 @@ import math
 import time
 from dataclasses import dataclass, field
 
+import cv2
 import numpy as np
 
 from vision.edges import Crop, EdgeConfig, EdgeDetector, crop_roi
@@ -39,7 +52,10 @@ from vision.geometry import (
     camera_up_vector,
     clip_line_to_box,
     estimate_runway,
+    estimate_runway_one_side,
     image_centreline,
+    intersect,
+    line_from_points,
     line_to_frame,
     polygon_bbox,
 )
@@ -62,7 +78,10 @@ class PipelineConfig:
     runway_width_m: known width (from the runway database); scales the offset when no height.
     scale_source: ``"auto"`` (height if telemetry has it, else width), ``"height"`` or ``"width"``.
     strict_frames: raise :class:`FrameError` on a bad frame instead of counting it and coasting.
-    coast_decay: confidence multiplier per coasting frame.
+    coast_decay: a side's confidence weight is multiplied by this per frame without a measurement.
+    trust_frames: a side unmeasured for more frames than this is left out of the offset/heading
+        estimate and the confidence (the Kalman filter forgets it after ``kalman.drop_after``).
+    mask_from_prior: the crop and edge mask also cover the Kalman-predicted sidelines (see above).
     """
 
     roi: RoiConfig = field(default_factory=RoiConfig)
@@ -76,6 +95,8 @@ class PipelineConfig:
     scale_source: str = "auto"
     strict_frames: bool = False
     coast_decay: float = 0.8
+    trust_frames: int = 3
+    mask_from_prior: bool = True
 
     def __post_init__(self) -> None:
         if self.scale_source not in ("auto", "height", "width"):
@@ -84,6 +105,8 @@ class PipelineConfig:
             raise ValueError(f"coast_frames must be >= 1, got {self.coast_frames}")
         if self.runway_width_m is not None and not self.runway_width_m > 0:
             raise ValueError(f"runway_width_m must be > 0, got {self.runway_width_m}")
+        if self.trust_frames < 0:
+            raise ValueError(f"trust_frames must be >= 0, got {self.trust_frames}")
 
 
 def validate_frame(frame: object, intrinsics: Intrinsics) -> np.ndarray:
@@ -154,7 +177,6 @@ class VisionPipeline:
         self._roi: Roi | None = None
         self._roi_quality = 0.0
         self._misses = 0
-        self._confidence = 0.0
         if not hasattr(self, "frame_index"):
             self.frame_index = 0
             self.bad_frames = 0
@@ -193,8 +215,11 @@ class VisionPipeline:
         self._roi = roi
 
         t = time.perf_counter()
-        crop = crop_roi(img, roi, self.config.edges)
-        edge_map = None if crop is None else self.edges.detect(crop.image, crop.polygon)
+        region, mask = self._crop_region(roi, pred)
+        crop = crop_roi(img, region, self.config.edges)
+        edge_map = None
+        if crop is not None:
+            edge_map = self.edges.detect(crop.image, (mask - np.array(crop.origin)) * crop.scale)
         timings["edges"] = (time.perf_counter() - t) * 1e3
         t = time.perf_counter()
         meas = None
@@ -213,12 +238,57 @@ class VisionPipeline:
             if self._misses >= self.config.coast_frames:
                 return self._lost(index, "no sidelines measured for too long", timings, t_start)
             status = Status.COASTING
-            self._confidence *= self.config.coast_decay
             note = note or "RoI found but no sideline measured"
         else:
             self._misses = 0
-            self._confidence = 0.5 * n_meas * self._roi_quality
         return self._finish(index, status, roi, pred, meas, note, timings, t_start, telemetry)
+
+    def _crop_region(self, roi: Roi, pred: tuple[Line | None, Line | None]) -> tuple[Roi, np.ndarray]:
+        """The RoI to crop (its box grown to the mask's) and the ``(N, 2)`` convex mask polygon
+        (frame px): the RoI polygon and, with ``mask_from_prior``, each predicted sideline between
+        the polygon's near and far edges (where those crossings lie near the RoI)."""
+        p = roi.polygon
+        if not self.config.mask_from_prior or (pred[0] is None and pred[1] is None):
+            return roi, p
+        try:
+            near_edge, far_edge = line_from_points(p[0], p[1]), line_from_points(p[3], p[2])
+        except ValueError:
+            return roi, p
+        x, y, w, h = roi.bbox
+        lo = np.array([x - 0.5 * w, y - 0.5 * h])
+        hi = np.array([x + 1.5 * w, y + 1.5 * h])
+        pts = [p]
+        for line in pred:
+            if line is None:
+                continue
+            ends = [intersect(line, near_edge), intersect(line, far_edge)]
+            if any(e is None or not np.all((e >= lo) & (e <= hi)) for e in ends):
+                continue  # nearly parallel to an edge, or far from the RoI: no use as a mask
+            pts.append(np.array(ends))
+        if len(pts) == 1:
+            return roi, p
+        hull = cv2.convexHull(np.vstack(pts).astype(np.float32)).reshape(-1, 2).astype(np.float64)
+        box = polygon_bbox(hull, self.intrinsics.width, self.intrinsics.height)
+        if box is None:
+            return roi, p
+        x0, y0 = min(x, box[0]), min(y, box[1])
+        x1, y1 = max(x + w, box[0] + box[2]), max(y + h, box[1] + box[3])
+        return Roi(p, (x0, y0, x1 - x0, y1 - y0), roi.reference, roi.inliers, roi.homography), hull
+
+    def _trusted(self) -> tuple[bool, bool]:
+        """Which sides were measured within the last ``trust_frames`` frames."""
+        k = self.kalman
+        return (k.initialised[0] and k.misses[0] <= self.config.trust_frames,
+                k.initialised[1] and k.misses[1] <= self.config.trust_frames)
+
+    def _side_confidence(self) -> float:
+        """Mean over the two sides of 1 (measured this frame), ``coast_decay`` per frame since, 0
+        once untrusted or never measured."""
+        w = 0.0
+        for side, ok in enumerate(self._trusted()):
+            if ok:
+                w += self.config.coast_decay ** self.kalman.misses[side]
+        return w / 2
 
     def _seed_priors(self, edges: np.ndarray, crop: Crop, roi: Roi,
                      pred: tuple[Line | None, Line | None]) -> tuple[Line | None, Line | None]:
@@ -265,7 +335,6 @@ class VisionPipeline:
         self._misses += 1
         if self._misses >= self.config.coast_frames or (pred[0] is None and pred[1] is None):
             return self._lost(index, note, timings, t_start)
-        self._confidence *= self.config.coast_decay
         return self._finish(index, Status.COASTING, self._roi, pred, None, note, timings, t_start, None)
 
     def _lost(self, index: int, note: str, timings: dict[str, float], t_start: float) -> Detection:
@@ -283,7 +352,15 @@ class VisionPipeline:
         def side(line: Line | None) -> Sideline | None:
             return None if line is None else Sideline(line, clip_line_to_box(line, box))
 
-        est = self._estimate(left, right, telemetry)
+        trusted = self._trusted()
+        est = self._estimate(left if trusted[0] else None, right if trusted[1] else None, telemetry)
+        if trusted != (True, True) and (left is not None or right is not None) and not note:
+            names = [n for n, ok, ln in (("left", trusted[0], left), ("right", trusted[1], right))
+                     if ln is not None and not ok]
+            if names:
+                note = f"{' and '.join(names)} sideline unmeasured for over {self.config.trust_frames} frames: " \
+                       "not used in the estimate"
+        confidence = self._roi_quality * self._side_confidence()
         centre = None
         if left is not None and right is not None:
             v_ref = box[1] + box[3] / 2
@@ -294,7 +371,7 @@ class VisionPipeline:
         return Detection(
             frame_index=index,
             status=status,
-            confidence=float(min(1.0, max(0.0, self._confidence))),
+            confidence=float(min(1.0, max(0.0, confidence))),
             roi=roi,
             left=side(left),
             right=side(right),
@@ -314,7 +391,9 @@ class VisionPipeline:
         )
 
     def _estimate(self, left: Line | None, right: Line | None, tel: Telemetry | None) -> RunwayEstimate | None:
-        if left is None or right is None or tel is None:
+        """Offset and heading from the trusted sides: both lines, or one line with the height and the
+        known width (None without them)."""
+        if (left is None and right is None) or tel is None:
             return None
         cfg = self.config
         up = camera_up_vector(tel.roll_deg, tel.pitch_deg, cfg.mount_pitch_deg)
@@ -323,8 +402,15 @@ class VisionPipeline:
             h = None
         elif cfg.scale_source == "height" and h is None:
             return None
-        est = estimate_runway(left, right, self.intrinsics, up, height_m=h, runway_width_m=cfg.runway_width_m,
-                              forward_cam=body_forward_in_camera(cfg.mount_pitch_deg))
+        fwd = body_forward_in_camera(cfg.mount_pitch_deg)
+        if left is None or right is None:
+            if h is None or cfg.runway_width_m is None:
+                return None
+            side, line = (1, right) if left is None else (-1, left)
+            est = estimate_runway_one_side(line, side, self.intrinsics, up, h, cfg.runway_width_m, forward_cam=fwd)
+        else:
+            est = estimate_runway(left, right, self.intrinsics, up, height_m=h, runway_width_m=cfg.runway_width_m,
+                                  forward_cam=fwd)
         if est is None or not (math.isfinite(est.lateral_offset_m) and math.isfinite(est.heading_error_deg)):
             return None
         return est
