@@ -77,7 +77,9 @@ class VisionSeat:
             prep, count=sc.vision.references, detector=sc.vision.detector, cache_dir=CACHE_DIR,
             renderer=recorder.renderer)
         self.pipeline = VisionPipeline(pipeline_config(prep), self.bank, vision_intrinsics(prep))
-        self.onboard = OnboardComputer(transport, self.pipeline, decision_config(prep), clock=clock)
+        # The camera starts at vision.start_distance_m: before its first frame there is no video to lose.
+        self.onboard = OnboardComputer(transport, self.pipeline, decision_config(prep), clock=clock,
+                                       lost_video_from="first_frame")
         self.recorder = recorder
         self.truths: list[RunwayTruth] = []
         self.frame_times: list[float] = []
@@ -92,10 +94,6 @@ class VisionSeat:
             self.frame_times.append(time_s)
 
     def update(self, time_s: float) -> None:
-        if not self.frame_times:
-            # The camera starts at vision.start_distance_m: until its first frame there is no video
-            # to lose, so the onboard computer must not coast on "video lost" steps.
-            self.onboard._landing_since_s = None
         self.onboard.update(time_s)
 
     def detection_columns(self) -> dict[str, list]:

@@ -1,0 +1,437 @@
+"""The ``train-edges`` and ``eval-edges`` subcommands of ``runway-sitl``.
+
+``train-edges`` renders the edge training set (:mod:`sitl.edges_data`, training airports only),
+trains a Structured Forest on it (:func:`vision.sf.train.train_and_save`), validates the file,
+loads it in OpenCV and moves ``MODEL`` and ``<model>.train.json`` into place together.
+
+``eval-edges`` renders the held-out set (``EVAL_AIRPORTS``, every weather class equally) and
+compares the model with Canny on the same RoI crops, BSDS-style (:mod:`vision.sf.evaluate`,
+tolerance 0.0075 of the crop diagonal): ODS and OIS per weather class and over all, PR curves
+as PNG, and time per frame at 320x240, 640x480, 1280x720. Structured Forests maps are non-max
+suppressed as the pipeline does (``edgesNms`` r=2, s=0, m=1) before the threshold sweep. Canny
+is swept over its high threshold (low = 0.4 high) on the grey crop, raw and after the
+pipeline's 5x5 sigma-1 Gaussian; each gets its best fixed threshold per class.
+
+``sitl.cli.build_parser`` registers both with ``add_subcommands(sub)``; ``main`` here runs them
+on their own (``python -m sitl.cli_edges``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from sitl import data
+from sitl import edges_data as ED
+from sitl.cli_scenes import shared_renderer
+from sitl.errors import InputError
+
+EXIT_OK, EXIT_INPUT = 0, 2
+ROOT = Path(__file__).resolve().parents[1]
+DEFAULT_MODEL = ROOT / "vision" / "models" / "sf_runway.yml.gz"
+DEFAULT_RESULTS = ROOT / "docs" / "results" / "edges"
+MAX_MODEL_BYTES = 8_000_000
+SF_THRESHOLDS = np.linspace(0.02, 0.98, 25)
+CANNY_HIGHS = np.array([4, 6, 8, 10, 13, 16, 20, 25, 32, 40, 50, 64, 80, 100, 128, 160, 200, 256, 320, 400], float)
+TIMING_SIZES = ((320, 240), (640, 480), (1280, 720))
+
+# The full training run (the Makefile's train-edges): about 30 min on 2 cores; see docs/results/edges.
+FULL = {"scale": 8, "trees": 8, "samples": 250_000, "min_child": 8}
+QUICK = {"scale": 1, "trees": 2, "samples": 1_500, "min_child": 8}
+
+
+def _progress(label: str, quiet: bool):
+    last = [0.0]
+
+    def report(done: int, total: int) -> None:
+        now = time.perf_counter()
+        if not quiet and (now - last[0] > 10 or done == total):
+            last[0] = now
+            print(f"  {label}: {done}/{total} frames", flush=True)
+
+    return report
+
+
+def _positive(name: str, value: int, low: int = 1) -> int:
+    if value < low:
+        raise InputError(name, str(value), f"must be >= {low}")
+    return value
+
+
+# train-edges -----------------------------------------------------------------------------------
+
+
+def cmd_train_edges(args: argparse.Namespace) -> int:
+    """Render, train, validate, write ``MODEL`` and its ``.train.json``."""
+    from vision.sf.model import load_model, validate_model
+    from vision.sf.train import TrainConfig, train_and_save
+
+    t0 = time.perf_counter()
+    preset = dict(QUICK if args.quick else FULL)
+    for key in ("scale", "trees", "samples", "min_child"):
+        if getattr(args, key) is not None:
+            preset[key] = _positive(f"--{key.replace('_', '-')}", getattr(args, key))
+    workers = _positive("--workers", args.workers)
+    out = Path(args.out)
+    if not out.name.endswith((".yml.gz", ".yml")):
+        raise InputError("--out", str(out), "must name a .yml.gz or .yml file")
+    airports = ("EGFD",) if args.quick else ED.TRAIN_AIRPORTS
+    weather = tuple((w, 1) for w in ED.EDGE_WEATHER) if args.quick else ED.TRAIN_WEATHER
+    dcfg = ED.EdgeDataConfig(airports=airports, weather=weather, scale=preset["scale"], seed=args.seed,
+                             runways_per_airport=1 if args.quick else 2, merge_markings=args.markings == "merge")
+    if not ED.held_out(dcfg, ED.eval_config()):
+        raise AssertionError("training and evaluation airports overlap")
+    for icao in dcfg.airports:
+        ED.runway_ends(icao)  # unknown airports fail here, before any rendering
+    n_trees = preset["trees"]
+    tcfg = TrainConfig(n_trees=n_trees, n_trees_eval=min(4, n_trees), n_pos=preset["samples"],
+                       n_neg=preset["samples"], min_child=preset["min_child"], seed=args.seed,
+                       n_workers=min(workers, n_trees))
+    if not args.quiet:
+        print(f"train-edges: rendering {dcfg.frames} frames at {len(dcfg.airports)} airports "
+              f"({', '.join(dcfg.airports)})", flush=True)
+    samples = ED.generate(dcfg, shared_renderer(), _progress("render", args.quiet))
+    t_render = time.perf_counter() - t0
+    if not args.quiet:
+        print(f"train-edges: {len(samples)} samples in {t_render:.0f} s; training {n_trees} trees "
+              f"({preset['samples']} + {preset['samples']} patches each, {tcfg.n_workers} workers)", flush=True)
+    staging = Path(tempfile.mkdtemp(prefix="train-edges-"))
+    try:
+        tmp_model = staging / out.name
+        train_and_save([s.image for s in samples], [s.segmentation for s in samples], tcfg, tmp_model,
+                       names=[s.name for s in samples])
+        validate_model(tmp_model)
+        _opencv_loads(tmp_model)
+        meta_name = out.name.split(".")[0] + ".train.json"
+        meta_path = staging / meta_name
+        meta = json.loads(meta_path.read_text())
+        total = time.perf_counter() - t0
+        by_class: dict[str, int] = {}
+        for s in samples:
+            by_class[s.weather_class] = by_class.get(s.weather_class, 0) + 1
+        meta.update({
+            "command": "runway-sitl train-edges" + (" --quick" if args.quick else ""),
+            "edges_data": ED.config_dict(dcfg),
+            "eval_airports": list(ED.EVAL_AIRPORTS),
+            "samples_by_weather": by_class,
+            "samples_by_kind": {k: sum(s.kind == k for s in samples) for k in ("roi", "full")},
+            "samples": [s.manifest() for s in samples],
+            "render_seconds": round(t_render, 1),
+            "total_seconds": round(total, 1),
+        })
+        meta.pop("data", None)  # the per-sample manifest above carries the same hashes and more
+        meta_path.write_text(json.dumps(meta, indent=1) + "\n")
+        size = tmp_model.stat().st_size
+        if size > MAX_MODEL_BYTES and not args.allow_large:
+            raise InputError("--samples", str(preset["samples"]),
+                             f"the model is {size / 1e6:.1f} MB, over {MAX_MODEL_BYTES / 1e6:.0f} MB; "
+                             "use fewer samples, fewer trees or a larger --min-child")
+        out.parent.mkdir(parents=True, exist_ok=True)
+        shutil.move(str(tmp_model), str(out))
+        shutil.move(str(meta_path), str(out.with_name(meta_name)))
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    model = load_model(out)
+    if not args.quiet:
+        print(f"train-edges: wrote {out} ({out.stat().st_size / 1e6:.2f} MB, {model.n_trees} trees x "
+              f"{model.n_nodes} nodes) and {out.with_name(meta_name).name} in {time.perf_counter() - t0:.0f} s")
+    return EXIT_OK
+
+
+def _opencv_loads(path: Path) -> None:
+    """Load the file with OpenCV in a fresh process and run ``detectEdges`` once (a bad file can
+    crash the loader, so not in this one)."""
+    code = ("import sys, cv2, numpy as np; d = cv2.ximgproc.createStructuredEdgeDetection(sys.argv[1]); "
+            "e = d.detectEdges(np.random.default_rng(0).random((64, 80, 3), dtype=np.float32)); "
+            "assert e.shape == (64, 80) and np.isfinite(e).all()")
+    res = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True, text=True, timeout=300)
+    if res.returncode != 0:
+        raise InputError(str(path), "model", f"OpenCV could not load or run it: {res.stderr.strip()[-300:]}")
+
+
+# eval-edges ------------------------------------------------------------------------------------
+
+
+def _sf_maps(model_path: Path, images: list[np.ndarray]) -> list[np.ndarray]:
+    sed = cv2.ximgproc.createStructuredEdgeDetection(str(model_path))
+    out = []
+    for im in images:
+        e = sed.detectEdges(im.astype(np.float32) / 255.0)
+        out.append(sed.edgesNms(e, sed.computeOrientation(e), r=2, s=0, m=1.0))
+    return out
+
+
+def _counts(binarize, gts: list[np.ndarray], thresholds: np.ndarray) -> np.ndarray:
+    from vision.sf.evaluate import default_tolerance, match_counts
+
+    counts = np.zeros((len(gts), len(thresholds), 4), np.int64)
+    for i, gt in enumerate(gts):
+        tol = default_tolerance(gt.shape)
+        for j, t in enumerate(thresholds):
+            counts[i, j] = match_counts(binarize(i, float(t)), gt, tol)
+    return counts
+
+
+def evaluate_methods(model_path: Path, samples: list[ED.EdgeSample]) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Per-image, per-threshold counts ``(N, T, 4)`` and thresholds, for each method."""
+    from skimage.morphology import thin
+
+    from vision.sf.evaluate import boundaries
+
+    gts = [boundaries(s.segmentation) for s in samples]
+    maps = _sf_maps(model_path, [s.image for s in samples])
+    greys = [cv2.cvtColor(s.image, cv2.COLOR_RGB2GRAY) for s in samples]
+    blurred = [cv2.GaussianBlur(g, (5, 5), 1.0) for g in greys]
+    return {
+        "sf": (_counts(lambda i, t: thin(maps[i] >= t), gts, SF_THRESHOLDS), SF_THRESHOLDS),
+        "canny": (_counts(lambda i, t: cv2.Canny(greys[i], 0.4 * t, t) > 0, gts, CANNY_HIGHS), CANNY_HIGHS),
+        "canny_blur": (_counts(lambda i, t: cv2.Canny(blurred[i], 0.4 * t, t, L2gradient=True) > 0, gts,
+                               CANNY_HIGHS), CANNY_HIGHS),
+    }
+
+
+def _table(samples: list[ED.EdgeSample], results: dict[str, tuple[np.ndarray, np.ndarray]]) -> tuple[list[dict], dict]:
+    from vision.sf.evaluate import summarize
+
+    classes = [w for w in ED.EDGE_WEATHER if any(s.weather_class == w for s in samples)] + ["all"]
+    rows, curves = [], {}
+    for cls in classes:
+        idx = np.array([i for i, s in enumerate(samples) if cls in ("all", s.weather_class)])
+        for method, (counts, thr) in results.items():
+            ev = summarize(counts[idx], thr)
+            rows.append({"weather": cls, "method": method, "images": int(idx.size),
+                         "ods_f": round(ev.ods_f, 4), "ods_precision": round(ev.ods_precision, 4),
+                         "ods_recall": round(ev.ods_recall, 4), "ods_threshold": round(ev.ods_threshold, 4),
+                         "ois_f": round(ev.ois_f, 4)})
+            curves[(cls, method)] = ev
+    return rows, curves
+
+
+def _plot(curves: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    classes = list(dict.fromkeys(c for c, _ in curves))
+    cols = 4
+    fig, axes = plt.subplots((len(classes) + cols - 1) // cols, cols, figsize=(4 * cols, 3.8 * 2), squeeze=False)
+    style = {"sf": ("tab:red", "SF (ours)"), "canny": ("tab:blue", "Canny"),
+             "canny_blur": ("tab:cyan", "Canny, blur 1")}
+    for ax, cls in zip(axes.flat, classes, strict=False):
+        for method, (color, label) in style.items():
+            ev = curves.get((cls, method))
+            if ev is None:
+                continue
+            keep = (ev.recall > 0) | (ev.precision < 1)
+            ax.plot(ev.recall[keep], ev.precision[keep], color=color, label=f"{label} ODS {ev.ods_f:.3f}")
+            ax.plot([ev.ods_recall], [ev.ods_precision], "o", color=color)
+        f = np.linspace(0.1, 0.9, 9)
+        r = np.linspace(0.01, 1, 100)
+        for fv in f:  # iso-F curves
+            with np.errstate(divide="ignore", invalid="ignore"):
+                p = fv * r / (2 * r - fv)
+            ok = (p > 0) & (p <= 1)
+            ax.plot(r[ok], p[ok], color="0.85", lw=0.6, zorder=0)
+        ax.set(title=cls, xlim=(0, 1), ylim=(0, 1), xlabel="recall", ylabel="precision")
+        ax.legend(loc="lower left", fontsize=7)
+    for ax in list(axes.flat)[len(classes):]:
+        ax.axis("off")
+    fig.suptitle("Runway RoI boundaries, held-out airports: Structured Forests vs Canny")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _median_ms(fn, img, repeat: int) -> float:
+    fn(img)  # warm-up
+    ts = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn(img)
+        ts.append(time.perf_counter() - t)
+    return 1000 * float(np.median(ts))
+
+
+def time_methods(model_path: Path, frame: np.ndarray, repeat: int = 5) -> list[dict]:
+    """ms per frame of SF (detectEdges, then orientation + NMS; 1, 2, 4 trees) and Canny, per size."""
+    from vision.sf.model import load_model, save_model
+
+    model = load_model(model_path)
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        detectors = {}
+        for k in (1, 2, 4):
+            if k <= model.n_trees:
+                p = save_model(model.with_trees_to_evaluate(k), Path(tmp) / f"t{k}.yml.gz")
+                detectors[k] = cv2.ximgproc.createStructuredEdgeDetection(str(p))
+        for w, h in TIMING_SIZES:
+            img = cv2.resize(frame, (w, h), interpolation=cv2.INTER_AREA)
+            rgb = img.astype(np.float32) / 255.0
+            grey = cv2.cvtColor(img, cv2.COLOR_RGB2GRAY)
+            row = {"size": f"{w}x{h}", "threads": cv2.getNumThreads()}
+            for k, sed in detectors.items():
+                row[f"sf_{k}tree_ms"] = round(_median_ms(sed.detectEdges, rgb, repeat), 2)
+
+                def full(x, sed=sed):
+                    e = sed.detectEdges(x)
+                    return sed.edgesNms(e, sed.computeOrientation(e), r=2, s=0, m=1.0)
+
+                row[f"sf_{k}tree_nms_ms"] = round(_median_ms(full, rgb, repeat), 2)
+            row["canny_ms"] = round(_median_ms(lambda g: cv2.Canny(cv2.GaussianBlur(g, (5, 5), 1.0), 40, 100,
+                                                                   L2gradient=True), grey, repeat), 2)
+            rows.append(row)
+    return rows
+
+
+def _write_csv(path: Path, rows: list[dict]) -> None:
+    with path.open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+
+
+def _print_table(rows: list[dict]) -> None:
+    by = {(r["weather"], r["method"]): r for r in rows}
+    classes = list(dict.fromkeys(r["weather"] for r in rows))
+    print(f"{'weather':<10}{'n':>5}  {'SF ODS':>7} {'SF OIS':>7}  {'Canny ODS':>9} {'OIS':>6}  "
+          f"{'Canny+blur ODS':>14} {'OIS':>6}  {'SF - best Canny':>15}")
+    for c in classes:
+        sf, cn, cb = by[(c, "sf")], by[(c, "canny")], by[(c, "canny_blur")]
+        d = sf["ods_f"] - max(cn["ods_f"], cb["ods_f"])
+        print(f"{c:<10}{sf['images']:>5}  {sf['ods_f']:>7.3f} {sf['ois_f']:>7.3f}  {cn['ods_f']:>9.3f} "
+              f"{cn['ois_f']:>6.3f}  {cb['ods_f']:>14.3f} {cb['ois_f']:>6.3f}  {d:>+15.3f}")
+
+
+def cmd_eval_edges(args: argparse.Namespace) -> int:
+    """Held-out boundary P/R of the model vs Canny, per weather class, plus timings."""
+    from vision.sf.model import validate_model
+
+    t0 = time.perf_counter()
+    model_path = Path(args.model)
+    if not model_path.is_file():
+        raise InputError("--model", str(model_path), "no such file (run 'runway-sitl train-edges' first)")
+    validate_model(model_path)
+    per_class = _positive("--frames-per-class", args.frames_per_class)
+    cfg = ED.eval_config(frames_per_class=per_class, seed=args.seed, merge_markings=args.markings == "merge")
+    if args.quick:
+        cfg = replace(cfg, airports=cfg.airports[:1])
+    samples = ED.generate(cfg, shared_renderer(), _progress("render", args.quiet))
+    if not samples:
+        raise InputError("eval-edges", "samples", "no usable held-out sample was rendered")
+    results = evaluate_methods(model_path, samples)
+    rows, curves = _table(samples, results)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    _write_csv(out / "ods_ois.csv", rows)
+    _plot(curves, out / "pr_curves.png")
+    timing: list[dict] = []
+    if not args.no_timing:
+        frame = samples[0].image
+        timing = time_methods(model_path, frame if args.quick else _timing_frame(cfg))
+        _write_csv(out / "timing.csv", timing)
+    doc = {
+        "model": str(model_path), "model_bytes": model_path.stat().st_size,
+        "eval_airports": list(cfg.airports), "config": ED.config_dict(cfg),
+        "tolerance": "0.0075 x crop diagonal (vision.sf.evaluate.default_tolerance)",
+        "rows": rows, "timing_ms": timing,
+        "curves": {f"{c}/{m}": {k: ev.as_dict()[k] for k in ("thresholds", "precision", "recall", "f")}
+                   for (c, m), ev in curves.items()},
+        "samples": [s.manifest() for s in samples],
+        "seconds": round(time.perf_counter() - t0, 1),
+    }
+    (out / "eval.json").write_text(json.dumps(doc, indent=1) + "\n")
+    if not args.quiet:
+        _print_table(rows)
+        for r in timing:
+            print("  ".join(f"{k} {v}" for k, v in r.items()))
+        print(f"eval-edges: {len(samples)} held-out crops ({', '.join(cfg.airports)}); results in {out}/")
+    return EXIT_OK
+
+
+def _timing_frame(cfg: ED.EdgeDataConfig) -> np.ndarray:
+    """One full held-out frame (clear weather) to time on."""
+    one = replace(cfg, airports=cfg.airports[:1], weather=(("clear", 1),), full_frame_frac=1.0,
+                  full_frame_px=max(cfg.width_px, cfg.height_px))
+    return next(s.image for s in ED.generate(one, shared_renderer()) if s.kind == "full")
+
+
+# registration ----------------------------------------------------------------------------------
+
+
+def add_subcommands(sub: argparse._SubParsersAction) -> None:
+    """Register ``train-edges`` and ``eval-edges`` on the CLI's subparsers."""
+    t = sub.add_parser(
+        "train-edges", help="render runway scenes and train the Structured Forests edge model",
+        description="Render approach frames at the training airports in every weather class, cut runway RoI "
+        "crops (and some whole frames) with their id-buffer segmentations, train a Structured Forest and write "
+        "MODEL plus <model>.train.json (config, seed, per-sample manifest, timings).",
+    )
+    t.add_argument("--out", default=str(DEFAULT_MODEL), metavar="MODEL", help="model file (.yml.gz)")
+    t.add_argument("--quick", action="store_true", help="a tiny run (seconds), for tests")
+    t.add_argument("--scale", type=int, default=None, help=f"frames multiplier (default {FULL['scale']})")
+    t.add_argument("--trees", type=int, default=None, help=f"number of trees (default {FULL['trees']})")
+    t.add_argument("--samples", type=int, default=None, metavar="N",
+                   help=f"positive (and negative) patches per tree (default {FULL['samples']})")
+    t.add_argument("--min-child", type=int, default=None, dest="min_child",
+                   help=f"smallest node a split may leave (default {FULL['min_child']})")
+    t.add_argument("--markings", choices=["merge", "keep"], default="merge",
+                   help="runway paint: part of the runway (merge, default) or a segment of its own (keep)")
+    t.add_argument("--workers", type=int, default=2, help="training processes (default 2)")
+    t.add_argument("--seed", type=int, default=0, help="root seed of data and training (default 0)")
+    t.add_argument("--allow-large", action="store_true", dest="allow_large",
+                   help=f"write models over {MAX_MODEL_BYTES / 1e6:.0f} MB")
+    t.add_argument("--quiet", action="store_true", help="print nothing on success")
+    t.set_defaults(func=cmd_train_edges)
+
+    e = sub.add_parser(
+        "eval-edges", help="evaluate the edge model against Canny on held-out airports",
+        description="BSDS-style boundary precision/recall (ODS, OIS) of the Structured Forests model vs Canny "
+        "at its best fixed thresholds, per weather class, on runway RoI crops at the held-out airports; PR "
+        "curves as PNG; time per frame at 320x240, 640x480 and 1280x720.",
+    )
+    e.add_argument("--model", default=str(DEFAULT_MODEL), metavar="MODEL", help="model file")
+    e.add_argument("--out", default=str(DEFAULT_RESULTS), metavar="DIR", help="results folder")
+    e.add_argument("--frames-per-class", type=int, default=8, dest="frames_per_class",
+                   help="frames per airport and weather class (default 8)")
+    e.add_argument("--markings", choices=["merge", "keep"], default="merge",
+                   help="ground truth: runway paint merged into the runway (default) or kept as boundaries")
+    e.add_argument("--seed", type=int, default=1000, help="seed of the held-out set (default 1000)")
+    e.add_argument("--quick", action="store_true", help="one airport, and time on a crop")
+    e.add_argument("--no-timing", action="store_true", dest="no_timing", help="skip the timings")
+    e.add_argument("--quiet", action="store_true", help="print nothing on success")
+    e.set_defaults(func=cmd_eval_edges)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``train-edges`` and ``eval-edges`` on their own, with the CLI's error handling."""
+    parser = argparse.ArgumentParser(prog="runway-sitl")
+    parser.add_argument("--data", metavar="DIR", help="runway data folder")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    add_subcommands(sub)
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return EXIT_INPUT
+    try:
+        if args.data:
+            data.set_data_dir(args.data)
+        return args.func(args)
+    except InputError as exc:
+        print(f"runway-sitl: error: {exc.one_line()}", file=sys.stderr)
+        return EXIT_INPUT
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
