@@ -9,16 +9,13 @@ from __future__ import annotations
 import argparse
 import hashlib
 import shutil
-import sys
 import tempfile
 from pathlib import Path
 
 import yaml
 
-from sitl import data
+from sitl.cli_common import EXIT_CRITERIA_FAILED, EXIT_INPUT, EXIT_OK, dispatch, new_parser  # noqa: F401
 from sitl.errors import InputError
-
-EXIT_OK, EXIT_CRITERIA_FAILED, EXIT_INPUT = 0, 1, 2
 
 
 def _parse_set(values: list[str]) -> dict:
@@ -186,14 +183,7 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="runway-sitl",
-        description="Software-in-the-loop rig for vision-led autonomous landing of fixed-wing UAVs.",
-    )
-    parser.add_argument(
-        "--data", metavar="DIR", help=f"runway data folder (default ${data.DATA_ENV} or ../shared/data)"
-    )
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    parser, sub = new_parser("Software-in-the-loop rig for vision-led autonomous landing of fixed-wing UAVs.")
     run = sub.add_parser(
         "run", help="fly a scenario end to end and write its result folder",
         description="Fly a scenario in lockstep (JSBSim + autopilot) and write result.json, "
@@ -252,18 +242,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if args.command is None:
-        parser.print_help()
-        return EXIT_INPUT
-    try:
-        if args.data:
-            data.set_data_dir(args.data)
-        return args.func(args)
-    except InputError as exc:
-        print(f"runway-sitl: error: {exc.one_line()}", file=sys.stderr)
-        return EXIT_INPUT
+    return dispatch(build_parser(), argv)
 
 
 if __name__ == "__main__":

@@ -24,9 +24,7 @@ import json
 import math
 import os
 import shutil
-import sys
 import tempfile
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -370,26 +368,7 @@ def _cmd_add_defaults(args: argparse.Namespace) -> int:
     return cmd_add(args)
 
 
-def run_main(register: Callable[[argparse._SubParsersAction], None], argv: list[str] | None = None) -> int:
-    """Run the subcommands ``register`` adds, on their own, with the CLI's error handling (the lead's
-    ``sitl.cli.main`` does the same once they are registered there)."""
-    from sitl import data
-
-    parser = argparse.ArgumentParser(prog="runway-sitl")
-    parser.add_argument("--data", metavar="DIR", help="runway data folder")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    register(sub)
-    args = parser.parse_args(argv)
-    if args.command is None:
-        parser.print_help()
-        return 2
-    try:
-        if args.data:
-            data.set_data_dir(args.data)
-        return int(args.func(args))
-    except InputError as exc:
-        print(f"runway-sitl: error: {exc.one_line()}", file=sys.stderr)
-        return 2
+from sitl.cli_common import run_main  # noqa: E402 - kept importable from here for cli_onboard
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -69,19 +68,10 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``report`` on its own, with the CLI's error handling."""
-    parser = argparse.ArgumentParser(prog="runway-sitl")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    add_subcommands(sub)
-    args = parser.parse_args(argv)
-    if args.command is None:
-        parser.print_help()
-        return EXIT_INPUT
-    try:
-        return args.func(args)
-    except InputError as exc:
-        print(f"runway-sitl: error: {exc.one_line()}", file=sys.stderr)
-        return EXIT_INPUT
+    """These subcommands on their own, with the CLI's error handling."""
+    from sitl.cli_common import run_main
+
+    return run_main(add_subcommands, argv)
 
 
 if __name__ == "__main__":

@@ -11,7 +11,6 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import sys
 import tempfile
 from pathlib import Path
 
@@ -20,7 +19,6 @@ import numpy as np
 
 from scenes.renderer import Renderer
 from scenes.types import SurfaceId
-from sitl import data
 from sitl import scenes_bridge as bridge
 from sitl.errors import InputError
 
@@ -221,22 +219,10 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``render`` and ``dataset`` on their own, with the CLI's error handling."""
-    parser = argparse.ArgumentParser(prog="runway-sitl")
-    parser.add_argument("--data", metavar="DIR", help="runway data folder")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    add_subcommands(sub)
-    args = parser.parse_args(argv)
-    if args.command is None:
-        parser.print_help()
-        return EXIT_INPUT
-    try:
-        if args.data:
-            data.set_data_dir(args.data)
-        return args.func(args)
-    except InputError as exc:
-        print(f"runway-sitl: error: {exc.one_line()}", file=sys.stderr)
-        return EXIT_INPUT
+    """These subcommands on their own, with the CLI's error handling."""
+    from sitl.cli_common import run_main
+
+    return run_main(add_subcommands, argv)
 
 
 if __name__ == "__main__":
