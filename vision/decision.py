@@ -1,10 +1,17 @@
 """Land or abort at the decision height, from the recent detections.
 
 At the decision height the aircraft LANDs only if, over the last ``window_frames`` frames, the
-runway was found often enough (detected or tracked, both sidelines measured or filtered) with
-enough confidence, and the estimated lateral offset and heading error (medians over the window,
-robust to a stray frame) are within limits; otherwise it ABORTs (goes around). Every failed
-condition is listed, so a go-around can be explained afterwards.
+runway was found often enough (detected or tracked with a sideline measured) with enough
+confidence (which counts the sides measured), and the estimated lateral offset and heading
+error (medians over the window, robust to a stray frame) are within limits; otherwise it ABORTs
+(goes around). Every failed condition is listed, so a go-around can be explained afterwards.
+
+The window must be recent and stable. Recent: a detection older than ``max_window_s`` before the
+decision (by the telemetry time it came with) is not part of the window but counts as a missing
+frame, so a pipeline that stopped seeing frames cannot land on what it saw long before. Stable:
+the offsets (and headings) in the window must agree, their median absolute deviation from the
+median within ``max_offset_mad_m`` (``max_heading_mad_deg``); a filter coasting away from the
+runway shows as a drifting estimate even when its median still looks acceptable.
 """
 
 from __future__ import annotations
@@ -35,6 +42,9 @@ class DecisionConfig:
     max_lateral_offset_m: float = 5.0
     max_heading_error_deg: float = 5.0
     require_estimate: bool = True  # no offset/heading estimate in the window -> abort
+    max_window_s: float | None = 3.0  # window detections older than this before the decision are dropped
+    max_offset_mad_m: float | None = 2.0  # median absolute deviation of the window's offsets
+    max_heading_mad_deg: float | None = 2.0
 
     def __post_init__(self) -> None:
         if self.window_frames < 1:
@@ -43,6 +53,10 @@ class DecisionConfig:
             raise ValueError("min_found_fraction and min_confidence must be in [0, 1]")
         if self.decision_height_m < 0 or self.max_lateral_offset_m < 0 or self.max_heading_error_deg < 0:
             raise ValueError("decision_height_m and the limits must be >= 0")
+        for name in ("max_window_s", "max_offset_mad_m", "max_heading_mad_deg"):
+            v = getattr(self, name)
+            if v is not None and not v > 0:
+                raise ValueError(f"{name} must be None or > 0, got {v}")
 
 
 @dataclass(frozen=True)
@@ -64,12 +78,31 @@ class Decision:
 
 
 def _found(d: Detection) -> bool:
-    return d.found and d.left is not None and d.right is not None
+    """Detected or tracked with a sideline measured (one is enough to be found: a one-sided frame's
+    confidence is at most half, and the confidence criterion weighs that)."""
+    return d.found and (d.left is not None or d.right is not None)
 
 
-def decide(history: Sequence[Detection], config: DecisionConfig, height_m: float | None = None) -> Decision:
-    """Decide from the last ``config.window_frames`` detections of ``history`` (oldest first)."""
+def _mad(xs: Sequence[float], med: float) -> float:
+    return statistics.median(abs(x - med) for x in xs)
+
+
+def decide(history: Sequence[Detection], config: DecisionConfig, height_m: float | None = None,
+           times_s: Sequence[float | None] | None = None, now_s: float | None = None) -> Decision:
+    """Decide from the last ``config.window_frames`` detections of ``history`` (oldest first).
+
+    ``times_s``: the time of each detection of ``history`` (None where unknown) and ``now_s`` the
+    time of the decision; with both, detections older than ``config.max_window_s`` are left out.
+    """
     win = list(history)[-config.window_frames:]
+    stale = 0
+    if times_s is not None and now_s is not None and config.max_window_s is not None:
+        ts = list(times_s)[-config.window_frames:]
+        if len(ts) != len(win):
+            raise ValueError(f"times_s has {len(list(times_s))} entries for {len(list(history))} detections")
+        keep = [t is None or now_s - t <= config.max_window_s + 1e-9 for t in ts]
+        stale = len(win) - sum(keep)
+        win = [d for d, k in zip(win, keep, strict=True) if k]
     if not win:
         return Decision(Action.ABORT, ("no detections",), -1, height_m, 0.0, 0.0, None, None)
     n = len(win)
@@ -80,7 +113,9 @@ def decide(history: Sequence[Detection], config: DecisionConfig, height_m: float
     off = statistics.median(offs) if offs else None
     head = statistics.median(heads) if heads else None
     reasons = []
-    if n < config.window_frames:
+    if stale:
+        reasons.append(f"{stale} of the window's frames older than {config.max_window_s:g} s")
+    elif n < config.window_frames:
         reasons.append(f"only {n} of {config.window_frames} frames seen")
     if found < config.min_found_fraction:
         reasons.append(f"runway found in {found:.0%} of frames < {config.min_found_fraction:.0%}")
@@ -94,26 +129,33 @@ def decide(history: Sequence[Detection], config: DecisionConfig, height_m: float
             reasons.append(f"lateral offset {off:+.1f} m beyond +-{config.max_lateral_offset_m:.1f} m")
         if abs(head) > config.max_heading_error_deg:
             reasons.append(f"heading error {head:+.1f} deg beyond +-{config.max_heading_error_deg:.1f} deg")
+        if config.max_offset_mad_m is not None and (mad := _mad(offs, off)) > config.max_offset_mad_m:
+            reasons.append(f"lateral offset unstable: MAD {mad:.1f} m > {config.max_offset_mad_m:.1f} m")
+        if config.max_heading_mad_deg is not None and (mad := _mad(heads, head)) > config.max_heading_mad_deg:
+            reasons.append(f"heading error unstable: MAD {mad:.1f} deg > {config.max_heading_mad_deg:.1f} deg")
     action = Action.ABORT if reasons else Action.LAND
     return Decision(action, tuple(reasons) or ("all criteria met",), win[-1].frame_index, height_m, found, conf,
                     off, head)
 
 
 class DecisionMaker:
-    """Keeps the recent detections and decides once, when the height first reaches the decision
-    height (returns None before, and None after the decision has been made)."""
+    """Keeps the recent detections (with the telemetry time each came with) and decides once, when
+    the height first reaches the decision height (returns None before, and None after the decision
+    has been made)."""
 
     def __init__(self, config: DecisionConfig | None = None) -> None:
         self.config = config or DecisionConfig()
         self.history: deque[Detection] = deque(maxlen=self.config.window_frames)
+        self.times_s: deque[float | None] = deque(maxlen=self.config.window_frames)
         self.decision: Decision | None = None
 
     def update(self, detection: Detection, telemetry: Telemetry | None) -> Decision | None:
         self.history.append(detection)
+        self.times_s.append(None if telemetry is None else telemetry.time_s)
         if self.decision is not None or telemetry is None:
             return None
         h = telemetry.height_above_runway_m
         if h is None or not math.isfinite(h) or h > self.config.decision_height_m:
             return None
-        self.decision = decide(self.history, self.config, h)
+        self.decision = decide(self.history, self.config, h, self.times_s, telemetry.time_s)
         return self.decision

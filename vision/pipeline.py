@@ -82,6 +82,10 @@ class PipelineConfig:
     trust_frames: a side unmeasured for more frames than this is left out of the offset/heading
         estimate and the confidence (the Kalman filter forgets it after ``kalman.drop_after``).
     mask_from_prior: the crop and edge mask also cover the Kalman-predicted sidelines (see above).
+    track_through_failures: a due re-detection that fails while CSRT still follows the runway is
+        retried ``tracker.redetect_every`` frames later, this many times in a row, tracking on
+        meanwhile (the reference bank may not cover the view, e.g. close in and off the centreline);
+        0 drops the RoI at the first failure.
     """
 
     roi: RoiConfig = field(default_factory=RoiConfig)
@@ -97,6 +101,7 @@ class PipelineConfig:
     coast_decay: float = 0.8
     trust_frames: int = 3
     mask_from_prior: bool = True
+    track_through_failures: int = 3
 
     def __post_init__(self) -> None:
         if self.scale_source not in ("auto", "height", "width"):
@@ -177,6 +182,7 @@ class VisionPipeline:
         self._roi: Roi | None = None
         self._roi_quality = 0.0
         self._misses = 0
+        self._redetect_failures = 0
         if not hasattr(self, "frame_index"):
             self.frame_index = 0
             self.bad_frames = 0
@@ -321,8 +327,17 @@ class VisionPipeline:
         res = self.detector.detect(img)
         timings["detect"] = (time.perf_counter() - t) * 1e3
         if res.roi is None:
+            if self.tracker.active and self._redetect_failures < self.config.track_through_failures:
+                self._redetect_failures += 1
+                self.tracker.postpone_redetection()
+                t = time.perf_counter()
+                roi = self.tracker.update(img)
+                timings["track"] = (time.perf_counter() - t) * 1e3
+                if roi is not None:
+                    return roi, Status.TRACKING, f"re-detection failed, tracking on: {res.reason}"
             self.tracker.reset()
             return None, Status.COASTING, f"runway not found: {res.reason}"
+        self._redetect_failures = 0
         t = time.perf_counter()
         self.tracker.init(img, res.roi)
         timings["track_init"] = (time.perf_counter() - t) * 1e3
@@ -354,12 +369,11 @@ class VisionPipeline:
 
         trusted = self._trusted()
         est = self._estimate(left if trusted[0] else None, right if trusted[1] else None, telemetry)
-        if trusted != (True, True) and (left is not None or right is not None) and not note:
-            names = [n for n, ok, ln in (("left", trusted[0], left), ("right", trusted[1], right))
-                     if ln is not None and not ok]
-            if names:
-                note = f"{' and '.join(names)} sideline unmeasured for over {self.config.trust_frames} frames: " \
-                       "not used in the estimate"
+        stale = [n for n, ok, ln in (("left", trusted[0], left), ("right", trusted[1], right))
+                 if ln is not None and not ok]
+        if stale:
+            why = f"{' and '.join(stale)} sideline unmeasured for over {self.config.trust_frames} frames: not used"
+            note = f"{note}; {why}" if note else why
         confidence = self._roi_quality * self._side_confidence()
         centre = None
         if left is not None and right is not None:

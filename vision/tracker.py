@@ -101,6 +101,11 @@ class RoiTracker:
         self.frames_since_detection = 0
         self.failed = False
 
+    def postpone_redetection(self) -> None:
+        """A due re-detection failed but the tracker still follows the runway: try again in
+        ``redetect_every`` frames (the polygon stays mapped from the last re-detection)."""
+        self.frames_since_detection = 0
+
     def reset(self) -> None:
         self._tracker = None
         self._roi = None
