@@ -63,6 +63,18 @@ def fly(
     seat = seat_box[0] if seat_box else None
     if seat is not None:
         out.result["vision"] = seat.summary()
+        _judge_decision(out.result, sc.expect.decision)
     out.result["camera"] = {"frames": recorder.count, "width_px": sc.camera.width_px,
                             "height_px": sc.camera.height_px, "fps": sc.camera.fps}
     return Flown(out, recorder, seat, video)
+
+
+def _judge_decision(result: dict, expected: str | None) -> None:
+    """The ``expect.decision`` criterion, judged on what the vision module decided."""
+    if expected is None:
+        return
+    decision = (result.get("vision") or {}).get("decision") or {}
+    actual = decision.get("action", "none")
+    result["criteria"].append({"name": "vision_decision", "passed": actual == expected, "expected": expected,
+                               "actual": actual})
+    result["passed"] = all(c["passed"] for c in result["criteria"])

@@ -84,17 +84,25 @@ class VisionSeat:
         self.truths: list[RunwayTruth] = []
         self.frame_times: list[float] = []
         self._frame_of: dict[int, int] = {}  # id(detection) -> camera frame index
+        self._dets_with_frames: list = []
         recorder.add_listener(self.on_frame)
 
     def on_frame(self, time_s: float, frame: Frame, truth: RunwayTruth, state: AircraftState) -> None:
         det = self.onboard.on_frame(cv2.cvtColor(frame.rgb, cv2.COLOR_RGB2BGR), time_s)
         if det is not None:
             self._frame_of[id(det)] = self.recorder.count - 1
+            self._dets_with_frames.append(det)
             self.truths.append(truth)
             self.frame_times.append(time_s)
 
     def update(self, time_s: float) -> None:
         self.onboard.update(time_s)
+
+    def onboard_times(self) -> list[float | None]:
+        """The simulated time of each of the onboard computer's detections (None when coasting
+        without a frame)."""
+        times = dict(zip((id(d) for d in self._dets_with_frames), self.frame_times, strict=True))
+        return [times.get(id(d)) for d in self.onboard.detections]
 
     def detection_columns(self) -> dict[str, list]:
         """The detections table, each row with the camera ``frame`` it came from (None for the

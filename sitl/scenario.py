@@ -178,6 +178,7 @@ class Expect(_Model):
     touchdown: TouchdownBox | None = None
     max_sink_rate_m_s: float | None = Field(default=None, gt=0.0)
     max_glideslope_error_deg_rms: float | None = Field(default=None, gt=0.0)
+    decision: Literal["land", "abort"] | None = Field(default=None, description="the vision module's decision")
 
 
 class Scenario(_Model):

@@ -88,13 +88,20 @@ def _mad(xs: Sequence[float], med: float) -> float:
 
 
 def decide(history: Sequence[Detection], config: DecisionConfig, height_m: float | None = None,
-           times_s: Sequence[float | None] | None = None, now_s: float | None = None) -> Decision:
+           times_s: Sequence[float | None] | None = None, now_s: float | None = None,
+           crabs_deg: Sequence[float | None] | None = None) -> Decision:
     """Decide from the last ``config.window_frames`` detections of ``history`` (oldest first).
 
     ``times_s``: the time of each detection of ``history`` (None where unknown) and ``now_s`` the
     time of the decision; with both, detections older than ``config.max_window_s`` are left out.
     """
     win = list(history)[-config.window_frames:]
+    # In a crosswind the aircraft crabs: what must be aligned with the runway is the ground track,
+    # so the heading error is judged less the crab angle (heading minus track, from GNSS).
+    crab_of = {}
+    if crabs_deg is not None:
+        for d, c in zip(win, list(crabs_deg)[-config.window_frames:], strict=False):
+            crab_of[id(d)] = c or 0.0
     stale = 0
     if times_s is not None and now_s is not None and config.max_window_s is not None:
         ts = list(times_s)[-config.window_frames:]
@@ -109,7 +116,8 @@ def decide(history: Sequence[Detection], config: DecisionConfig, height_m: float
     found = sum(_found(d) for d in win) / config.window_frames  # missing frames count as not found
     conf = sum(d.confidence for d in win) / config.window_frames
     offs = [d.lateral_offset_m for d in win if _found(d) and d.lateral_offset_m is not None]
-    heads = [d.heading_error_deg for d in win if _found(d) and d.heading_error_deg is not None]
+    heads = [d.heading_error_deg - crab_of.get(id(d), 0.0) for d in win
+             if _found(d) and d.heading_error_deg is not None]
     off = statistics.median(offs) if offs else None
     head = statistics.median(heads) if heads else None
     reasons = []
@@ -147,15 +155,17 @@ class DecisionMaker:
         self.config = config or DecisionConfig()
         self.history: deque[Detection] = deque(maxlen=self.config.window_frames)
         self.times_s: deque[float | None] = deque(maxlen=self.config.window_frames)
+        self.crabs_deg: deque[float | None] = deque(maxlen=self.config.window_frames)
         self.decision: Decision | None = None
 
     def update(self, detection: Detection, telemetry: Telemetry | None) -> Decision | None:
         self.history.append(detection)
         self.times_s.append(None if telemetry is None else telemetry.time_s)
+        self.crabs_deg.append(None if telemetry is None else telemetry.crab_deg)
         if self.decision is not None or telemetry is None:
             return None
         h = telemetry.height_above_runway_m
         if h is None or not math.isfinite(h) or h > self.config.decision_height_m:
             return None
-        self.decision = decide(self.history, self.config, h, self.times_s, telemetry.time_s)
+        self.decision = decide(self.history, self.config, h, self.times_s, telemetry.time_s, self.crabs_deg)
         return self.decision

@@ -231,6 +231,7 @@ class OnboardComputer:
         self.roll_deg = 0.0
         self.pitch_deg = 0.0
         self.relative_alt_m: float | None = None
+        self.crab_deg: float | None = None
         self.landed_state: int | None = None
         self.vehicle_seen = False
         self.last_vehicle_s: float | None = None
@@ -266,7 +267,7 @@ class OnboardComputer:
     def telemetry(self, now_s: float | None = None) -> Telemetry:
         h = self.relative_alt_m
         return Telemetry(self.roll_deg, self.pitch_deg, None if h is None else max(0.0, h),
-                         self.clock() if now_s is None else now_s)
+                         self.clock() if now_s is None else now_s, self.crab_deg)
 
     # Signing -------------------------------------------------------------------------------------
 
@@ -353,6 +354,10 @@ class OnboardComputer:
             self.pitch_deg = _clamp_deg(math.degrees(msg.pitch))
         elif kind == "GLOBAL_POSITION_INT":
             self.relative_alt_m = msg.relative_alt / 1000.0
+            # Crab angle from GNSS: heading against the ground track (only meaningful when moving).
+            if math.hypot(msg.vx, msg.vy) > 500 and msg.hdg != 65535:
+                track = math.degrees(math.atan2(msg.vy, msg.vx))
+                self.crab_deg = (msg.hdg / 100.0 - track + 180.0) % 360.0 - 180.0
         elif kind == "EXTENDED_SYS_STATE":
             was = self.landing
             self.landed_state = int(msg.landed_state)

@@ -156,6 +156,7 @@ class Telemetry:
     pitch_deg: float = 0.0
     height_above_runway_m: float | None = None
     time_s: float | None = None
+    crab_deg: float | None = None  # heading minus ground track (+ nose right of the track), from GNSS
 
     def __post_init__(self) -> None:
         for name in ("roll_deg", "pitch_deg"):
