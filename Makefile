@@ -8,7 +8,7 @@ SYSTEM_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri libgles2
 SCENARIO ?= scenarios/default.yaml
 OUT ?= runs/default
 
-.PHONY: setup sysdeps run test test-slow bench lint clean
+.PHONY: setup sysdeps run test test-slow bench lint clean train-edges eval-edges
 
 $(STAMP): pyproject.toml
 	@$(MAKE) --no-print-directory sysdeps
@@ -43,6 +43,14 @@ test-slow: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) -m bench
+
+# Renders runway scenes and trains the shipped Structured Forests model (about 12 min on 2 cores).
+train-edges: $(STAMP)
+	$(VENV)/bin/runway-sitl train-edges --out vision/models/sf_runway.yml.gz
+
+# Held-out airports, per weather class, ours against Canny; writes docs/results/edges/.
+eval-edges: $(STAMP)
+	$(VENV)/bin/runway-sitl eval-edges --model vision/models/sf_runway.yml.gz --out docs/results/edges
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

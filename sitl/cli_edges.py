@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import gc
 import json
 import shutil
 import subprocess
@@ -32,12 +33,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from sitl import data
 from sitl import edges_data as ED
 from sitl.cli_scenes import shared_renderer
 from sitl.errors import InputError
 
-EXIT_OK, EXIT_INPUT = 0, 2
+EXIT_OK = 0
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_MODEL = ROOT / "vision" / "models" / "sf_runway.yml.gz"
 DEFAULT_RESULTS = ROOT / "docs" / "results" / "edges"
@@ -46,8 +46,11 @@ SF_THRESHOLDS = np.linspace(0.02, 0.98, 25)
 CANNY_HIGHS = np.array([4, 6, 8, 10, 13, 16, 20, 25, 32, 40, 50, 64, 80, 100, 128, 160, 200, 256, 320, 400], float)
 TIMING_SIZES = ((320, 240), (640, 480), (1280, 720))
 
-# The full training run (the Makefile's train-edges): about 30 min on 2 cores; see docs/results/edges.
-FULL = {"scale": 8, "trees": 8, "samples": 250_000, "min_child": 8}
+# The full training run (the Makefile's train-edges), sized to finish well within 60 min on 2 shared
+# cores; the measured time is in docs/results/edges/README.md and the model's .train.json.
+# Memory: each training process peaks near 2 x 4 x 2 x samples x 1807 B (features and one copy)
+# plus the channel cache of every image (~1.3 MB each): 6.3 GB each at these numbers (measured), ~18 GB in all.
+FULL = {"scale": 6, "trees": 8, "samples": 80_000, "min_child": 10}
 QUICK = {"scale": 1, "trees": 2, "samples": 1_500, "min_child": 8}
 
 
@@ -101,7 +104,9 @@ def cmd_train_edges(args: argparse.Namespace) -> int:
     if not args.quiet:
         print(f"train-edges: rendering {dcfg.frames} frames at {len(dcfg.airports)} airports "
               f"({', '.join(dcfg.airports)})", flush=True)
-    samples = ED.generate(dcfg, shared_renderer(), _progress("render", args.quiet))
+    # an own renderer (None), closed before training: its scene cache holds GBs the trainer needs
+    samples = ED.generate(dcfg, None, _progress("render", args.quiet))
+    gc.collect()
     t_render = time.perf_counter() - t0
     if not args.quiet:
         print(f"train-edges: {len(samples)} samples in {t_render:.0f} s; training {n_trees} trees "
@@ -131,7 +136,7 @@ def cmd_train_edges(args: argparse.Namespace) -> int:
             "total_seconds": round(total, 1),
         })
         meta.pop("data", None)  # the per-sample manifest above carries the same hashes and more
-        meta_path.write_text(json.dumps(meta, indent=1) + "\n")
+        meta_path.write_text(_dumps_compact(meta))
         size = tmp_model.stat().st_size
         if size > MAX_MODEL_BYTES and not args.allow_large:
             raise InputError("--samples", str(preset["samples"]),
@@ -147,6 +152,16 @@ def cmd_train_edges(args: argparse.Namespace) -> int:
         print(f"train-edges: wrote {out} ({out.stat().st_size / 1e6:.2f} MB, {model.n_trees} trees x "
               f"{model.n_nodes} nodes) and {out.with_name(meta_name).name} in {time.perf_counter() - t0:.0f} s")
     return EXIT_OK
+
+
+def _dumps_compact(doc: dict) -> str:
+    """JSON with one line per list item of ``samples`` (thousands of them) and indented elsewhere."""
+    rest = {k: v for k, v in doc.items() if k != "samples"}
+    text = json.dumps(rest, indent=1)
+    if "samples" not in doc:
+        return text + "\n"
+    items = ",\n  ".join(json.dumps(s, separators=(",", ":")) for s in doc["samples"])
+    return text[:-2] + ',\n "samples": [\n  ' + items + "\n ]\n}\n"
 
 
 def _opencv_loads(path: Path) -> None:
@@ -218,7 +233,7 @@ def _table(samples: list[ED.EdgeSample], results: dict[str, tuple[np.ndarray, np
     return rows, curves
 
 
-def _plot(curves: dict, path: Path) -> None:
+def _plot(curves: dict, path: Path, truth: str) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -248,7 +263,7 @@ def _plot(curves: dict, path: Path) -> None:
         ax.legend(loc="lower left", fontsize=7)
     for ax in list(axes.flat)[len(classes):]:
         ax.axis("off")
-    fig.suptitle("Runway RoI boundaries, held-out airports: Structured Forests vs Canny")
+    fig.suptitle(f"Runway RoI boundaries, held-out airports: Structured Forests vs Canny (ground truth: {truth})")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -302,6 +317,24 @@ def _write_csv(path: Path, rows: list[dict]) -> None:
         w.writerows(rows)
 
 
+def markdown_table(rows: list[dict], timing: list[dict]) -> str:
+    """The ODS/OIS table (and timings) as Markdown."""
+    by = {(r["weather"], r["method"]): r for r in rows}
+    lines = ["| weather | crops | SF ODS | SF OIS | Canny ODS | Canny OIS | Canny+blur ODS | Canny+blur OIS "
+             "| SF - best Canny (ODS) |", "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for c in dict.fromkeys(r["weather"] for r in rows):
+        sf, cn, cb = by[(c, "sf")], by[(c, "canny")], by[(c, "canny_blur")]
+        d = sf["ods_f"] - max(cn["ods_f"], cb["ods_f"])
+        lines.append(f"| {c} | {sf['images']} | {sf['ods_f']:.3f} | {sf['ois_f']:.3f} | {cn['ods_f']:.3f} | "
+                     f"{cn['ois_f']:.3f} | {cb['ods_f']:.3f} | {cb['ois_f']:.3f} | {d:+.3f} |")
+    if timing:
+        keys = [k for k in timing[0] if k not in ("size", "threads")]
+        lines += ["", f"Time per frame, ms (median, OpenCV with {timing[0]['threads']} threads):", "",
+                  "| size | " + " | ".join(keys) + " |", "|---|" + "---:|" * len(keys)]
+        lines += ["| " + r["size"] + " | " + " | ".join(f"{r[k]:.1f}" for k in keys) + " |" for r in timing]
+    return "\n".join(lines) + "\n"
+
+
 def _print_table(rows: list[dict]) -> None:
     by = {(r["weather"], r["method"]): r for r in rows}
     classes = list(dict.fromkeys(r["weather"] for r in rows))
@@ -335,7 +368,7 @@ def cmd_eval_edges(args: argparse.Namespace) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     _write_csv(out / "ods_ois.csv", rows)
-    _plot(curves, out / "pr_curves.png")
+    _plot(curves, out / "pr_curves.png", "paint merged into the runway" if cfg.merge_markings else "paint kept")
     timing: list[dict] = []
     if not args.no_timing:
         frame = samples[0].image
@@ -345,6 +378,7 @@ def cmd_eval_edges(args: argparse.Namespace) -> int:
         "model": str(model_path), "model_bytes": model_path.stat().st_size,
         "eval_airports": list(cfg.airports), "config": ED.config_dict(cfg),
         "tolerance": "0.0075 x crop diagonal (vision.sf.evaluate.default_tolerance)",
+        "markings": "merge" if cfg.merge_markings else "keep",
         "rows": rows, "timing_ms": timing,
         "curves": {f"{c}/{m}": {k: ev.as_dict()[k] for k in ("thresholds", "precision", "recall", "f")}
                    for (c, m), ev in curves.items()},
@@ -352,6 +386,7 @@ def cmd_eval_edges(args: argparse.Namespace) -> int:
         "seconds": round(time.perf_counter() - t0, 1),
     }
     (out / "eval.json").write_text(json.dumps(doc, indent=1) + "\n")
+    (out / "table.md").write_text(markdown_table(rows, timing))
     if not args.quiet:
         _print_table(rows)
         for r in timing:
@@ -416,21 +451,9 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """``train-edges`` and ``eval-edges`` on their own, with the CLI's error handling."""
-    parser = argparse.ArgumentParser(prog="runway-sitl")
-    parser.add_argument("--data", metavar="DIR", help="runway data folder")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    add_subcommands(sub)
-    args = parser.parse_args(argv)
-    if args.command is None:
-        parser.print_help()
-        return EXIT_INPUT
-    try:
-        if args.data:
-            data.set_data_dir(args.data)
-        return args.func(args)
-    except InputError as exc:
-        print(f"runway-sitl: error: {exc.one_line()}", file=sys.stderr)
-        return EXIT_INPUT
+    from sitl.cli_common import run_main
+
+    return run_main(add_subcommands, argv)
 
 
 if __name__ == "__main__":

@@ -8,14 +8,17 @@ at most 2x upscale); a share of the frames also give a whole-frame sample (``ful
 Segmentation = the renderer's id buffer, cut and resized (nearest) exactly like the image; the
 ground-truth boundaries are where ids change (``vision.sf.evaluate.boundaries``). Decisions:
 
-- ``MARKING`` is kept as its own segment (``merge_markings=False``): the paint is a real, high-
-  contrast boundary in the image. Labelling it "no edge" would ask the forest to suppress the
-  strongest edges of the crop from local appearance alone, which it cannot do consistently; the
-  line stage after it keeps the sidelines by geometry. ``merge_markings=True`` folds it into RUNWAY.
-- Light sprites do not write the id buffer properly: their squares keep the true id on some rows
-  and read 0 (a false SKY) or 255 (no ``SurfaceId``) on others. Those pixels (every 255; every SKY
-  pixel with a non-sky pixel within 2 rows above and below) take the id of the nearest other pixel,
-  i.e. the surface the lamp stands on. (A renderer bug worth fixing in scenes/.)
+- ``MARKING`` is merged into ``RUNWAY`` by default (``merge_markings=True``): the ground truth is
+  the outline of every surface (runway, grass, taxiway, apron, sky...), which is what the line
+  stage after the edge detector looks for; threshold bars, designators and aiming points are paint
+  on the runway, i.e. clutter for the sideline fit. A learnt detector can be taught to ignore them,
+  Canny cannot -- so this choice favours the forest, and ``eval-edges --markings keep`` reports the
+  other definition too (paint edges counted as boundaries).
+- Light sprites do not write the id buffer (their squares hold 255, 0 or stale ids on alternate
+  rows, and at night or in fog the glow squares cover much of the runway), so the ids come from a second
+  draw of the same pose with the runways unlit (``lighted=False`` removes the lamps and nothing
+  else), and the image from the lit draw. ``segmentation_from_ids`` also fills any sprite pixel
+  left (every 255; SKY with non-sky within 2 rows above and below) from the nearest other pixel.
 - The airframe is not drawn (belly mount), as in the LARD datasets.
 
 Poses, weather and crops are all drawn from one ``SeedSequence(seed)``; the same config gives the
@@ -50,7 +53,7 @@ EVAL_AIRPORTS: tuple[str, ...] = ("EGHF", "KBFI", "EHAM", "EGLL")
 EDGE_WEATHER: tuple[str, ...] = ("clear", "overcast", "fog", "rain", "snow", "dusk", "night")
 # Frames per airport and weather class for training: adverse visibility and light weigh more.
 TRAIN_WEATHER: tuple[tuple[str, int], ...] = (
-    ("clear", 3), ("overcast", 2), ("fog", 4), ("rain", 3), ("snow", 3), ("dusk", 4), ("night", 4),
+    ("clear", 3), ("overcast", 2), ("fog", 4), ("rain", 3), ("snow", 4), ("dusk", 4), ("night", 4),
 )
 LIGHT_ID = 255  # what light sprites leave in the id buffer (not a SurfaceId)
 MIN_RUNWAY_M = 800.0
@@ -75,7 +78,7 @@ class EdgeDataConfig:
     corner_jitter_frac: float = 0.04  # RoI corner error, as a fraction of the box's long side
     noise_sigma: tuple[float, float] = (0.0, 2.5)  # sensor noise, grey levels
     work_size_px: int = 256
-    merge_markings: bool = False
+    merge_markings: bool = True
     runways_per_airport: int = 2  # runway ends flown per airport (each is a scene to build)
     scene_seed: int = 1  # places the procedural surroundings; fixed, so a new seed reuses built scenes
 
@@ -134,7 +137,7 @@ def runway_ends(icao: str) -> list[str]:
     return sorted(ends)
 
 
-def segmentation_from_ids(ids: np.ndarray, merge_markings: bool = False) -> np.ndarray:
+def segmentation_from_ids(ids: np.ndarray, merge_markings: bool = True) -> np.ndarray:
     """``(H, W)`` uint8 id buffer -> ``(H, W)`` int32 segmentation: light pixels take the nearest
     surface id; with ``merge_markings`` runway paint counts as runway."""
     seg = ids.astype(np.int32)
@@ -149,6 +152,12 @@ def segmentation_from_ids(ids: np.ndarray, merge_markings: bool = False) -> np.n
     if merge_markings:
         seg[seg == SurfaceId.MARKING] = SurfaceId.RUNWAY
     return seg
+
+
+def unlit(airport: Airport) -> Airport:
+    """The same airport with every runway unlit: no lamp sprites over the id buffer."""
+    return replace(airport, runway=replace(airport.runway, lighted=False),
+                   other_runways=tuple(replace(r, lighted=False) for r in airport.other_runways))
 
 
 def cut(rgb: np.ndarray, seg: np.ndarray, box: tuple[int, int, int, int], long_px: int,
@@ -244,9 +253,11 @@ def _samples(cfg: EdgeDataConfig, renderer: Renderer, airport: Airport, intr: Ca
     noise = float(rng.uniform(*cfg.noise_sigma))
     full = bool(rng.random() < cfg.full_frame_frac)
     frame = renderer.draw(airport, im.pose, intr, im.weather, CameraModel(mount="belly", noise_sigma=noise),
-                          ids=True, seed=im.render_seed)
-    assert frame.ids is not None
-    seg = segmentation_from_ids(frame.ids, cfg.merge_markings)
+                          seed=im.render_seed)
+    ids = renderer.draw(unlit(airport), im.pose, intr, im.weather, CameraModel(mount="belly"), ids=True,
+                        seed=im.render_seed).ids
+    assert ids is not None
+    seg = segmentation_from_ids(ids, cfg.merge_markings)
     out = []
     got = roi_crop(frame.rgb, seg, im.truth.corners_px, rng, cfg)
     if got is not None:

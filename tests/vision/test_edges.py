@@ -89,8 +89,8 @@ def test_invalid_model_is_refused_before_opencv_sees_it(tmp_path) -> None:
 
 
 def test_config_errors() -> None:
-    with pytest.raises(ValueError, match="needs model_path"):
-        EdgeConfig(method="sf")
+    # method "sf" without a path takes the shipped model (tests/vision/test_sf_shipped.py checks it).
+    assert EdgeConfig(method="sf").model_path
     with pytest.raises(ValueError, match="both canny_low and canny_high"):
         EdgeConfig(canny_low=10)
     with pytest.raises(ValueError, match="method"):

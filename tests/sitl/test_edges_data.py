@@ -1,0 +1,157 @@
+"""Edge training data: deterministic per seed, segmentations are the id buffer cut like the image,
+airports held out; and a tiny ``train-edges --quick`` through the CLI writes a model OpenCV runs."""
+
+from __future__ import annotations
+
+import csv
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from scenes.types import CameraIntrinsics, CameraModel, SurfaceId
+from scenes.types import Weather as SceneWeather
+from sitl import edges_data as ED
+from sitl import scenes_bridge as bridge
+from sitl.cli_scenes import shared_renderer
+from sitl.dataset import DatasetConfig, plan
+from sitl.world import World, runway_from_ourairports
+from vision.edges import EdgeConfig, crop_roi
+from vision.geometry import polygon_bbox
+from vision.sf import inference
+from vision.sf.evaluate import boundaries
+from vision.sf.model import load_model
+from vision.types import Roi
+
+SMALL = ED.EdgeDataConfig(airports=("EGFD",), weather=(("clear", 2), ("night", 2)), seed=5, full_frame_frac=0.25,
+                          runways_per_airport=1)
+
+
+@pytest.fixture(scope="module")
+def small() -> list[ED.EdgeSample]:
+    return ED.generate(SMALL, shared_renderer())
+
+
+@pytest.fixture(scope="module")
+def night_frame():
+    """A night frame (runway lights on) of EGFD 05: image, lit ids, unlit ids, truth corners."""
+    world = World(runway_from_ourairports("EGFD", "05"))
+    airport = bridge.airport_for(world, 1)
+    intr = CameraIntrinsics.from_fov(1280, 720, 60.0)
+    im = plan(DatasetConfig(count=1, seed=3, cone=SMALL.cone, weather=("night",)), airport, intr,
+              CameraModel(mount="belly"), SceneWeather(), "t")[0]
+    r = shared_renderer()
+    frame = r.draw(airport, im.pose, intr, im.weather, CameraModel(mount="belly"), ids=True, seed=im.render_seed)
+    dark = r.draw(ED.unlit(airport), im.pose, intr, im.weather, CameraModel(mount="belly"), ids=True,
+                  seed=im.render_seed)
+    return frame.rgb, frame.ids, dark.ids, im.truth.corners_px
+
+
+def test_generation_is_deterministic_per_seed(small: list[ED.EdgeSample]) -> None:
+    again = ED.generate(SMALL, shared_renderer())
+    assert [s.manifest() for s in again] == [s.manifest() for s in small]
+    assert all(np.array_equal(a.image, b.image) and np.array_equal(a.segmentation, b.segmentation)
+               for a, b in zip(small, again, strict=True))
+    other = ED.generate(replace(SMALL, seed=10), shared_renderer())  # same runway end, other draws
+    assert [s.manifest()["image_sha256"] for s in other] != [s.manifest()["image_sha256"] for s in small]
+
+
+def test_samples_are_runway_crops_with_surface_labels(small: list[ED.EdgeSample]) -> None:
+    assert len(small) >= 3 and {s.weather_class for s in small} == {"clear", "night"}
+    valid = {int(v) for v in SurfaceId}
+    for s in small:
+        assert s.image.dtype == np.uint8 and s.image.shape[2] == 3
+        assert s.segmentation.shape == s.image.shape[:2] and s.segmentation.dtype == np.int32
+        assert set(np.unique(s.segmentation).tolist()) <= valid  # no light-sprite 255 left
+        assert SurfaceId.RUNWAY in s.segmentation and SurfaceId.GRASS in s.segmentation
+        assert boundaries(s.segmentation).mean() > 0.005
+        if s.kind == "roi":
+            assert max(s.image.shape[:2]) <= 256 and min(s.image.shape[:2]) >= ED.MIN_CROP_PX
+        else:
+            assert max(s.image.shape[:2]) == SMALL.full_frame_px and s.box == (0, 0, 1280, 720)
+
+
+def test_segmentation_is_the_id_buffer(night_frame) -> None:
+    _, ids, dark, _ = night_frame
+    assert (ids == ED.LIGHT_ID).sum() > 100  # the lamps really spoil the lit id buffer
+    # unlit, the same pose gives the same ids but under the lamp sprites, and no sprite at all
+    assert ED.LIGHT_ID not in dark
+    assert 0.97 < ((dark == ids) | (ids == ED.LIGHT_ID)).mean() < 1.0
+    seg = ED.segmentation_from_ids(dark, merge_markings=False)
+    assert np.array_equal(seg, dark.astype(np.int32))  # a clean buffer is the segmentation itself
+    merged = ED.segmentation_from_ids(dark, merge_markings=True)
+    assert SurfaceId.MARKING in seg and SurfaceId.MARKING not in merged
+    assert np.array_equal(merged == SurfaceId.RUNWAY, (seg == SurfaceId.RUNWAY) | (seg == SurfaceId.MARKING))
+    # a lit buffer: every id but the sprites' 255 and false SKY is kept, and no 255 is left
+    lit = ED.segmentation_from_ids(ids, merge_markings=False)
+    kept = (ids != ED.LIGHT_ID) & (ids != SurfaceId.SKY)
+    assert np.array_equal(lit[kept], ids[kept]) and ED.LIGHT_ID not in lit
+
+
+def test_roi_crop_cuts_image_and_labels_alike(night_frame) -> None:
+    rgb, _, dark, corners = night_frame
+    seg = ED.segmentation_from_ids(dark)
+    cfg = replace(SMALL, corner_jitter_frac=0.0, margin_frac=(0.12, 0.12))
+    got = ED.roi_crop(rgb, seg, corners, np.random.default_rng(0), cfg)
+    assert got is not None
+    img, sg, box, scale = got
+    # exactly what the onboard edge stage would see for this RoI
+    poly = np.asarray(corners, float)
+    ref = crop_roi(rgb, Roi(poly, polygon_bbox(poly, 1280, 720)), EdgeConfig(margin_frac=0.12))
+    assert ref is not None and np.array_equal(img, ref.image) and scale == ref.scale
+    x, y, w, h = box
+    expect = cv2.resize(seg[y:y + h, x:x + w], None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST)
+    assert np.array_equal(sg, expect)
+    # the truth corners fall inside the box: the runway is what was cut
+    assert (corners[:, 0] >= x).all() and (corners[:, 0] <= x + w).all()
+    assert (corners[:, 1] >= y).all() and (corners[:, 1] <= y + h).all()
+
+
+def test_airports_are_held_out_and_exist() -> None:
+    assert ED.held_out(ED.EdgeDataConfig(), ED.eval_config())
+    for icao in ED.TRAIN_AIRPORTS + ED.EVAL_AIRPORTS:
+        assert ED.runway_ends(icao)
+    with pytest.raises(Exception, match="unknown airport"):
+        ED.runway_ends("ZZZZ")
+    with pytest.raises(Exception, match="weather"):
+        ED.EdgeDataConfig(weather=(("hail", 1),))
+
+
+def _cli(*args: str) -> int:
+    # A child process, as a user runs it: training spawns workers and loads the model in OpenCV,
+    # which must not share native state (EGL, OpenCV) with the tests run before in this process.
+    import subprocess
+    import sys
+
+    return subprocess.run([sys.executable, "-m", "sitl.cli", *args], capture_output=True, text=True).returncode
+
+
+def test_train_edges_quick_through_the_cli(tmp_path: Path) -> None:
+    out = tmp_path / "models" / "sf_quick.yml.gz"
+    assert _cli("train-edges", "--quick", "--workers", "1", "--out", str(out), "--quiet") == 0
+    meta = json.loads((tmp_path / "models" / "sf_quick.train.json").read_text())
+    assert meta["seed"] == 0 and meta["config"]["n_trees"] == 2
+    assert meta["edges_data"]["airports"] == ["EGFD"] and not set(meta["eval_airports"]) & {"EGFD"}
+    assert len(meta["samples"]) >= 5 and all("seg_sha256" in s for s in meta["samples"])
+    model = load_model(out)
+    assert model.n_trees == 2 and (model.childs != 0).sum() > 10
+    # the file round-trips: numpy inference == OpenCV on it
+    img = ED.generate(replace(SMALL, weather=(("clear", 1),), full_frame_frac=0.0), shared_renderer())[0].image
+    rgb = img.astype(np.float32) / 255.0
+    sed = cv2.ximgproc.createStructuredEdgeDetection(str(out))
+    assert np.array_equal(inference.detect_edges(model, rgb), sed.detectEdges(rgb))
+    # and eval-edges scores it against Canny on a held-out airport
+    res = tmp_path / "results"
+    assert _cli("eval-edges", "--quick", "--model", str(out), "--out", str(res), "--frames-per-class", "1",
+                "--no-timing", "--quiet") == 0
+    rows = list(csv.DictReader((res / "ods_ois.csv").open()))
+    assert {r["method"] for r in rows} == {"sf", "canny", "canny_blur"} and rows[-1]["weather"] == "all"
+    assert all(0.0 <= float(r["ods_f"]) <= 1.0 for r in rows) and (res / "pr_curves.png").stat().st_size > 10_000
+    doc = json.loads((res / "eval.json").read_text())
+    assert doc["eval_airports"] == [ED.EVAL_AIRPORTS[0]] and doc["markings"] == "merge"
+    # bad input: exit 2, nothing written
+    bad = tmp_path / "m.txt"
+    assert _cli("train-edges", "--quick", "--out", str(bad), "--quiet") == 2 and not bad.exists()
