@@ -466,6 +466,9 @@ class Renderer:
         model = CameraModel() if model is None else model
         if not isinstance(weather, Weather) or not isinstance(model, CameraModel):
             raise TypeError("weather must be a Weather and model a CameraModel")
+        # Several renderers (each its own EGL context) can live in one process: make ours current
+        # before touching GL, or the draw lands in whichever context was made current last.
+        self.ctx.__enter__()
         canvas = camera_model.render_canvas(intrinsics)
         intr = canvas.intrinsics
         w, h, samples = intr.width, intr.height, model.msaa_samples

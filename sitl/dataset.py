@@ -330,7 +330,10 @@ def generate(
     aim = scenario.approach.aim_point_m
 
     own = renderer is None
-    renderer = Renderer() if renderer is None else renderer
+    if renderer is None:  # one EGL context a process (sitl.cli_scenes.shared_renderer)
+        from sitl.cli_scenes import shared_renderer
+
+        renderer = shared_renderer()
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(dir=out_dir.parent, prefix=f".staging-{out_dir.name}-"))
     try:

@@ -276,7 +276,11 @@ def generate(cfg: EdgeDataConfig, renderer: Renderer | None = None,
              progress: Callable[[int, int], None] | None = None) -> list[EdgeSample]:
     """All samples of ``cfg`` (see :func:`iter_samples`); a renderer is made when none is given."""
     own = renderer is None
-    r = Renderer() if renderer is None else renderer
+    if renderer is None:  # one EGL context a process (sitl.cli_scenes.shared_renderer)
+        from sitl.cli_scenes import shared_renderer
+
+        renderer = shared_renderer()
+    r = renderer
     try:
         return list(iter_samples(cfg, r, progress))
     finally:
