@@ -49,7 +49,7 @@ def run_live(
     onboard_timeout_s: float = 900.0,
 ) -> LiveRun:
     """Fly ``prep`` in live mode with the onboard module as a child process."""
-    from sitl.cli_references import CACHE_VERSION, bank_cache_key, build_reference_bank  # noqa: F401
+    from sitl.cli_references import bank_cache_key, build_reference_bank
     from sitl.onboard_seat import CACHE_DIR
     from sitl.video import VideoServer, video_stream_information
 
