@@ -66,12 +66,46 @@ def stage_timer() -> Iterator[dict[str, float]]:
             setattr(obj, name, fn)
 
 
+def llvmpipe_floor_ms(width: int = 1280, height: int = 720, repeats: int = 60) -> float:
+    """Wall time of the cheapest frame llvmpipe can give at this size: clear colour and depth, one
+    full-screen triangle of a constant-colour shader with the depth test on, read back as RGB.
+    Any scene costs at least this; the budget at 2x real time and 30 fps is 16.7 ms for everything."""
+    import moderngl
+    import numpy as np
+
+    ctx = moderngl.create_standalone_context(backend="egl")
+    try:
+        fbo = ctx.framebuffer([ctx.texture((width, height), 4)], ctx.depth_renderbuffer((width, height)))
+        prog = ctx.program(vertex_shader="#version 330\nin vec2 p; void main() { gl_Position = vec4(p, 0.5, 1.0); }",
+                           fragment_shader="#version 330\nout vec4 o; void main() { o = vec4(0.5); }")
+        tri = ctx.buffer(np.array([[-1, -1], [3, -1], [-1, 3]], "f4").tobytes())
+        vao = ctx.vertex_array(prog, [(tri, "2f", "p")])
+        buf = np.empty((height, width, 3), np.uint8)
+        ctx.enable(moderngl.DEPTH_TEST)
+
+        def frame() -> None:
+            fbo.use()
+            fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+            vao.render()
+            fbo.read_into(buf, components=3)
+
+        frame()
+        t0 = time.perf_counter()
+        for _ in range(repeats):
+            frame()
+        return (time.perf_counter() - t0) / repeats * 1e3
+    finally:
+        ctx.release()
+
+
 def run() -> list[Figure]:
     figures = []
     pin_one_core()
     import cv2
 
     cv2.setNumThreads(1)
+    figures.append(Figure("llvmpipe floor 1280x720, one core: clear + one flat full-screen triangle + read back",
+                          llvmpipe_floor_ms(), "ms", note="the least any 720p frame costs to render here"))
     for w, h in ((640, 480), (1280, 720)):
         prep = prepare("scenarios/default.yaml", _overrides(w, h, 30.0))
         fly(prep)  # warm-up: builds and caches the reference bank, compiles shaders
@@ -107,11 +141,21 @@ def run() -> list[Figure]:
                               "frames"))
         figures.append(Figure("live: real-time factor of the simulator", lr.flown.output.stats.real_time_factor, "x",
                               goal="1.0 (keeps real time)"))
-        if lr.send_latency_ms_median is not None:
-            figures.append(Figure("live: encode+send per frame, median", lr.send_latency_ms_median, "ms"))
+        pacing = lr.flown.output.result.get("pacing", {})
+        for k, label in (("lag_s_median", "median"), ("lag_s_p99", "p99"), ("lag_s_max", "max"),
+                         ("lag_s_final", "at the end")):
+            if k in pacing:
+                figures.append(Figure(f"live: lag behind the wall clock, {label}", pacing[k] * 1e3, "ms",
+                                      note=f"over {pacing['ticks']} autopilot ticks"))
+        if lr.encode_ms_median is not None:
+            figures.append(Figure("live: encode+send per frame (encoder thread), median", lr.encode_ms_median, "ms"))
         lat = lr.latency_summary()
         figures.append(Figure("live 1280x720 30 fps: frames the onboard process received", lat["frames_received"],
-                              "frames", goal=f"= frames streamed ({lr.frames_sent}): no drops"))
+                              "frames", note="it leaves after touchdown: the rollout is streamed to nobody"))
+        figures.append(Figure("live: frames streamed while the onboard process listened",
+                              lat["frames_streamed_while_listening"], "frames"))
+        figures.append(Figure("live: of those, frames lost or dropped", lat["frames_lost"], "frames",
+                              goal="0: no drops"))
         figures.append(Figure("live: frames the pipeline ran on (landing phase)", lat["frames_processed"], "frames"))
         for k in ("median", "p99", "max"):
             v = lat[f"render_to_result_ms_{k}"]

@@ -80,15 +80,26 @@ def create_context() -> moderngl.Context:
     return ctx
 
 
+def _uniform(prog: moderngl.Program, name: str):
+    """The uniform, or None if the compiler optimised it away. A Program has no ``__contains__``,
+    so ``name in prog`` walks its members: ~0.7 ms of Python per frame at ~120 uniform writes."""
+    members = getattr(prog, "_members", None)  # what prog[name] reads (moderngl 5.x)
+    if members is None:
+        return prog[name] if name in prog else None
+    return members.get(name)
+
+
 def _set(prog: moderngl.Program, name: str, value) -> None:
     """Set a uniform if the compiler kept it (unused uniforms are optimised away)."""
-    if name in prog:
-        prog[name].value = value
+    u = _uniform(prog, name)
+    if u is not None:
+        u.value = value
 
 
 def _mat(prog: moderngl.Program, name: str, m: np.ndarray) -> None:
-    if name in prog:
-        prog[name].write(np.ascontiguousarray(m.T, dtype="f4").tobytes())  # GL is column-major
+    u = _uniform(prog, name)
+    if u is not None:
+        u.write(np.ascontiguousarray(m.T, dtype="f4").tobytes())  # GL is column-major
 
 
 @dataclass

@@ -85,7 +85,8 @@ def _run_and_write(args: argparse.Namespace, prep, scratch: Path, live=None) -> 
         lr = run_live(prep, scratch, tlog_path=tlog, mavlink_port=args.mavlink_port, speedup=args.speedup)
         flown = lr.flown
         flown.output.result["live"] = {"onboard": lr.onboard, "frames_streamed": lr.frames_sent,
-                                       "encode_send_ms_median": lr.send_latency_ms_median,
+                                       "handover_ms_median": lr.send_latency_ms_median,
+                                       "encode_ms_median": lr.encode_ms_median,
                                        "latency": lr.latency_summary(),
                                        "onboard_log_tail": lr.onboard_log.splitlines()[-20:]}
         live = "live"

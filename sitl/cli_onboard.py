@@ -42,13 +42,13 @@ def _size(text: str) -> tuple[int, int]:
     return w, h
 
 
-def _receiver(source: str, timeout_s: float):
+def _receiver(source: str, timeout_s: float, max_queue: int):
     try:
         from vision.stream import StreamOpenError, VideoReceiver
     except ImportError as exc:
         raise InputError("--video", source, f"the video receiver (vision/stream.py) is not available: {exc}") from None
     try:
-        return VideoReceiver(source, timeout_s=0.05, open_timeout_s=timeout_s)
+        return VideoReceiver(source, timeout_s=0.05, open_timeout_s=timeout_s, max_queue=max_queue)
     except (StreamOpenError, ValueError) as exc:
         raise InputError("--video", "", str(exc)) from None
 
@@ -65,6 +65,10 @@ def cmd_onboard(args: argparse.Namespace) -> int:
         v = getattr(args, name)
         if not (math.isfinite(v) and v > 0):
             raise InputError(f"--{name.replace('_', '-')}", str(v), "must be > 0")
+    if args.redetect_after_decision < 1:
+        raise InputError("--redetect-after-decision", str(args.redetect_after_decision), "must be >= 1 (frames)")
+    if args.video_queue < 1:
+        raise InputError("--video-queue", str(args.video_queue), "must be >= 1 (frames)")
     try:
         bank = ReferenceBank.load(args.references)
     except BankError as exc:
@@ -92,7 +96,7 @@ def cmd_onboard(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else None
     if out is not None and out.exists() and not out.is_dir():
         raise InputError("--out", args.out, "exists and is not a folder")
-    rx = _receiver(args.video, args.open_timeout)
+    rx = _receiver(args.video, args.open_timeout, args.video_queue)
     try:
         return _run(args, rx, pipe, decision, intr, key, out)
     finally:
@@ -129,6 +133,7 @@ def _run(args: argparse.Namespace, rx, pipe: VisionPipeline, decision: DecisionC
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
     onboard = OnboardComputer(transport, pipe, decision, system_id=args.system_id, clock=clock,
                               target_system=args.target_system, video_timeout_s=args.video_timeout,
+                              redetect_after_decision_every=args.redetect_after_decision,
                               on_statustext=lambda sev, text: say(f"vehicle: {text.rstrip(chr(0))}"))
     if key is not None:
         onboard.setup_signing(key)
@@ -230,6 +235,12 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
     o.add_argument("--system-id", type=int, default=1)
     o.add_argument("--target-system", type=int, default=1)
     o.add_argument("--timeout", type=float, default=600.0, metavar="S", help="give up after S seconds")
+    o.add_argument("--redetect-after-decision", type=int, default=10, dest="redetect_after_decision", metavar="N",
+                   help="after the decision, look for a lost runway on every N-th frame only (default 10; 1: every "
+                        "frame)")
+    o.add_argument("--video-queue", type=int, default=8, dest="video_queue", metavar="N",
+                   help="decoded frames held while the pipeline is busy (a re-detection takes longer than a "
+                        "frame period); beyond N the oldest are dropped (default 8: 0.27 s at 30 fps)")
     o.add_argument("--video-timeout", type=float, default=1.0, metavar="S", help="no frame this long: video lost")
     o.add_argument("--open-timeout", type=float, default=None, metavar="S",
                    help="wait this long for the stream to start (default: --timeout), then go on without video")

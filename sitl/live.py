@@ -27,15 +27,22 @@ class LiveRun:
     onboard: dict  # the onboard process's summary.json, or {"error": ...}
     onboard_log: str
     frames_sent: int
-    send_latency_ms_median: float | None
+    send_latency_ms_median: float | None  # hand-over to the video server (queueing)
     # render -> pipeline result (ms) of every frame the onboard process ran the pipeline on, and
     # how many frames it received at all (the rest were lost on the way or dropped while it was busy)
     latency_ms: list[float] = field(default_factory=list)
     frames_received: int = 0
+    encode_ms_median: float | None = None  # colour conversion + libx264 + RTP, in the encoder thread
+    # frames streamed between the first and the last frame the onboard process received, and how
+    # many of those it never got (lost on the way or dropped from its queue). The onboard module
+    # leaves after touchdown, so the rollout's frames are streamed to nobody and do not count.
+    frames_in_window: int = 0
+    frames_lost: int = 0
 
     def latency_summary(self) -> dict[str, float | int | None]:
         v = np.asarray(self.latency_ms, float)
         return {"frames_streamed": self.frames_sent, "frames_received": self.frames_received,
+                "frames_streamed_while_listening": self.frames_in_window, "frames_lost": self.frames_lost,
                 "frames_processed": len(self.latency_ms),
                 "render_to_result_ms_median": float(np.median(v)) if v.size else None,
                 "render_to_result_ms_p99": float(np.percentile(v, 99)) if v.size else None,
@@ -73,12 +80,16 @@ def run_live(
     bank_dir = CACHE_DIR / bank_cache_key(prep.world, sc, sc.vision.references, sc.vision.detector)
     intrinsics = _intrinsics_file(prep, scratch / "intrinsics.json")
     sdp = scratch / "camera.sdp"
-    server = VideoServer("rtp", "127.0.0.1", video_port, cam.width_px, cam.height_px, cam.fps, sdp_path=sdp)
+    # Encoding in a worker thread overlaps it with the next frame's render (the recorder hands each
+    # frame over and never writes into it again).
+    server = VideoServer("rtp", "127.0.0.1", video_port, cam.width_px, cam.height_px, cam.fps, sdp_path=sdp,
+                         background=True)
     d = sc.vision.decision
     cmd = [
         str(Path(sys.executable).with_name("runway-sitl")), "onboard",
         "--mavlink", f"udpout:127.0.0.1:{mavlink_port}", "--video", str(sdp), "--references", str(bank_dir),
         "--intrinsics", str(intrinsics), "--edges", sc.vision.edges, "--sf-trees", str(sc.vision.sf_trees),
+        "--redetect-after-decision", str(sc.vision.redetect_after_decision_every),
         "--mount-pitch", str(-cam.pitch_deg),
         "--decision-height", str(sc.approach.decision_height_m), "--window", str(d.window_frames),
         "--timeout", str(onboard_timeout_s), "--out", str(scratch / "onboard"), "--quiet",
@@ -109,9 +120,23 @@ def run_live(
             out, _ = onboard.communicate()
     summary_path = scratch / "onboard" / "summary.json"
     summary = json.loads(summary_path.read_text()) if summary_path.is_file() else {"error": "no summary written"}
-    lat, n_done = _render_to_result_ms(scratch / "onboard" / "frame_times.csv", rendered_at)
+    times = scratch / "onboard" / "frame_times.csv"
+    lat, n_done = _render_to_result_ms(times, rendered_at)
+    window, lost = _lost_frames(times, sorted(rendered_at))
     return LiveRun(flown, summary, out or "", sent[0], float(np.median(latencies)) if latencies else None,
-                   lat, n_done)
+                   lat, n_done, float(np.median(server.encode_ms)) if server.encode_ms else None, window, lost)
+
+
+def _lost_frames(path: Path, streamed: list[float]) -> tuple[int, int]:
+    """(frames streamed from the first to the last one received, how many of them were not received)."""
+    if not path.is_file():
+        return 0, 0
+    got = {float(line.split(",", 1)[0]) for line in path.read_text(encoding="utf-8").splitlines()[1:]}
+    if not got:
+        return 0, 0
+    lo, hi = min(got), max(got)
+    window = [t for t in streamed if lo <= t <= hi]
+    return len(window), sum(t not in got for t in window)
 
 
 def _render_to_result_ms(path: Path, rendered_at: dict[float, float]) -> tuple[list[float], int]:

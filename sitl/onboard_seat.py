@@ -92,7 +92,8 @@ class VisionSeat:
         self.pipeline = VisionPipeline(pipeline_config(prep), self.bank, vision_intrinsics(prep))
         # The camera starts at vision.start_distance_m: before its first frame there is no video to lose.
         self.onboard = OnboardComputer(transport, self.pipeline, decision_config(prep), clock=clock,
-                                       lost_video_from="first_frame")
+                                       lost_video_from="first_frame",
+                                       redetect_after_decision_every=sc.vision.redetect_after_decision_every)
         self.recorder = recorder
         self.roi_from_truth = sc.vision.roi_source == "truth"
         self.truths: list[RunwayTruth] = []

@@ -255,13 +255,15 @@ def execute(
             vehicle.setup_signing(live.signing_key, allow_unsigned)
     link = AutopilotLink(vehicle, ap, video_stream=live.video_stream if live else None)
     wall0 = time.monotonic()
+    lag_s: list[float] = []  # live: how far the wall clock is ahead of the schedule, per tick
 
     def mavlink_hook(s: AircraftState, c: Controls) -> None:
         link.update(s, c)
         if companion is not None:
             companion.update(s.time_s)
-        if live is not None:  # pace to the wall clock
+        if live is not None:  # pace to the wall clock; a late tick runs at once (the schedule is absolute)
             ahead = s.time_s / live.speedup - (time.monotonic() - wall0)
+            lag_s.append(max(0.0, -ahead))
             if ahead > 0:
                 time.sleep(ahead)
 
@@ -346,7 +348,18 @@ def execute(
         "criteria": criteria,
         "passed": all(c["passed"] for c in criteria),
     }
+    if live is not None:
+        result["pacing"] = _lag_summary(lag_s)
     return RunOutput(result, traj, prep.mission, stats)
+
+
+def _lag_summary(lag_s: list[float]) -> dict[str, float | int]:
+    """How well a live run kept to the wall clock: the lag (s) behind the schedule over the
+    autopilot ticks. Keeping real time means a lag that stays small and does not grow."""
+    v = np.asarray(lag_s, float) if lag_s else np.zeros(1)
+    return {"ticks": len(lag_s), "lag_s_median": float(np.median(v)), "lag_s_p99": float(np.percentile(v, 99)),
+            "lag_s_max": float(v.max()), "lag_s_final": float(v[-1]),
+            "ticks_late_over_0_1_s": int((v > 0.1).sum())}
 
 
 def _phases(ap: Autopilot, end_s: float) -> list[dict]:

@@ -131,6 +131,9 @@ class Vision(_Model):
         "polygon from the ground truth each frame, to evaluate the edge, Hough and Kalman stages alone")
     references: int = Field(default=12, ge=1, le=30, description="reference images in the bank")
     redetect_every: int = Field(default=10, ge=1, le=1000, description="frames between feature re-detections")
+    redetect_after_decision_every: int = Field(
+        default=10, ge=1, le=1000, description="after the land/abort decision, a lost runway is re-detected "
+        "on every this many frames only (1: every frame)")
     start_distance_m: float = Field(default=2500.0, ge=100.0, le=20000.0,
                                     description="camera and vision run once this close to the threshold")
     decision: VisionDecision = VisionDecision()

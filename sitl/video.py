@@ -32,6 +32,9 @@ input gave a different file in up to four pytest runs in five here.
 from __future__ import annotations
 
 import os
+import queue
+import threading
+import time
 from fractions import Fraction
 from pathlib import Path
 from types import TracebackType
@@ -323,9 +326,14 @@ class VideoServer:
         fps: nominal frame rate; the keyframe interval is one second of frames.
         sdp_path: for RTP, where to write the SDP file (atomically, before the first frame).
         crf: libx264 quality.
+        background: encode and send in a worker thread. ``send`` then only queues the frame (up to
+            ``queue_frames`` of them; a full queue blocks the caller, frames are never dropped),
+            so the colour conversion and libx264, which release the GIL, run while the simulator
+            renders the next frame. An error in the worker is raised by the next ``send`` or by
+            ``close``. The stream's bytes do not depend on it.
 
-    ``send(frame, time_s)`` encodes and sends at once; the caller paces it (live mode runs the sim
-    clock against the wall clock). Close with :meth:`close` or use it as a context manager.
+    ``send(frame, time_s)`` encodes and sends (or queues); the caller paces it (live mode runs the
+    sim clock against the wall clock). Close with :meth:`close` or use it as a context manager.
     """
 
     def __init__(
@@ -338,9 +346,13 @@ class VideoServer:
         fps: float = 30.0,
         sdp_path: str | os.PathLike[str] | None = None,
         crf: int = 23,
+        background: bool = False,
+        queue_frames: int = 4,
     ) -> None:
         if kind not in _MAVLINK_STREAM_TYPE:
             raise ValueError(f"kind must be 'rtp' or 'mpegts', got {kind!r}")
+        if queue_frames < 1:
+            raise ValueError(f"queue_frames must be >= 1, got {queue_frames}")
         _check_size(width, height)
         if fps <= 0:
             raise ValueError(f"fps must be > 0, got {fps}")
@@ -351,6 +363,7 @@ class VideoServer:
         self.sdp_path = Path(sdp_path) if sdp_path is not None else None
         self.frames_sent = 0
         self.bytes_sent = 0
+        self.encode_ms: list[float] = []  # wall time of each frame's conversion, encoding and sending
         if kind == "rtp":
             self.url = f"rtp://{host}:{self.port}"
             self.sdp = sdp_text(host, self.port, fps)
@@ -371,6 +384,13 @@ class VideoServer:
         self._last_pts: int | None = None
         self._stamps: dict[int, bytes] = {}  # pts -> SEI of frames inside the encoder
         self._closed = False
+        self._error: BaseException | None = None
+        self._jobs: queue.Queue | None = None
+        self._worker: threading.Thread | None = None
+        if background:
+            self._jobs = queue.Queue(maxsize=queue_frames)
+            self._worker = threading.Thread(target=self._work, name=f"VideoServer({self.url})", daemon=True)
+            self._worker.start()
 
     @property
     def receiver_source(self) -> str:
@@ -385,12 +405,39 @@ class VideoServer:
         """Encode one uint8 (H, W, 3) RGB frame rendered at sim time ``time_s`` (s, increasing) and send it."""
         if self._closed:
             raise ValueError(f"{self.url}: server is closed")
+        self._raise_worker_error()
         frame_rgb = _check_frame(frame_rgb, self.width, self.height)
         pts = _to_pts(time_s, self._last_pts)
         self._last_pts = pts
-        self._stamps[pts] = _sei_nal(pack_sim_time(float(time_s), self.frames_sent))
-        self._mux(self._stream.encode(self._yuv(frame_rgb, pts)))
+        sei = _sei_nal(pack_sim_time(float(time_s), self.frames_sent))
         self.frames_sent += 1
+        if self._jobs is None:
+            self._encode(frame_rgb, pts, sei)
+        else:
+            # the caller hands the array over: it must not write into it afterwards
+            self._jobs.put((frame_rgb, pts, sei))
+
+    def _encode(self, frame_rgb: np.ndarray, pts: int, sei: bytes) -> None:
+        t0 = time.perf_counter()
+        self._stamps[pts] = sei
+        self._mux(self._stream.encode(self._yuv(frame_rgb, pts)))
+        self.encode_ms.append((time.perf_counter() - t0) * 1000.0)
+
+    def _work(self) -> None:
+        assert self._jobs is not None
+        while True:
+            job = self._jobs.get()
+            if job is None:
+                return
+            if self._error is None:  # after an error, drain the queue so the caller never blocks
+                try:
+                    self._encode(*job)
+                except BaseException as exc:  # noqa: BLE001 - handed to the caller's thread
+                    self._error = exc
+
+    def _raise_worker_error(self) -> None:
+        if self._error is not None:
+            raise RuntimeError(f"{self.url}: the encoder thread failed: {self._error}") from self._error
 
     def _mux(self, packets: list[av.Packet]) -> None:
         for p in packets:
@@ -412,6 +459,11 @@ class VideoServer:
             return
         self._closed = True
         try:
+            if self._worker is not None:
+                assert self._jobs is not None
+                self._jobs.put(None)
+                self._worker.join()
+                self._raise_worker_error()
             self._mux(self._stream.encode(None))
         finally:
             self._container.close()

@@ -179,6 +179,11 @@ class OnboardComputer:
         coast_hz: rate of the "no frame" steps fed to the pipeline while the video is lost.
         retry_period_s, max_sends: command retransmission.
         process_before_landing: also run the pipeline before the landing phase (costs CPU).
+        redetect_after_decision_every: once the decision is made, a lost runway is looked for on
+            every this many frames only (``PipelineConfig.lost_redetect_every``). The decision is
+            final, so nothing downstream changes; below the decision height the reference bank
+            rarely matches, and a failed re-detection every frame (~45 ms at 1280x720) would leave
+            the module behind a 30 fps stream. 1 keeps re-detecting on every frame.
         lost_video_from: ``"landing"``: no frame within ``video_timeout_s`` of the landing phase's start
             is lost video; ``"first_frame"``: before the first frame there is no video to lose (a
             camera that starts late) until the decision height, where no video at all still aborts.
@@ -203,12 +208,16 @@ class OnboardComputer:
         max_sends: int = 5,
         process_before_landing: bool = False,
         lost_video_from: str = "landing",
+        redetect_after_decision_every: int = 10,
         on_statustext: Callable[[int, str], None] | None = None,
     ) -> None:
         if retry_period_s <= 0 or max_sends < 1 or video_timeout_s <= 0 or coast_hz <= 0 or heartbeat_hz <= 0:
             raise ValueError("retry_period_s, video_timeout_s, coast_hz, heartbeat_hz must be > 0 and max_sends >= 1")
         if lost_video_from not in ("landing", "first_frame"):
             raise ValueError(f"lost_video_from must be 'landing' or 'first_frame', got {lost_video_from!r}")
+        if int(redetect_after_decision_every) != redetect_after_decision_every or redetect_after_decision_every < 1:
+            raise ValueError(f"redetect_after_decision_every must be an integer >= 1, got {redetect_after_decision_every}")
+        self.redetect_after_decision_every = int(redetect_after_decision_every)
         self.lost_video_from = lost_video_from
         self.transport = transport
         self.pipeline = pipeline
@@ -448,6 +457,8 @@ class OnboardComputer:
 
     def _decided(self, d: Decision, now: float) -> None:
         self.decision = d
+        p = self.pipeline
+        p.lost_redetect_every = max(p.lost_redetect_every, self.redetect_after_decision_every)
         self.decision_time_s = round(now, 4)
         h = "?" if d.height_m is None else f"{d.height_m:.0f}"
         if d.action is Action.ABORT:

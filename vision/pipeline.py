@@ -183,6 +183,9 @@ class VisionPipeline:
         self.kalman = SidelineKalman(self.config.kalman)
         self._not_found = 0  # re-detections failed in a row with nothing tracked (survives reset)
         self._backoff = 0  # frames since then (lost_redetect_every)
+        # the back-off in force; starts at the configured one, the onboard module may raise it
+        # once it has decided (see vision.onboard.OnboardComputer)
+        self.lost_redetect_every = self.config.lost_redetect_every
         self.reset()
 
     def reset(self) -> None:
@@ -333,7 +336,7 @@ class VisionPipeline:
             timings["track"] = (time.perf_counter() - t) * 1e3
             if roi is not None:
                 return roi, Status.TRACKING, ""
-        every = self.config.lost_redetect_every
+        every = self.lost_redetect_every
         if every > 1 and not self.tracker.active and self._not_found >= self.config.coast_frames:
             self._backoff += 1
             if self._backoff % every:

@@ -191,13 +191,13 @@ class _PacedSender(threading.Thread):
             self.error = exc
 
 
-@pytest.mark.parametrize("kind", ["rtp", "mpegts"])
-def test_live_stream_loopback(kind: str, tmp_path: Path, record_property) -> None:
+@pytest.mark.parametrize("kind,background", [("rtp", False), ("mpegts", False), ("rtp", True)])
+def test_live_stream_loopback(kind: str, background: bool, tmp_path: Path, record_property) -> None:
     port = free_udp_port_pair()
     sdp = tmp_path / "camera.sdp"
     # Sim time runs at half the wall clock from t=100 s: the receiver must return sim time, not
-    # wall time nor the transport's timestamps.
-    with VideoServer(kind, port=port, width=W, height=H, fps=FPS, sdp_path=sdp) as server:
+    # wall time nor the transport's timestamps. background: the encoder's worker thread (live mode).
+    with VideoServer(kind, port=port, width=W, height=H, fps=FPS, sdp_path=sdp, background=background) as server:
         if kind == "rtp":
             assert sdp.read_text() == server.sdp and f"m=video {port} RTP/AVP 96" in server.sdp
         sender = _PacedSender(server, n_frames=75, sim_t0=100.0, sim_rate=0.5)
@@ -332,3 +332,26 @@ def test_server_default_ports_and_bad_input() -> None:
             server.send(smooth_frame(1), 0.0)
         with pytest.raises(ValueError, match="sdp_path"):
             _ = server.receiver_source
+
+
+def test_background_encoder_error_reaches_the_caller() -> None:
+    """An error in the encoder thread is raised by the next send (or close), never swallowed; the
+    queue is drained so the caller does not block on a dead worker."""
+    port = free_udp_port_pair()
+    server = VideoServer("rtp", port=port, width=W, height=H, fps=FPS, background=True, queue_frames=1)
+    try:
+        server.send(smooth_frame(0), 0.0)
+
+        def broken(*args, **kwargs):
+            raise OSError("encoder exploded")
+
+        server._encode = broken  # the worker looks the method up per frame
+        with pytest.raises(RuntimeError, match="encoder thread failed: encoder exploded"):
+            for i in range(1, 50):  # the failure lands while these are queued
+                server.send(smooth_frame(i), i / FPS)
+                time.sleep(0.01)
+    finally:
+        with pytest.raises(RuntimeError, match="encoder exploded"):
+            server.close()
+    with pytest.raises(ValueError, match="queue_frames"):
+        VideoServer("rtp", port=port, background=True, queue_frames=0)

@@ -305,7 +305,7 @@ def test_onboard_process_over_udp_aborts_without_runway_and_is_acknowledged(prep
     assert summary["decision"]["height_m"] == pytest.approx(dh, abs=1.0)
 
 
-@pytest.mark.parametrize("case", ["mavlink", "bank", "video", "size", "intrinsics"])
+@pytest.mark.parametrize("case", ["mavlink", "bank", "video", "size", "intrinsics", "queue", "redetect"])
 def test_onboard_bad_input_is_one_line_exit_2(case, bank_dir, tmp_path, capsys):
     base = {"--mavlink": "udpout:127.0.0.1:14999", "--video": str(tmp_path / "v.sdp"),
             "--references": str(bank_dir), "--size": "640x360"}
@@ -313,14 +313,16 @@ def test_onboard_bad_input_is_one_line_exit_2(case, bank_dir, tmp_path, capsys):
     (tmp_path / "k.json").write_text(json.dumps({"K": [[500, 0, 320], [0, 500, 180], [0, 0, 1]], "dist": [0] * 5}))
     change = {"mavlink": {"--mavlink": "tcp:127.0.0.1:5760"}, "bank": {"--references": str(tmp_path / "nobank")},
               "video": {"--video": str(tmp_path / "missing.sdp")}, "size": {"--size": "640x480"},
-              "intrinsics": {"--intrinsics": str(tmp_path / "k.json"), "--size": None}}[case]
+              "intrinsics": {"--intrinsics": str(tmp_path / "k.json"), "--size": None},
+              "queue": {"--video-queue": "0"}, "redetect": {"--redetect-after-decision": "0"}}[case]
     args = {**base, **change}
     argv = ["onboard", *[x for k, v in args.items() if v is not None for x in (k, v)], "--timeout", "1"]
     rc = onboard_main(argv)
     err = capsys.readouterr().err
     assert rc == 2 and err.count("\n") == 1 and err.startswith("runway-sitl: error: "), err
     expected = {"mavlink": "expected udpout:HOST:PORT", "bank": "does not exist", "video": "not found",
-                "size": "not 640x480", "intrinsics": "give the image size with --size"}[case]
+                "size": "not 640x480", "intrinsics": "give the image size with --size",
+                "queue": "--video-queue: 0: must be >= 1", "redetect": "--redetect-after-decision: 0: must be >= 1"}[case]
     assert expected in err, err
 
 

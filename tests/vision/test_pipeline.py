@@ -162,3 +162,34 @@ def test_lost_runway_re_detected_every_k_frames_after_coast_frames_failures(fram
     assert seen[-1].status in (Status.DETECTING, Status.TRACKING)
     with pytest.raises(ValueError, match="lost_redetect_every"):
         PipelineConfig(lost_redetect_every=0)
+
+
+def test_onboard_decision_raises_the_lost_back_off(frames) -> None:
+    """Once the onboard module has decided, a lost runway is re-detected on every
+    ``redetect_after_decision_every``-th frame only: before, on every frame."""
+    from vision.decision import Action, Decision
+    from vision.onboard import OnboardComputer
+    from vision.roi import RoiResult
+
+    class Quiet:  # a MAVLink transport with no peer
+        def send(self, data: bytes) -> None:
+            pass
+
+        def receive(self) -> list[bytes]:
+            return []
+
+    pipe = VisionPipeline(PipelineConfig(coast_frames=3), reference_bank(), INTR)
+    calls: list[int] = []
+    pipe.detector.detect = lambda img: calls.append(1) or RoiResult(None, "forced miss", (), (), 0, {})
+    onboard = OnboardComputer(Quiet(), pipe, clock=lambda: 0.0, process_before_landing=True,
+                              redetect_after_decision_every=5)
+    for _ in range(10):
+        onboard.on_frame(frames[0].image, 0.0)
+    assert len(calls) == 10 and pipe.lost_redetect_every == 1
+    onboard._decided(Decision(Action.ABORT, ("runway not found",), 10, 30.0, 0.0, 0.0, None, None), 0.0)
+    assert pipe.lost_redetect_every == 5
+    for _ in range(20):
+        onboard.on_frame(frames[0].image, 0.0)
+    assert len(calls) == 10 + 4  # every fifth frame
+    with pytest.raises(ValueError, match="redetect_after_decision_every"):
+        OnboardComputer(Quiet(), pipe, redetect_after_decision_every=0)
