@@ -16,7 +16,7 @@ import time
 from pathlib import Path
 
 import bench
-from bench.common import Figure
+from bench.common import Figure, set_affinity
 
 OUT_DIR = Path(__file__).resolve().parents[1] / "docs" / "bench"
 
@@ -40,7 +40,7 @@ def main(argv: list[str]) -> int:
         # Benchmarks pin themselves to one core; the next one (and its worker processes, which
         # inherit the affinity) must start with every core again.
         if cores is not None:
-            os.sched_setaffinity(0, cores)
+            set_affinity(cores)
         module = importlib.import_module(f"bench.bench_{name}")
         t0 = time.perf_counter()
         figures: list[Figure] = module.run()

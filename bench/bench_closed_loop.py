@@ -24,7 +24,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from bench.common import Figure, pin_one_core
+from bench.common import Figure, pin_one_core, unpin
 from sitl.closed_loop import fly
 from sitl.runner import prepare
 
@@ -129,8 +129,7 @@ def run() -> list[Figure]:
 
     # Live mode is two processes on this 2-core machine: undo the one-core pinning first (the
     # onboard process inherits this affinity) and give OpenCV its threads back.
-    if hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(0, range(os.cpu_count() or 1))
+    unpin()  # every thread: the shared renderer's llvmpipe threads were started under the pin
     cv2.setNumThreads(-1)
     with tempfile.TemporaryDirectory() as tmp:
         prep = prepare("scenarios/default.yaml", _overrides(1280, 720, 30.0))

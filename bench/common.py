@@ -23,10 +23,33 @@ class Figure:
         return asdict(self)
 
 
+def set_affinity(cores: set[int] | range) -> None:
+    """Set the CPU affinity of every thread of this process. ``os.sched_setaffinity(0, ...)`` sets
+    the calling thread's only: the threads llvmpipe, OpenCV or libx264 started earlier would keep
+    the old set (a renderer made under a one-core pin stays on that core for the process's life)."""
+    if not hasattr(os, "sched_setaffinity"):
+        return
+    try:
+        tids = [int(t) for t in os.listdir("/proc/self/task")]
+    except OSError:
+        tids = [0]
+    for tid in tids:
+        try:
+            os.sched_setaffinity(tid, cores)
+        except OSError:  # the thread ended meanwhile
+            pass
+
+
 def pin_one_core() -> None:
-    """Pin this process to one core, so 'on one core' figures mean what they say."""
+    """Pin this process (every thread of it) to one core, so 'on one core' figures mean what they say."""
+    if hasattr(os, "sched_getaffinity"):
+        set_affinity({min(os.sched_getaffinity(0))})
+
+
+def unpin() -> None:
+    """Every core again, for every thread (see :func:`set_affinity`)."""
     if hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
+        set_affinity(range(os.cpu_count() or 1))
 
 
 def median_time(fn: Callable[[], object], repeat: int = 20, warmup: int = 2) -> float:
