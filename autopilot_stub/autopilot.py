@@ -393,7 +393,8 @@ class Autopilot:
             self.landing_sequence = True
         glide = self.glide
         far = (land.e + 5000 * math.sin(course), land.n + 5000 * math.cos(course))
-        accel, _ = gd.l1_line((self.e, self.n), self._vel(s), (a.e, a.n), far, L1Params(period_s=self.params.final_l1_period_s))
+        accel, _ = gd.l1_line((self.e, self.n), self._vel(s), (a.e, a.n), far,
+                              L1Params(period_s=self.params.final_l1_period_s))
         vg_along = s.vel_east_m_s * math.sin(course) + s.vel_north_m_s * math.cos(course)
         glide_alt = glide.target_alt_msl_m(self.e, self.n)
         tan_gs = math.tan(glide.glideslope_rad)

@@ -1,6 +1,7 @@
 """Lockstep with camera and vision: real-time factor at 640x480 and 1280x720 (goal >= 2x at
-1280x720 on one core) with the cost of each stage per camera frame, and live mode: frames
-streamed and received over RTP at 1280x720, 30 fps.
+1280x720 on one core) with the cost of each stage per camera frame, llvmpipe's cheapest 720p
+frame, and live mode at 1280x720 and 640x480, 30 fps: the simulator's lag behind the wall clock,
+frames streamed and received over RTP, render-to-result latency.
 
 The approach starts 1500 m out with the camera and vision on from there (vision.start_distance_m),
 clear weather, Canny edges, SURF references.
@@ -125,40 +126,48 @@ def run() -> list[Figure]:
             figures.append(Figure(f"vision per frame {w}x{h}, median", statistics.median(ms), "ms"))
     if os.environ.get("LOCKSTEP_ONLY"):
         return figures
-    from sitl.live import run_live
 
     # Live mode is two processes on this 2-core machine: undo the one-core pinning first (the
     # onboard process inherits this affinity) and give OpenCV its threads back.
     unpin()  # every thread: the shared renderer's llvmpipe threads were started under the pin
     cv2.setNumThreads(-1)
+    for k, (w, h) in enumerate(((1280, 720), (640, 480))):
+        figures += _live_figures(w, h, 14590 + 2 * k, 5660 + 2 * k)
+    return figures
+
+
+def _live_figures(w: int, h: int, mavlink_port: int, video_port: int) -> list[Figure]:
+    """One live approach at w x h, 30 fps: the simulator's pacing, the frames across the process
+    boundary and the render-to-result latency."""
+    from sitl.live import run_live
+
+    figures = []
+    tag = f"live {w}x{h} 30 fps"
     with tempfile.TemporaryDirectory() as tmp:
-        prep = prepare("scenarios/default.yaml", _overrides(1280, 720, 30.0))
-        lr = run_live(prep, Path(tmp) / "live", mavlink_port=14590, video_port=5660)
-        counters = lr.onboard.get("counters", {}) if isinstance(lr.onboard, dict) else {}
-        figures.append(Figure("live 1280x720 30 fps: frames streamed", lr.frames_sent, "frames"))
-        figures.append(Figure("live 1280x720 30 fps: frames the onboard process decoded", counters.get("frames", 0),
-                              "frames"))
-        figures.append(Figure("live: real-time factor of the simulator", lr.flown.output.stats.real_time_factor, "x",
-                              goal="1.0 (keeps real time)"))
-        pacing = lr.flown.output.result.get("pacing", {})
-        for k, label in (("lag_s_median", "median"), ("lag_s_p99", "p99"), ("lag_s_max", "max"),
-                         ("lag_s_final", "at the end")):
-            if k in pacing:
-                figures.append(Figure(f"live: lag behind the wall clock, {label}", pacing[k] * 1e3, "ms",
-                                      note=f"over {pacing['ticks']} autopilot ticks"))
-        if lr.encode_ms_median is not None:
-            figures.append(Figure("live: encode+send per frame (encoder thread), median", lr.encode_ms_median, "ms"))
-        lat = lr.latency_summary()
-        figures.append(Figure("live 1280x720 30 fps: frames the onboard process received", lat["frames_received"],
-                              "frames", note="it leaves after touchdown: the rollout is streamed to nobody"))
-        figures.append(Figure("live: frames streamed while the onboard process listened",
-                              lat["frames_streamed_while_listening"], "frames"))
-        figures.append(Figure("live: of those, frames lost or dropped", lat["frames_lost"], "frames",
-                              goal="0: no drops"))
-        figures.append(Figure("live: frames the pipeline ran on (landing phase)", lat["frames_processed"], "frames"))
-        for k in ("median", "p99", "max"):
-            v = lat[f"render_to_result_ms_{k}"]
-            if v is not None:
-                figures.append(Figure(f"live: render start -> vision result, {k}", v, "ms",
-                                      note="CLOCK_MONOTONIC across the two processes"))
+        prep = prepare("scenarios/default.yaml", _overrides(w, h, 30.0))
+        lr = run_live(prep, Path(tmp) / "live", mavlink_port=mavlink_port, video_port=video_port)
+    figures.append(Figure(f"{tag}: real-time factor of the simulator", lr.flown.output.stats.real_time_factor, "x",
+                          goal="1.0 (keeps real time)" if w == 1280 else ""))
+    pacing = lr.flown.output.result.get("pacing", {})
+    for k, label in (("lag_s_median", "median"), ("lag_s_p99", "p99"), ("lag_s_max", "max"),
+                     ("lag_s_final", "at the end")):
+        if k in pacing:
+            figures.append(Figure(f"{tag}: lag behind the wall clock, {label}", pacing[k] * 1e3, "ms",
+                                  note=f"over {pacing['ticks']} autopilot ticks"))
+    if lr.encode_ms_median is not None:
+        figures.append(Figure(f"{tag}: encode+send per frame (encoder thread, wall), median", lr.encode_ms_median,
+                              "ms"))
+    lat = lr.latency_summary()
+    figures.append(Figure(f"{tag}: frames streamed", lr.frames_sent, "frames"))
+    figures.append(Figure(f"{tag}: frames streamed while the onboard process listened",
+                          lat["frames_streamed_while_listening"], "frames",
+                          note="it leaves after touchdown: the rollout is streamed to nobody"))
+    figures.append(Figure(f"{tag}: of those, frames lost or dropped", lat["frames_lost"], "frames",
+                          goal="0: no drops" if w == 1280 else ""))
+    figures.append(Figure(f"{tag}: frames the pipeline ran on (landing phase)", lat["frames_processed"], "frames"))
+    for k in ("median", "p99", "max"):
+        v = lat[f"render_to_result_ms_{k}"]
+        if v is not None:
+            figures.append(Figure(f"{tag}: render start -> vision result, {k}", v, "ms",
+                                  note="CLOCK_MONOTONIC across the two processes"))
     return figures

@@ -82,7 +82,11 @@ def _run_and_write(args: argparse.Namespace, prep, scratch: Path, live=None) -> 
     if getattr(args, "live", False):
         from sitl.live import run_live
 
-        lr = run_live(prep, scratch, tlog_path=tlog, mavlink_port=args.mavlink_port, speedup=args.speedup)
+        if not 0 <= args.onboard_nice <= 19:
+            raise InputError("--onboard-nice", str(args.onboard_nice), "must be 0..19 (a niceness increment)")
+
+        lr = run_live(prep, scratch, tlog_path=tlog, mavlink_port=args.mavlink_port, speedup=args.speedup,
+                      onboard_nice=args.onboard_nice)
         flown = lr.flown
         flown.output.result["live"] = {"onboard": lr.onboard, "frames_streamed": lr.frames_sent,
                                        "handover_ms_median": lr.send_latency_ms_median,
@@ -204,6 +208,8 @@ def build_parser() -> argparse.ArgumentParser:
                      "the camera as RTP H.264 on UDP 5600; `runway-sitl onboard` runs as a second process")
     run.add_argument("--mavlink-port", type=int, default=14550, help="live mode: MAVLink UDP port (default 14550)")
     run.add_argument("--speedup", type=float, default=1.0, help="live mode: simulated seconds per wall second")
+    run.add_argument("--onboard-nice", type=int, default=10, dest="onboard_nice", metavar="N",
+                     help="live mode: niceness of the onboard process, below the simulator's (default 10; 0: equal)")
     run.add_argument("--video", action="store_true",
                      help="render the camera (scenario camera settings) and write camera.mp4 (H.264) and "
                      "truth.parquet, the per-frame ground truth")

@@ -55,7 +55,8 @@ def fly(
             return seat
 
     try:
-        out = execute(prep, frame_hooks=[hook], tlog_path=tlog_path, live=live, companion_factory=factory)
+        out = execute(prep, frame_hooks=[hook], tlog_path=tlog_path, live=live, companion_factory=factory,
+                      before_clock=recorder.warm_up if live is not None else None)
     except BaseException:
         recorder.abort()
         raise

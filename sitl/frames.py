@@ -154,6 +154,14 @@ class FrameRecorder:
         """Call ``listener(time_s, frame, truth, state)`` after each frame is rendered."""
         self._listeners.append(listener)
 
+    def warm_up(self, state: AircraftState) -> None:
+        """Draw one frame from ``state`` and discard it: builds the airport's textures and
+        geometry and has llvmpipe compile the shaders (seconds, the first time). Nothing is
+        recorded, counted or passed on."""
+        pose = bridge.pose_for(self.world, state, self.camera)
+        self.renderer.draw(self.airport, pose, self.intrinsics, self.weather,
+                           bridge.camera_model_for(self.camera, state), seed=0)
+
     def __call__(self, time_s: float, state: AircraftState) -> None:
         pose = bridge.pose_for(self.world, state, self.camera)
         model = bridge.camera_model_for(self.camera, state)  # per frame: the blur follows the rates

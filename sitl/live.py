@@ -9,6 +9,7 @@ The same scenario gives the same decision as in lockstep: only the transport and
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import time
@@ -66,8 +67,15 @@ def run_live(
     video_port: int = 5600,
     speedup: float = 1.0,
     onboard_timeout_s: float = 900.0,
+    onboard_nice: int = 10,
 ) -> LiveRun:
-    """Fly ``prep`` in live mode with the onboard module as a child process."""
+    """Fly ``prep`` in live mode with the onboard module as a child process.
+
+    ``onboard_nice``: the onboard process runs at this niceness (POSIX), below the simulator. On one
+    machine the two share the cores; the simulated world must keep to the wall clock, while the
+    module under test may run late, and how late is what ``latency_summary`` measures. On a real
+    rig it has a computer of its own. 0 gives both the same priority.
+    """
     from sitl.cli_references import bank_cache_key, build_reference_bank
     from sitl.onboard_seat import CACHE_DIR
     from sitl.video import VideoServer, video_stream_information
@@ -94,7 +102,8 @@ def run_live(
         "--decision-height", str(sc.approach.decision_height_m), "--window", str(d.window_frames),
         "--timeout", str(onboard_timeout_s), "--out", str(scratch / "onboard"), "--quiet",
     ]
-    onboard = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    lower = (lambda: os.nice(onboard_nice)) if onboard_nice and hasattr(os, "nice") else None
+    onboard = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, preexec_fn=lower)
     latencies: list[float] = []
     sent = [0]
     rendered_at: dict[float, float] = {}  # stream time -> CLOCK_MONOTONIC when its render began

@@ -188,6 +188,7 @@ def execute(
     tlog_path: Path | None = None,
     live: LiveOptions | None = None,
     companion_factory=None,
+    before_clock=None,
 ) -> RunOutput:
     """Fly a prepared scenario and judge it: in lockstep by default, or paced to the wall clock
     with MAVLink on UDP when ``live`` is given. The vehicle's MAVLink traffic is logged to
@@ -195,6 +196,8 @@ def execute(
 
     ``companion_factory(transport, clock)`` makes what sits in the companion's seat of the
     in-memory MAVLink pipe (an object with ``update(time_s)``); by default the scripted companion.
+    ``before_clock(state)`` runs once with the initial state, before the live clock starts (live
+    mode warms the renderer with it, so the first frame does not put the run seconds behind).
     """
     sc = prep.scenario
     world = prep.world
@@ -254,6 +257,8 @@ def execute(
         if live.signing_key is not None:
             vehicle.setup_signing(live.signing_key, allow_unsigned)
     link = AutopilotLink(vehicle, ap, video_stream=live.video_stream if live else None)
+    if before_clock is not None:
+        before_clock(state0)
     wall0 = time.monotonic()
     lag_s: list[float] = []  # live: how far the wall clock is ahead of the schedule, per tick
 

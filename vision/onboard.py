@@ -216,7 +216,8 @@ class OnboardComputer:
         if lost_video_from not in ("landing", "first_frame"):
             raise ValueError(f"lost_video_from must be 'landing' or 'first_frame', got {lost_video_from!r}")
         if int(redetect_after_decision_every) != redetect_after_decision_every or redetect_after_decision_every < 1:
-            raise ValueError(f"redetect_after_decision_every must be an integer >= 1, got {redetect_after_decision_every}")
+            raise ValueError("redetect_after_decision_every must be an integer >= 1, "
+                             f"got {redetect_after_decision_every}")
         self.redetect_after_decision_every = int(redetect_after_decision_every)
         self.lost_video_from = lost_video_from
         self.transport = transport

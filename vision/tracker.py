@@ -5,6 +5,12 @@ OpenCV 5.1 exposes CSRT as ``cv2.TrackerCSRT.create(params)`` with ``cv2.Tracker
 and ``update(img) -> (ok, box)``. CSRT's cost grows with the frame and its template, so it runs on
 a copy of the frame downscaled by ``TrackerConfig.scale`` (the runway box keeps enough pixels).
 
+The scale is raised, up to 1, for a small box (``TrackerConfig.min_box_area_px``). CSRT takes its
+HOG cell from the box's area (1 px below 400 px², up to 4 px from 1,200 px²) and leaves a template
+under its ``template_size`` unscaled, so a small box at a reduced scale has it work on large feature
+maps of awkward DFT sizes: 13-55 ms an update for a runway 20 px wide at scale 0.5 on one core,
+against 5-7 ms at full scale (see ``TrackerConfig.min_box_area_px``).
+
 CSRT follows a box, not a quadrilateral: the runway polygon found at re-detection is carried
 along by the affine map (shift and per-axis scale) from the box at re-detection to the tracked
 box. The next re-detection corrects the accumulated shape error.
@@ -12,6 +18,7 @@ box. The next re-detection corrects the accumulated shape error.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
@@ -41,12 +48,19 @@ class TrackerConfig:
         "use_segmentation": False, "use_color_names": False, "number_of_scales": 9, "template_size": 64.0})
     min_box_px: int = 6
     max_scale_change: float = 1.6
+    # A box of at most 400 px² at ``scale`` (CSRT's 1-px cells, an unscaled template) is tracked at
+    # the scale that gives it this area, up to 1. Measured on one core, 640x480, 9 scales, 64 px
+    # template: a 20x42 px box costs 22-55 ms per update at scale 0.5 and 4-5 ms at scale 1 (3-px
+    # cells). Larger boxes keep ``scale``: raising them to coarser cells follows them less closely.
+    min_box_area_px: float = 1000.0
 
     def __post_init__(self) -> None:
         if int(self.redetect_every) != self.redetect_every or self.redetect_every < 1:
             raise ValueError(f"redetect_every must be an integer >= 1, got {self.redetect_every}")
         if not 0 < self.scale <= 1:
             raise ValueError(f"scale must be in (0, 1], got {self.scale}")
+        if not self.min_box_area_px >= 0:
+            raise ValueError(f"min_box_area_px must be >= 0, got {self.min_box_area_px}")
         csrt_params(self.csrt)  # fail at configuration time on a misspelled field
 
 
@@ -70,6 +84,7 @@ class RoiTracker:
         self._roi: Roi | None = None
         self._box0: np.ndarray | None = None  # (x, y, w, h) float at re-detection, full frame
         self._last_box: np.ndarray | None = None
+        self.scale = self.config.scale  # of the current track: raised for a small box (see the module docstring)
         self.frames_since_detection = 0
         self.failed = True
 
@@ -82,7 +97,7 @@ class RoiTracker:
         return (not self.active) or self.frames_since_detection >= self.config.redetect_every
 
     def _small(self, frame: np.ndarray) -> np.ndarray:
-        s = self.config.scale
+        s = self.scale
         if s == 1.0:
             return frame
         h, w = frame.shape[:2]
@@ -90,8 +105,12 @@ class RoiTracker:
 
     def init(self, frame: np.ndarray, roi: Roi) -> None:
         """Start tracking ``roi`` (found in ``frame`` by re-detection)."""
-        s = self.config.scale
         x, y, w, h = roi.bbox
+        area = max(float(w) * float(h), 1.0)
+        s = self.config.scale
+        if area * s * s <= 400.0:  # CSRT would use 1-px cells on an unscaled template
+            s = min(1.0, max(s, math.sqrt(self.config.min_box_area_px / area)))
+        self.scale = s
         box = (int(round(x * s)), int(round(y * s)), max(2, int(round(w * s))), max(2, int(round(h * s))))
         self._tracker = cv2.TrackerCSRT.create(csrt_params(self.config.csrt))
         self._tracker.init(self._small(frame), box)
@@ -120,7 +139,7 @@ class RoiTracker:
         if not ok:
             self.failed = True
             return None
-        b = np.array(box, dtype=np.float64) / self.config.scale
+        b = np.array(box, dtype=np.float64) / self.scale
         cfg = self.config
         ratio = b[2:] / np.maximum(self._last_box[2:], 1e-9)
         if min(b[2], b[3]) < cfg.min_box_px or np.any(ratio > cfg.max_scale_change) or \

@@ -99,3 +99,12 @@ def test_set_keeps_runway_designators_as_text():
 
     assert _parse_set(["runway=05", "approach.glideslope_deg=8", "wind.turbulence=light", "camera.k1=-0.1"]) == {
         "runway": "05", "approach.glideslope_deg": 8, "wind.turbulence": "light", "camera.k1": -0.1}
+
+
+def test_live_onboard_niceness_out_of_range_exit_2(tmp_path, root, data_dir):
+    out = tmp_path / "out"
+    p = cli("run", "default", "--live", "--onboard-nice", "25", "--out", str(out), cwd=root)
+    assert p.returncode == 2
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and "--onboard-nice" in lines[0] and "0..19" in lines[0], p.stderr
+    assert not out.exists()

@@ -37,7 +37,8 @@ def test_render_to_result_joins_on_the_exact_stream_time(tmp_path: Path) -> None
     run = LiveRun(None, {}, "", 3, 0.1, ms, n, 5.0, 3, 0)  # type: ignore[arg-type]
     s = run.latency_summary()
     assert s["frames_lost"] == 0 and s["frames_streamed_while_listening"] == 3
-    assert s["render_to_result_ms_median"] == pytest.approx(75.0) and s["render_to_result_ms_max"] == pytest.approx(80.0)
+    assert s["render_to_result_ms_median"] == pytest.approx(75.0)
+    assert s["render_to_result_ms_max"] == pytest.approx(80.0)
 
 
 def test_lag_summary_tells_a_run_that_kept_time_from_one_that_fell_behind() -> None:

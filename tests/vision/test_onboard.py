@@ -322,7 +322,8 @@ def test_onboard_bad_input_is_one_line_exit_2(case, bank_dir, tmp_path, capsys):
     assert rc == 2 and err.count("\n") == 1 and err.startswith("runway-sitl: error: "), err
     expected = {"mavlink": "expected udpout:HOST:PORT", "bank": "does not exist", "video": "not found",
                 "size": "not 640x480", "intrinsics": "give the image size with --size",
-                "queue": "--video-queue: 0: must be >= 1", "redetect": "--redetect-after-decision: 0: must be >= 1"}[case]
+                "queue": "--video-queue: 0: must be >= 1",
+                "redetect": "--redetect-after-decision: 0: must be >= 1"}[case]
     assert expected in err, err
 
 

@@ -59,3 +59,28 @@ def test_update_before_init_and_bad_params() -> None:
     with pytest.raises(ValueError, match="redetect_every"):
         TrackerConfig(redetect_every=0)
     assert csrt_params({"number_of_scales": 5}).number_of_scales == 5
+
+
+@pytest.mark.parametrize("distance_m", [1400.0, 500.0])  # boxes of 720 and 2548 px²
+def test_small_box_tracked_at_a_raised_scale_and_followed(distance_m: float) -> None:
+    """A far runway's box is tracked on a larger copy of the frame (CSRT's cost and cell size
+    depend on the box area at the tracker's scale); a near one at the configured scale. Both are
+    followed as the runway drifts."""
+    f = render(Approach(distance_m=distance_m), 640, 360)
+    roi = Roi(f.polygon, polygon_bbox(f.polygon, 640, 360))
+    cfg = TrackerConfig(redetect_every=100)
+    tr = RoiTracker(cfg)
+    tr.init(f.image, roi)
+    x, y, w, h = roi.bbox
+    if w * h * cfg.scale**2 > 400:
+        assert tr.scale == cfg.scale
+    else:
+        assert cfg.scale < tr.scale <= 1.0
+        assert tr.scale == 1.0 or w * h * tr.scale**2 == pytest.approx(cfg.min_box_area_px)
+    for k in range(1, 9):
+        moved = tr.update(_shifted(f.image, 1.0 * k, 0.5 * k))
+        assert moved is not None, f"lost at frame {k}"
+        err = np.abs(moved.polygon.mean(axis=0) - (f.polygon.mean(axis=0) + [1.0 * k, 0.5 * k])).max()
+        assert err < 3.0, (k, err)
+    with pytest.raises(ValueError, match="min_box_area_px"):
+        TrackerConfig(min_box_area_px=-1.0)
