@@ -180,7 +180,8 @@ class OnboardComputer:
         retry_period_s, max_sends: command retransmission.
         process_before_landing: also run the pipeline before the landing phase (costs CPU).
         redetect_after_decision_every: once the decision is made, a lost runway is looked for on
-            every this many frames only (``PipelineConfig.lost_redetect_every``). The decision is
+            every this many frames only (``PipelineConfig.lost_redetect_every``), from the first
+            failed re-detection on. The decision is
             final, so nothing downstream changes; below the decision height the reference bank
             rarely matches, and a failed re-detection every frame (~45 ms at 1280x720) would leave
             the module behind a 30 fps stream. 1 keeps re-detecting on every frame.
@@ -460,6 +461,7 @@ class OnboardComputer:
         self.decision = d
         p = self.pipeline
         p.lost_redetect_every = max(p.lost_redetect_every, self.redetect_after_decision_every)
+        p.lost_backoff_after = 1  # from the first failure: no run of full-rate re-detections after it
         self.decision_time_s = round(now, 4)
         h = "?" if d.height_m is None else f"{d.height_m:.0f}"
         if d.action is Action.ABORT:

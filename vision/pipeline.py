@@ -186,6 +186,9 @@ class VisionPipeline:
         # the back-off in force; starts at the configured one, the onboard module may raise it
         # once it has decided (see vision.onboard.OnboardComputer)
         self.lost_redetect_every = self.config.lost_redetect_every
+        # failed re-detections in a row (nothing tracked) before the back-off applies; the onboard
+        # module lowers it to 1 once it has decided
+        self.lost_backoff_after = self.config.coast_frames
         self.reset()
 
     def reset(self) -> None:
@@ -337,7 +340,7 @@ class VisionPipeline:
             if roi is not None:
                 return roi, Status.TRACKING, ""
         every = self.lost_redetect_every
-        if every > 1 and not self.tracker.active and self._not_found >= self.config.coast_frames:
+        if every > 1 and not self.tracker.active and self._not_found >= self.lost_backoff_after:
             self._backoff += 1
             if self._backoff % every:
                 return None, Status.COASTING, (f"runway not found by {self._not_found} re-detections in a row: "

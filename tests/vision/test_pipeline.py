@@ -187,9 +187,38 @@ def test_onboard_decision_raises_the_lost_back_off(frames) -> None:
         onboard.on_frame(frames[0].image, 0.0)
     assert len(calls) == 10 and pipe.lost_redetect_every == 1
     onboard._decided(Decision(Action.ABORT, ("runway not found",), 10, 30.0, 0.0, 0.0, None, None), 0.0)
-    assert pipe.lost_redetect_every == 5
+    assert pipe.lost_redetect_every == 5 and pipe.lost_backoff_after == 1
     for _ in range(20):
         onboard.on_frame(frames[0].image, 0.0)
     assert len(calls) == 10 + 4  # every fifth frame
     with pytest.raises(ValueError, match="redetect_after_decision_every"):
         OnboardComputer(Quiet(), pipe, redetect_after_decision_every=0)
+
+
+def test_after_the_decision_a_lost_runway_backs_off_from_the_first_failure(frames) -> None:
+    """Decided while tracking, then the runway is gone: one full re-detection, then every
+    ``redetect_after_decision_every``-th frame (not ``coast_frames`` full-rate attempts first)."""
+    from vision.decision import Action, Decision
+    from vision.onboard import OnboardComputer
+    from vision.roi import RoiResult
+
+    class Quiet:
+        def send(self, data: bytes) -> None:
+            pass
+
+        def receive(self) -> list[bytes]:
+            return []
+
+    pipe = VisionPipeline(PipelineConfig(coast_frames=15), reference_bank(), INTR)
+    onboard = OnboardComputer(Quiet(), pipe, clock=lambda: 0.0, process_before_landing=True,
+                              redetect_after_decision_every=5)
+    for f in frames[:3]:
+        det = onboard.on_frame(f.image, 0.0)
+    assert det is not None and det.found and pipe.tracker.active
+    onboard._decided(Decision(Action.LAND, ("all criteria met",), 3, 30.0, 1.0, 0.8, 0.0, 0.0), 0.0)
+    calls: list[int] = []
+    pipe.detector.detect = lambda img: calls.append(1) or RoiResult(None, "forced miss", (), (), 0, {})
+    blank = np.full_like(frames[0].image, 120)
+    for _ in range(21):
+        onboard.on_frame(blank, 0.0)
+    assert 4 <= len(calls) <= 6, len(calls)  # not 15 in a row
