@@ -9,7 +9,7 @@ The scale is raised, up to 1, for a small box (``TrackerConfig.min_box_area_px``
 HOG cell from the box's area (1 px below 400 px², up to 4 px from 1,200 px²) and leaves a template
 under its ``template_size`` unscaled, so a small box at a reduced scale has it work on large feature
 maps of awkward DFT sizes: 13-55 ms an update for a runway 20 px wide at scale 0.5 on one core,
-against 5-7 ms at full scale (see ``TrackerConfig.min_box_area_px``).
+against 4-7 ms at full scale (see ``TrackerConfig.min_box_area_px``).
 
 CSRT follows a box, not a quadrilateral: the runway polygon found at re-detection is carried
 along by the affine map (shift and per-axis scale) from the box at re-detection to the tracked
