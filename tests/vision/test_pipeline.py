@@ -164,6 +164,16 @@ def test_lost_runway_re_detected_every_k_frames_after_coast_frames_failures(fram
         PipelineConfig(lost_redetect_every=0)
 
 
+class _Quiet:
+    """A MAVLink transport with no peer, for the onboard module without an autopilot."""
+
+    def send(self, data: bytes) -> None:
+        pass
+
+    def receive(self) -> list[bytes]:
+        return []
+
+
 def test_onboard_decision_raises_the_lost_back_off(frames) -> None:
     """Once the onboard module has decided, a lost runway is re-detected on every
     ``redetect_after_decision_every``-th frame only: before, on every frame."""
@@ -171,17 +181,10 @@ def test_onboard_decision_raises_the_lost_back_off(frames) -> None:
     from vision.onboard import OnboardComputer
     from vision.roi import RoiResult
 
-    class Quiet:  # a MAVLink transport with no peer
-        def send(self, data: bytes) -> None:
-            pass
-
-        def receive(self) -> list[bytes]:
-            return []
-
     pipe = VisionPipeline(PipelineConfig(coast_frames=3), reference_bank(), INTR)
     calls: list[int] = []
     pipe.detector.detect = lambda img: calls.append(1) or RoiResult(None, "forced miss", (), (), 0, {})
-    onboard = OnboardComputer(Quiet(), pipe, clock=lambda: 0.0, process_before_landing=True,
+    onboard = OnboardComputer(_Quiet(), pipe, clock=lambda: 0.0, process_before_landing=True,
                               redetect_after_decision_every=5)
     for _ in range(10):
         onboard.on_frame(frames[0].image, 0.0)
@@ -192,7 +195,7 @@ def test_onboard_decision_raises_the_lost_back_off(frames) -> None:
         onboard.on_frame(frames[0].image, 0.0)
     assert len(calls) == 10 + 4  # every fifth frame
     with pytest.raises(ValueError, match="redetect_after_decision_every"):
-        OnboardComputer(Quiet(), pipe, redetect_after_decision_every=0)
+        OnboardComputer(_Quiet(), pipe, redetect_after_decision_every=0)
 
 
 def test_after_the_decision_a_lost_runway_backs_off_from_the_first_failure(frames) -> None:
@@ -202,15 +205,8 @@ def test_after_the_decision_a_lost_runway_backs_off_from_the_first_failure(frame
     from vision.onboard import OnboardComputer
     from vision.roi import RoiResult
 
-    class Quiet:
-        def send(self, data: bytes) -> None:
-            pass
-
-        def receive(self) -> list[bytes]:
-            return []
-
     pipe = VisionPipeline(PipelineConfig(coast_frames=15), reference_bank(), INTR)
-    onboard = OnboardComputer(Quiet(), pipe, clock=lambda: 0.0, process_before_landing=True,
+    onboard = OnboardComputer(_Quiet(), pipe, clock=lambda: 0.0, process_before_landing=True,
                               redetect_after_decision_every=5)
     for f in frames[:3]:
         det = onboard.on_frame(f.image, 0.0)
