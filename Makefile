@@ -5,16 +5,18 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 # Debian packages the renderer (EGL + Mesa llvmpipe) and the video checks (ffprobe) need.
 SYSTEM_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri libgles2
-SCENARIO ?= scenarios/default.yaml
-OUT ?= runs/default
+SCENARIO ?= default
+OUT ?= runs/$(SCENARIO)
+SWEEPS_OUT ?= runs/sweeps
+RESULTS ?= docs/results
 
-.PHONY: setup sysdeps run test test-slow bench lint clean train-edges eval-edges paper paper-tables paper-tables-roi paper-references paper-pitch
+.PHONY: setup sysdeps run test test-slow bench lint clean train-edges eval-edges paper paper-tables paper-tables-roi paper-references paper-pitch wheel vendor-data
 
 $(STAMP): pyproject.toml
 	@$(MAKE) --no-print-directory sysdeps
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e '.[dev]'
+	$(PY) -m pip install -q -e '.[dev,cluster]'
 	$(PY) -m pip install -q --no-deps MAVProxy==1.8.75  # see pyproject.toml: its deps break cv2
 	$(PY) -c "import cv2; cv2.ximgproc" || { echo "cv2 lacks ximgproc: opencv-python displaced opencv-contrib-python-headless" >&2; exit 1; }
 	@touch $(STAMP)
@@ -32,6 +34,8 @@ sysdeps:
 	  else echo "run as root or install:$$missing" >&2; exit 1; fi; \
 	fi
 
+# The main job: the default scenario, closed loop (camera, vision, decision, landing), about two
+# minutes on 2 cores; prints the decision and the outcome, writes $(OUT)/ with the overlay video and report.
 run: $(STAMP)
 	$(VENV)/bin/runway-sitl run $(SCENARIO) --out $(OUT)
 
@@ -54,16 +58,26 @@ eval-edges: $(STAMP)
 
 # The paper's tables and figures, reproduced: each runs its shipped sweep (scenarios/sweeps/paper-*.yaml;
 # finished runs are kept in runs/sweeps/ and skipped on a rerun) and writes the report, its tables
-# (tables.md) and scores (metrics.json) to docs/results/<name>/.
+# (tables.md) and scores (metrics.json) to docs/results/<name>/. A run whose criteria fail (exit 1) is
+# a result; bad input (2) or an internal error of the rig (3) stops here.
 WORKERS ?= 2
 paper-tables paper-tables-roi paper-references paper-pitch: $(STAMP)
-	$(VENV)/bin/runway-sitl sweep $@ --workers $(WORKERS) --out runs/sweeps/$@ || test $$? -eq 1
-	$(VENV)/bin/runway-sitl report runs/sweeps/$@ --out docs/results/$@
+	$(VENV)/bin/runway-sitl sweep $@ --workers $(WORKERS) --out $(SWEEPS_OUT)/$@ || test $$? -eq 1
+	$(VENV)/bin/runway-sitl report $(SWEEPS_OUT)/$@ --out $(RESULTS)/$@
 
 paper: paper-tables paper-tables-roi paper-references paper-pitch
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 
+# A wheel of the package (data, scenarios, missions, aircraft and edge model inside) in dist/.
+wheel: $(STAMP)
+	$(PY) -m pip wheel --no-deps -w dist .
+
+# Re-vendor the runway tables from a folder holding OurAirports' CSV and LARD's JSON (DATA=...).
+DATA ?= ../shared/data
+vendor-data: $(STAMP)
+	$(PY) tools/vendor_runway_data.py $(DATA)
+
 clean:
-	rm -rf $(VENV) runs .pytest_cache
+	rm -rf $(VENV) runs .pytest_cache dist build

@@ -1,7 +1,7 @@
 """What the flight controller reads (sensors) and what it returns (actuator commands).
 
 SI units and radians throughout; the hall converts JSBSim's feet and knots into these in one
-place (sitl/flight.py).
+place (sitl/sim/flight.py).
 """
 
 from __future__ import annotations

@@ -26,8 +26,8 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from bench.common import Figure, pin_one_core, unpin
-from sitl.closed_loop import fly
-from sitl.runner import prepare
+from sitl.sim.closed_loop import fly
+from sitl.world.setup import prepare
 
 
 def _overrides(w: int, h: int, fps: float) -> dict:
@@ -39,8 +39,8 @@ def _overrides(w: int, h: int, fps: float) -> dict:
 def stage_timer() -> Iterator[dict[str, float]]:
     """Seconds spent in each stage while the block runs (the functions are wrapped, then restored)."""
     import scenes.renderer as renderer
-    import sitl.frames as frames
-    import sitl.onboard_seat as seat
+    import sitl.bridges.frames as frames
+    import sitl.bridges.vision_seat as seat
     import vision.roi as roi
 
     spent: dict[str, float] = defaultdict(float)
@@ -108,7 +108,7 @@ def run() -> list[Figure]:
     figures.append(Figure("llvmpipe floor 1280x720, one core: clear + one flat full-screen triangle + read back",
                           llvmpipe_floor_ms(), "ms", note="the least any 720p frame costs to render here"))
     for w, h in ((640, 480), (1280, 720)):
-        prep = prepare("scenarios/default.yaml", _overrides(w, h, 30.0))
+        prep = prepare("flight-only", _overrides(w, h, 30.0))
         fly(prep)  # warm-up: builds and caches the reference bank, compiles shaders
         with stage_timer() as spent:
             flown = fly(prep)
@@ -139,16 +139,16 @@ def run() -> list[Figure]:
 def _live_figures(w: int, h: int, mavlink_port: int, video_port: int) -> list[Figure]:
     """One live approach at w x h, 30 fps: the simulator's pacing, the frames across the process
     boundary and the render-to-result latency."""
-    from sitl.live import run_live
+    from sitl.sim.live import run_live
 
     figures = []
     tag = f"live {w}x{h} 30 fps"
     with tempfile.TemporaryDirectory() as tmp:
-        prep = prepare("scenarios/default.yaml", _overrides(w, h, 30.0))
+        prep = prepare("flight-only", _overrides(w, h, 30.0))
         lr = run_live(prep, Path(tmp) / "live", mavlink_port=mavlink_port, video_port=video_port)
     figures.append(Figure(f"{tag}: real-time factor of the simulator", lr.flown.output.stats.real_time_factor, "x",
                           goal="1.0 (keeps real time)" if w == 1280 else ""))
-    pacing = lr.flown.output.result.get("pacing", {})
+    pacing = lr.flown.result.to_dict().get("pacing", {})
     for k, label in (("lag_s_median", "median"), ("lag_s_p99", "p99"), ("lag_s_max", "max"),
                      ("lag_s_final", "at the end")):
         if k in pacing:

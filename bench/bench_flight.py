@@ -6,8 +6,10 @@ from __future__ import annotations
 import time
 
 from bench.common import Figure, pin_one_core
-from sitl.flight import FlightModel
-from sitl.runner import execute, prepare
+from sitl.sim.flight import FlightModel
+from sitl.sim.closed_loop import fly
+from sitl.sim.runner import execute
+from sitl.world.setup import prepare
 
 WINDY = {"wind.crosswind_kt": 10.0, "wind.turbulence": "light"}
 
@@ -23,11 +25,11 @@ def run() -> list[Figure]:
     figures.append(Figure("JSBSim alone (ultra, 120 Hz), real-time factor", 60.0 / (time.perf_counter() - t0), "x"))
     for label, ov in [("default 6 deg approach, calm", {}),
                       ("10 deg, 10 kt crosswind, light turbulence", {"approach.glideslope_deg": 10.0} | WINDY)]:
-        best = max(execute(prepare("scenarios/default.yaml", ov)).stats.real_time_factor for _ in range(3))
+        best = max(execute(prepare("flight-only", ov)).stats.real_time_factor for _ in range(3))
         figures.append(Figure(f"JSBSim + autopilot + monitors, {label}", best, "x", goal=">= 100x"))
     for gs in (4.0, 6.0, 8.0, 10.0):
         for wind_label, ov in (("calm", {}), ("xwind10-light", WINDY)):
-            r = execute(prepare("scenarios/default.yaml", {"approach.glideslope_deg": gs} | ov)).result
+            r = fly(prepare("flight-only", {"approach.glideslope_deg": gs} | ov)).result.to_dict()
             td = r["touchdown"] or {}
             tag = f"{gs:.0f}deg {wind_label}"
             figures += [

@@ -8,7 +8,7 @@
 * with the camera and vision on: 640x480 and 1280x720 (10 frames/s, an 800 m approach), 4 runs,
   with 1 and 2 workers.
 
-Each worker runs single-threaded (``sitl.sweep.one_thread_per_worker``), so 1 worker uses one
+Each worker runs single-threaded (``sitl.evaluation.sweep.one_thread_per_worker``), so 1 worker uses one
 core and 2 workers two.
 """
 
@@ -26,7 +26,7 @@ from pathlib import Path
 import pyarrow.parquet as pq
 
 from bench.common import Figure
-from sitl.sweep import load_sweep, run_sweep
+from sitl.evaluation.sweep import load_sweep, run_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 

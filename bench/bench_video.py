@@ -6,8 +6,8 @@ texture and motion rather than a flat synthetic card.
 
 - Encode rate: RGB ndarray -> yuv420p -> libx264 packets with the live options (ultrafast,
   zerolatency, keyframe each second), on both cores as in live mode.
-- MP4 rate: :class:`sitl.video.Mp4Writer` (veryfast, deterministic options) at 640x480.
-- Latency: :class:`sitl.video.VideoServer` sends RTP to loopback at 1280x720, 30 frames/s, for
+- MP4 rate: :class:`sitl.bridges.video.Mp4Writer` (veryfast, deterministic options) at 640x480.
+- Latency: :class:`sitl.bridges.video.VideoServer` sends RTP to loopback at 1280x720, 30 frames/s, for
   10 s; the receiver runs in its own process (``python -m vision.stream``), as the companion computer
   would. Latency is from the call to ``send()`` to the decoded RGB frame in the receiver's hands,
   matched by the simulated time stamped in each frame; both processes read CLOCK_MONOTONIC.
@@ -30,7 +30,7 @@ import numpy as np
 import skimage.data
 
 from bench.common import Figure
-from sitl.video import TIME_BASE, Mp4Writer, VideoServer, _Yuv420, live_encoder_options
+from sitl.bridges.video import TIME_BASE, Mp4Writer, VideoServer, _Yuv420, live_encoder_options
 
 FPS = 30
 LATENCY_SECONDS = 10.0

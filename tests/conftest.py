@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from sitl import data
+from sitl.world import runway_data as data
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -11,8 +11,8 @@ from autopilot_stub import mission as ms
 from autopilot_stub.endpoint import Endpoint, MemoryPipe, mavlink
 from autopilot_stub.guidance import Phase
 from autopilot_stub.mavlink_link import AutopilotLink, allow_unsigned
-from sitl.flight import FlightModel
-from sitl.runner import prepare
+from sitl.sim.flight import FlightModel
+from sitl.world.setup import prepare
 
 M = mavlink
 
@@ -21,10 +21,10 @@ class Rig:
     """JSBSim + autopilot + link at 50 Hz, and a ground-station endpoint on the other end."""
 
     def __init__(self, tmp_path, signing_key: bytes | None = None, **overrides):
-        prep = prepare("scenarios/default.yaml", overrides)
+        prep = prepare("flight-only", overrides)
         from autopilot_stub.autopilot import Autopilot
         from autopilot_stub.state import Controls
-        from sitl.runner import autopilot_params
+        from sitl.world.setup import autopilot_params
 
         self.prep = prep
         self.fm = FlightModel()

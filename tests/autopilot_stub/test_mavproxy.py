@@ -63,7 +63,7 @@ def test_mavproxy_connects_uploads_downloads_and_sets_mode(tmp_path, root, data_
     port = _free_udp_port()
     bin_dir = Path(sys.executable).parent
     autopilot = subprocess.Popen(
-        [str(bin_dir / "runway-sitl"), "autopilot", "default", "--port", str(port), "--quiet",
+        [str(bin_dir / "runway-sitl"), "autopilot", "flight-only", "--mavlink-port", str(port), "--quiet",
          "--out", str(tmp_path / "run"), "--set", "limits.max_sim_time_s=120"],
         cwd=root, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
     )

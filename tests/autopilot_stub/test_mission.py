@@ -3,9 +3,9 @@ import math
 import pytest
 
 from autopilot_stub import mission as ms
-from sitl.missions import approach_mission
-from sitl.scenario import Approach, MapOffset
-from sitl.world import World, runway_from_ourairports
+from sitl.world.missions import approach_mission
+from sitl.config.scenario import Approach, MapOffset
+from sitl.world.model import World, runway_from_ourairports
 
 
 def test_shipped_missions_load_and_validate(root):

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import pytest
 
-from sitl.closed_loop import fly
-from sitl.runner import prepare
+from sitl.sim.closed_loop import fly
+from sitl.world.setup import prepare
 
 SCENARIOS = ["cl-clear-6deg", "cl-dense-fog", "cl-map-offset-30m", "cl-nose-4deg", "cl-belly-4deg",
              "cl-crosswind-15kt"]
@@ -18,7 +18,7 @@ CI_SETTINGS = {"camera.width_px": 480, "camera.height_px": 270, "approach.start_
 
 
 def _check(name: str, flown, min_found: float) -> None:
-    r = flown.output.result
+    r = flown.result.to_dict()
     failed = [c for c in r["criteria"] if not c["passed"]]
     assert r["passed"], f"{name}: {failed} (reason: {r['reason']}, vision: {r.get('vision', {}).get('decision')})"
     if name == "cl-nose-4deg":
@@ -56,6 +56,6 @@ def test_closed_loop_decision_full(name, data_dir):
 def test_the_matrix_fails_when_a_decision_is_wrong(data_dir):
     # Dense fog with a scenario that expects a landing: the run goes around, so the criteria fail.
     wrong = {"expect.outcome": "landed", "expect.decision": "land"}
-    r = fly(prepare("cl-dense-fog", CI_SETTINGS | wrong)).output.result
+    r = fly(prepare("cl-dense-fog", CI_SETTINGS | wrong)).result.to_dict()
     assert r["passed"] is False
     assert {c["name"] for c in r["criteria"] if not c["passed"]} == {"outcome", "vision_decision"}

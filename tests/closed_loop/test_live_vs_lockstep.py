@@ -6,9 +6,9 @@ from __future__ import annotations
 
 import pytest
 
-from sitl.closed_loop import fly
-from sitl.live import run_live
-from sitl.runner import prepare
+from sitl.sim.closed_loop import fly
+from sitl.sim.live import run_live
+from sitl.world.setup import prepare
 
 CASES = {
     "clear": {},
@@ -21,8 +21,8 @@ BASE = {"vision.enabled": True, "camera.width_px": 640, "camera.height_px": 360,
 @pytest.mark.slow
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_same_decision_in_lockstep_and_live(case, tmp_path, data_dir):
-    prep = prepare("scenarios/default.yaml", BASE | CASES[case])
-    lockstep = fly(prep).output.result["vision"]["decision"]["action"]
+    prep = prepare("flight-only", BASE | CASES[case])
+    lockstep = fly(prep).result.to_dict()["vision"]["decision"]["action"]
     live = run_live(prep, tmp_path / "live", mavlink_port=14700 + len(case), video_port=5700 + 2 * len(case))
     assert live.onboard.get("decision"), live.onboard_log[-2000:]
     assert live.onboard["decision"]["action"] == lockstep

@@ -9,9 +9,9 @@ import sys
 import numpy as np
 import pyarrow.parquet as pq
 
-from sitl.cli_references import bank_cache_key
-from sitl.onboard_seat import CACHE_DIR
-from sitl.runner import prepare
+from sitl.bridges.references import bank_cache_key
+from sitl.bridges.vision_seat import CACHE_DIR
+from sitl.world.setup import prepare
 
 SETTINGS = ["vision.enabled=true", "camera.width_px=320", "camera.height_px=240", "camera.fps=10",
             "approach.start_distance_m=600", "vision.start_distance_m=600"]
@@ -19,12 +19,12 @@ SETTINGS = ["vision.enabled=true", "camera.width_px=320", "camera.height_px=240"
 
 def test_vision_on_the_run_video_reproduces_the_in_loop_detections(tmp_path, root, data_dir):
     run_dir = tmp_path / "run"
-    args = [sys.executable, "-m", "sitl.cli", "run", "default", "--video", "--quiet", "--out", str(run_dir)]
+    args = [sys.executable, "-m", "sitl.cli", "run", "flight-only", "--camera-video", "--quiet", "--out", str(run_dir)]
     for s in SETTINGS:
         args += ["--set", s]
     p = subprocess.run(args, capture_output=True, text=True, cwd=root)
     assert p.returncode in (0, 1), p.stderr
-    prep = prepare("scenarios/default.yaml", dict(s.split("=") for s in SETTINGS) | {"vision.enabled": True,
+    prep = prepare("flight-only", dict(s.split("=") for s in SETTINGS) | {"vision.enabled": True,
                    "camera.width_px": 320, "camera.height_px": 240, "camera.fps": 10.0,
                    "approach.start_distance_m": 600.0, "vision.start_distance_m": 600.0})
     bank = CACHE_DIR / bank_cache_key(prep.world, prep.scenario, 12, "surf")

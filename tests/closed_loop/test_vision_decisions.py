@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import pytest
 
-from sitl.closed_loop import fly
-from sitl.runner import prepare
+from sitl.sim.closed_loop import fly
+from sitl.world.setup import prepare
 
 pytestmark = pytest.mark.slow
 
@@ -24,7 +24,7 @@ BASE = {"vision.enabled": True, "camera.width_px": 640, "camera.height_px": 360,
 
 
 def _run(**overrides) -> dict:
-    return fly(prepare("scenarios/default.yaml", BASE | overrides)).output.result
+    return fly(prepare("flight-only", BASE | overrides)).result.to_dict()
 
 
 def _commands(r: dict) -> list[str]:

@@ -14,10 +14,10 @@ from scene_runways import EGHF_05
 from scenes.assets import Asset, AssetError, asset_solid_rows, asset_vertices_enu, load_asset
 from scenes.geometry import approach_pose, project_points
 from scenes.types import Airport, CameraIntrinsics, CameraModel, SurfaceId, Weather
-from sitl import scenes_bridge as bridge
+from sitl.bridges import scenes as bridge
 from sitl.errors import InputError
-from sitl.scenario import SCENARIO_DIR, load_scenario, parse_scenario
-from sitl.world import Runway, World
+from sitl.config.scenario import SCENARIO_DIR, load_scenario, parse_scenario
+from sitl.world.model import Runway, World
 
 RED = (200, 30, 30)
 BLUE = (30, 60, 210)

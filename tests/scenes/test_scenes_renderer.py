@@ -212,7 +212,7 @@ def test_skipping_hidden_fragments_changes_no_byte(renderer, egfd, mount, msaa, 
     assert a.rgb.tobytes() == b.rgb.tobytes()
     assert a.ids.tobytes() == b.ids.tobytes()
     # Lamp sprites write no id or depth: their pixels hold 255 and an undefined depth (what
-    # sitl.edges_data works around); everywhere else the depth is the same too.
+    # sitl.datasets.edges works around); everywhere else the depth is the same too.
     lamp = a.ids == 255
     assert a.depth[~lamp].tobytes() == b.depth[~lamp].tobytes()
     assert np.isin(a.ids, RUNWAY_IDS).mean() > 0.005  # the runway is in view

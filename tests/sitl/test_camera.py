@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from autopilot_stub.state import AircraftState
-from sitl.camera import MOUNT_OFFSETS_M, Mount, body_to_ned, camera_pose_enu, camera_to_body
-from sitl.world import World, runway_from_ourairports
+from sitl.bridges.camera import MOUNT_OFFSETS_M, Mount, body_to_ned, camera_pose_enu, camera_to_body
+from sitl.world.model import World, runway_from_ourairports
 
 
 def _state(world, along, height, roll=0.0, pitch=0.0, yaw_off=0.0):

@@ -13,10 +13,10 @@ def cli(*args, cwd=None):
 
 def test_run_default_writes_the_result_folder_and_is_deterministic(tmp_path, root, data_dir):
     a, b = tmp_path / "a", tmp_path / "b"
-    p1 = cli("run", "scenarios/default.yaml", "--out", str(a), cwd=root)
+    p1 = cli("run", "flight-only", "--out", str(a), cwd=root)
     assert p1.returncode == 0, p1.stderr
     assert "LANDED" in p1.stdout
-    p2 = cli("run", "default", "--out", str(b), "--quiet", cwd=root)
+    p2 = cli("run", "flight-only", "--out", str(b), "--quiet", cwd=root)
     assert p2.returncode == 0 and p2.stdout == ""
     for name in ("result.json", "trajectory.parquet", "mission.waypoints", "scenario.yaml", "telemetry.tlog"):
         assert (a / name).read_bytes() == (b / name).read_bytes(), name
@@ -30,7 +30,7 @@ def test_run_default_writes_the_result_folder_and_is_deterministic(tmp_path, roo
 
 
 def test_failed_criterion_exits_1(tmp_path, root, data_dir):
-    p = cli("run", "default", "--out", str(tmp_path / "o"), "--set", "expect.outcome=go-around", cwd=root)
+    p = cli("run", "flight-only", "--out", str(tmp_path / "o"), "--set", "expect.outcome=go-around", cwd=root)
     assert p.returncode == 1
     assert "[FAIL] outcome" in p.stdout
 
@@ -82,7 +82,7 @@ def test_tlog_opens_in_mavlogdump_with_the_decision(tmp_path, root, data_dir):
     from pathlib import Path
 
     out = tmp_path / "ga"
-    p = cli("run", "default", "--out", str(out), "--set", "approach.go_around_at_height_m=30", "--quiet", cwd=root)
+    p = cli("run", "flight-only", "--out", str(out), "--set", "approach.go_around_at_height_m=30", "--quiet", cwd=root)
     assert p.returncode == 1  # the default scenario expects a landing
     dump = Path(sys.executable).with_name("mavlogdump.py")
     types = "COMMAND_LONG,COMMAND_ACK,HEARTBEAT"
@@ -95,7 +95,7 @@ def test_tlog_opens_in_mavlogdump_with_the_decision(tmp_path, root, data_dir):
 
 
 def test_set_keeps_runway_designators_as_text():
-    from sitl.cli import _parse_set
+    from sitl.config.overrides import parse_set as _parse_set
 
     assert _parse_set(["runway=05", "approach.glideslope_deg=8", "wind.turbulence=light", "camera.k1=-0.1"]) == {
         "runway": "05", "approach.glideslope_deg": 8, "wind.turbulence": "light", "camera.k1": -0.1}
@@ -103,7 +103,7 @@ def test_set_keeps_runway_designators_as_text():
 
 def test_live_onboard_niceness_out_of_range_exit_2(tmp_path, root, data_dir):
     out = tmp_path / "out"
-    p = cli("run", "default", "--live", "--onboard-nice", "25", "--out", str(out), cwd=root)
+    p = cli("run", "flight-only", "--live", "--onboard-nice", "25", "--out", str(out), cwd=root)
     assert p.returncode == 2
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and "--onboard-nice" in lines[0] and "0..19" in lines[0], p.stderr

@@ -10,17 +10,17 @@ import numpy as np
 import pytest
 
 from scenes.truth import runway_truth, sort_corners_lard
-from sitl import scenes_bridge as bridge
-from sitl.cli_references import (
+from sitl.bridges import scenes as bridge
+from sitl.bridges.references import (
     _polygon_px,
     bank_cache_key,
     build_reference_bank,
-    main,
     reference_views,
 )
-from sitl.cli_scenes import shared_renderer
-from sitl.runner import prepare
-from sitl.video import Mp4Writer
+from sitl.cli import main
+from sitl.bridges.renderer import shared_renderer
+from sitl.world.setup import prepare
+from sitl.bridges.video import Mp4Writer
 from vision.pipeline import PipelineConfig, VisionPipeline
 from vision.references import ReferenceBank
 from vision.types import Intrinsics
@@ -31,13 +31,13 @@ OVERRIDES = {"camera.width_px": 640, "camera.height_px": 360}
 
 @pytest.fixture(scope="module")
 def prep(data_dir):
-    return prepare("scenarios/default.yaml", OVERRIDES)
+    return prepare("flight-only", OVERRIDES)
 
 
 @pytest.fixture(scope="module")
 def built(prep, tmp_path_factory):
     out = tmp_path_factory.mktemp("refs") / "bank"
-    rc = main(["references", "build", "scenarios/default.yaml", "--count", "12", "--out", str(out), "--quiet", *SIZE])
+    rc = main(["references", "build", "flight-only", "--count", "12", "--out", str(out), "--quiet", *SIZE])
     assert rc == 0
     return out
 
@@ -89,13 +89,13 @@ class NoRenderer:
 def test_build_reference_bank_is_cached_by_airport_camera_detector_and_count(prep, tmp_path):
     cache = tmp_path / "cache"
     a = build_reference_bank(prep, count=10, detector="surf", cache_dir=cache)
-    assert len(a) == 10 and len(list(cache.iterdir())) == 1
+    assert len(a) == 10 and len([p for p in cache.iterdir() if not p.name.startswith(".")]) == 1
     b = build_reference_bank(prep, count=10, detector="surf", cache_dir=cache, renderer=NoRenderer())
     assert [r.digest for r in b.references] == [r.digest for r in a.references]
     sc, world = prep.scenario, prep.world
     key = bank_cache_key(world, sc, 10, "surf")
     assert (cache / key / "manifest.json").is_file()
-    other = prepare("scenarios/default.yaml", {**OVERRIDES, "camera.hfov_deg": 50.0}).scenario
+    other = prepare("flight-only", {**OVERRIDES, "camera.hfov_deg": 50.0}).scenario
     assert len({key, bank_cache_key(world, sc, 11, "surf"), bank_cache_key(world, sc, 10, "orb"),
                 bank_cache_key(world, other, 10, "surf")}) == 4
     # a broken cache entry is rebuilt, not trusted
@@ -154,8 +154,8 @@ def test_bad_input_is_one_line_exit_2_nothing_written(case, video, tmp_path, cap
     (junk / "notes.txt").write_text("mine\n")
     concave = polys[2][[0, 2, 1, 3]]
     args = {
-        "count": ["build", "scenarios/default.yaml", "--count", "0", "--out", str(out)],
-        "detector": ["build", "scenarios/default.yaml", "--detector", "brisk", "--out", str(out)],
+        "count": ["build", "flight-only", "--count", "0", "--out", str(out)],
+        "detector": ["build", "flight-only", "--detector", "brisk", "--out", str(out)],
         "scenario": ["build", str(tmp_path / "none.yaml"), "--out", str(out)],
         "frame_beyond": ["add", str(path), "--frame", "99", "--roi", _roi(polys[0]), "--bank", str(out)],
         "roi_concave": ["add", str(path), "--frame", "2", "--roi", _roi(concave), "--bank", str(out)],
@@ -166,7 +166,7 @@ def test_bad_input_is_one_line_exit_2_nothing_written(case, video, tmp_path, cap
     rc = main(["references", *args])
     err = capsys.readouterr().err
     assert rc == 2 and err.count("\n") == 1 and err.startswith("runway-sitl: error: "), err
-    expected = {"count": "between 1 and 100", "detector": "unknown detector", "scenario": "none.yaml",
+    expected = {"count": "between 1 and 100", "detector": "invalid choice", "scenario": "none.yaml",
                 "frame_beyond": "no frame 99", "roi_concave": "not convex", "roi_numbers": "expected 8",
                 "video_missing": "does not exist", "bank_not_a_bank": "not a reference bank"}[case]
     assert expected in err, err

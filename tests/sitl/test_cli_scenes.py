@@ -12,9 +12,9 @@ import pytest
 from scenes.geometry import project_points
 from scenes.markings import threshold_stripe_count
 from scenes.types import CameraIntrinsics, CameraPose, SurfaceId
-from sitl import scenes_bridge as bridge
-from sitl.cli_scenes import main
-from sitl.runner import prepare
+from sitl.bridges import scenes as bridge
+from sitl.cli import main
+from sitl.world.setup import prepare
 
 # (scenario file text, OurAirports width of the landing runway in m). EGFD uses the shipped
 # default scenario (seed 1), so it shares the airport built by the other tests.
@@ -29,7 +29,7 @@ STRIPE_PX_M = 0.3  # metres per pixel at the stripes: narrower than the 0.9 m si
 def _scenario(icao: str, root, tmp_path) -> str:
     text = AIRPORTS[icao][0]
     if text is None:
-        return str(root / "scenarios" / "default.yaml")
+        return str(root / "scenarios" / "flight-only.yaml")
     path = tmp_path / f"{icao}.yaml"
     path.write_text(text)
     return str(path)
@@ -79,7 +79,7 @@ def test_render_counts_the_threshold_stripes_at_1_3_and_6_km(icao, data_dir, roo
 
 def test_render_writes_frame_truth_and_ids(data_dir, root, tmp_path):
     out = tmp_path / "f" / "frame.png"
-    rc = main(["render", str(root / "scenarios" / "default.yaml"), "--distance", "1500", "--glideslope", "5",
+    rc = main(["render", str(root / "scenarios" / "flight-only.yaml"), "--distance", "1500", "--glideslope", "5",
                "--out", str(out), "--ids", str(tmp_path / "f" / "ids.png"), "--quiet",
                "--set", "camera.width_px=320", "--set", "camera.height_px=180"])
     assert rc == 0
@@ -108,14 +108,14 @@ def test_render_writes_frame_truth_and_ids(data_dir, root, tmp_path):
         (["render", "SC", "--distance", "500", "--height", "-3", "--out", "OUT/f.png"], "--height"),
         (["dataset", "SC", "--count", "3", "--out", "OUT/ds", "--set", "airport=ZZZZ"], "unknown airport"),
         (["dataset", "SC", "--count", "0", "--out", "OUT/ds"], "--count"),
-        (["dataset", "SC", "--count", "2", "--format", "coco", "--out", "OUT/ds"], "unknown format"),
+        (["dataset", "SC", "--count", "2", "--format", "coco", "--out", "OUT/ds"], "invalid choice"),
         (["dataset", "SC", "--count", "2", "--weather", "clear,hail", "--out", "OUT/ds"], "hail"),
-        (["dataset", "SC", "--count", "2", "--cone", "steep", "--out", "OUT/ds"], "unknown cone"),
+        (["dataset", "SC", "--count", "2", "--cone", "steep", "--out", "OUT/ds"], "invalid choice"),
         (["dataset", "SC", "--count", "2", "--min-contrast", "1.5", "--out", "OUT/ds"], "--min-contrast"),
     ],
 )
 def test_bad_input_exits_2_with_one_line_and_writes_nothing(argv, message, data_dir, root, tmp_path, capsys):
-    argv = [a.replace("SC", str(root / "scenarios" / "default.yaml")).replace("OUT", str(tmp_path / "out"))
+    argv = [a.replace("SC", str(root / "scenarios" / "flight-only.yaml")).replace("OUT", str(tmp_path / "out"))
             for a in argv]
     assert main(argv) == 2
     err = capsys.readouterr().err
@@ -125,7 +125,7 @@ def test_bad_input_exits_2_with_one_line_and_writes_nothing(argv, message, data_
 
 def test_dataset_command_writes_the_dataset(data_dir, root, tmp_path, capsys):
     out = tmp_path / "lard"
-    rc = main(["dataset", str(root / "scenarios" / "default.yaml"), "--format", "lard", "--count", "2", "--out",
+    rc = main(["dataset", str(root / "scenarios" / "flight-only.yaml"), "--format", "lard", "--count", "2", "--out",
                str(out), "--seed", "9", "--cone", "glideslope", "--set", "camera.width_px=160", "--set",
                "camera.height_px=96"])
     assert rc == 0 and "2 images" in capsys.readouterr().out
@@ -133,6 +133,6 @@ def test_dataset_command_writes_the_dataset(data_dir, root, tmp_path, capsys):
     assert len(lines) == 3 and len(list((out / "images").iterdir())) == 2
     vpa = [float(line.split(";")[16]) for line in lines[1:]]
     assert all(4.0 - 1e-3 <= v <= 10.0 + 1e-3 for v in vpa)
-    assert main(["dataset", str(root / "scenarios" / "default.yaml"), "--count", "2", "--out", str(out)]) == 2
+    assert main(["dataset", str(root / "scenarios" / "flight-only.yaml"), "--count", "2", "--out", str(out)]) == 2
     assert "not an empty folder" in capsys.readouterr().err and len(lines) == len(
         (out / "lard.csv").read_text().splitlines())

@@ -13,12 +13,12 @@ import pyarrow.parquet as pq
 import pytest
 
 from scenes.truth import runway_truth
-from sitl import scenes_bridge as bridge
-from sitl.cli_references import _polygon_px, build_reference_bank
-from sitl.cli_scenes import shared_renderer
-from sitl.cli_vision import main
-from sitl.runner import prepare
-from sitl.video import Mp4Writer
+from sitl.bridges import scenes as bridge
+from sitl.bridges.references import _polygon_px, build_reference_bank
+from sitl.bridges.renderer import shared_renderer
+from sitl.cli import main
+from sitl.world.setup import prepare
+from sitl.bridges.video import Mp4Writer
 from vision.references import ReferenceBank
 
 SIZE = {"camera.width_px": 640, "camera.height_px": 360}
@@ -36,7 +36,7 @@ def _state(world, k: int):
 @pytest.fixture(scope="module")
 def approach(data_dir, tmp_path_factory):
     """Rendered frames (BGR), their truth, the runway polygons, and the bank, on disk."""
-    prep = prepare("scenarios/default.yaml", SIZE)
+    prep = prepare("flight-only", SIZE)
     sc, world = prep.scenario, prep.world
     root = tmp_path_factory.mktemp("vision")
     airport = bridge.airport_for(world, sc.seed)

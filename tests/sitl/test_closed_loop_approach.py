@@ -2,11 +2,12 @@
 
 import pytest
 
-from sitl.runner import execute, prepare
+from sitl.sim.closed_loop import fly as fly_prepared
+from sitl.world.setup import prepare
 
 
 def fly(**overrides):
-    return execute(prepare("scenarios/default.yaml", overrides)).result
+    return fly_prepared(prepare("flight-only", overrides)).result.to_dict()
 
 
 @pytest.mark.parametrize("gs", [4.0, 6.0, 8.0, 10.0])
@@ -44,7 +45,7 @@ def test_go_around_at_30_m_climbs_away(data_dir):
 
 
 def test_circuit_mission_flies_to_touchdown(data_dir):
-    r = execute(prepare("scenarios/circuit.yaml")).result
+    r = fly_prepared(prepare("scenarios/circuit.yaml")).result.to_dict()
     assert r["outcome"] == "landed", r["reason"]
     phases = [p["phase"] for p in r["phases"]]
     for expected in ("takeoff", "cruise", "loiter", "approach", "final", "flare", "rollout", "landed"):
@@ -68,22 +69,22 @@ def test_foreign_mission_with_msl_altitudes_flies(tmp_path, data_dir):
     )
     sc = tmp_path / "s.yaml"
     sc.write_text(f"name: farm\nmission: {mission}\napproach: {{glideslope_deg: 6}}\n")
-    r = execute(prepare(sc)).result
+    r = fly_prepared(prepare(sc)).result.to_dict()
     assert r["runway"]["source"] == "mission"
     assert r["outcome"] == "landed", r["reason"]
     assert r["touchdown"]["sink_rate_m_s"] < 3.0
 
 
 def test_gusts_are_really_applied(data_dir):
-    out = execute(prepare("scenarios/default.yaml", {"wind.gust_kt": 12.0, "seed": 5}))
-    r = out.result
+    out = fly_prepared(prepare("flight-only", {"wind.gust_kt": 12.0, "seed": 5}))
+    r = out.result.to_dict()
     gusts = r["wind"]["gusts"]
     assert len(gusts) >= 3  # a 150 s approach with a gust every ~17 s
     # The air really moved: the recorded total wind departs from the (calm) steady wind by
     # several m/s during the gusts.
     import math
 
-    tr = out.trajectory
+    tr = out.record.trajectory
     wind = [math.hypot(n, e) for n, e in zip(tr["wind_north_m_s"], tr["wind_east_m_s"], strict=True)]
     assert max(wind) > 3.0
     assert r["outcome"] == "landed" and r["touchdown"]["sink_rate_m_s"] < 3.0
@@ -98,8 +99,8 @@ def test_time_limit_gives_timeout(data_dir):
 
 def test_same_seed_same_result_different_seed_different_turbulence(data_dir):
     ov = {"wind.crosswind_kt": 8.0, "wind.turbulence": "moderate", "wind.gust_kt": 5.0}
-    a = execute(prepare("scenarios/default.yaml", ov | {"seed": 3}))
-    b = execute(prepare("scenarios/default.yaml", ov | {"seed": 3}))
-    c = execute(prepare("scenarios/default.yaml", ov | {"seed": 4}))
-    assert a.result == b.result and a.trajectory == b.trajectory
-    assert a.trajectory["wind_east_m_s"] != c.trajectory["wind_east_m_s"]
+    a = fly_prepared(prepare("flight-only", ov | {"seed": 3}))
+    b = fly_prepared(prepare("flight-only", ov | {"seed": 3}))
+    c = fly_prepared(prepare("flight-only", ov | {"seed": 4}))
+    assert a.result == b.result and a.record.trajectory == b.record.trajectory
+    assert a.record.trajectory["wind_east_m_s"] != c.record.trajectory["wind_east_m_s"]

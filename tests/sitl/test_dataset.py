@@ -12,11 +12,11 @@ import pytest
 from scenes.geometry import camera_pose_from_aircraft
 from scenes.lard import camera_attitude_deg
 from scenes.truth import runway_corners_enu
-from sitl import scenes_bridge as bridge
-from sitl.cli_scenes import shared_renderer
-from sitl.dataset import ApproachCone, DatasetConfig, generate, plan, whole_runway_in_view
+from sitl.bridges import scenes as bridge
+from sitl.bridges.renderer import shared_renderer
+from sitl.datasets.lard import ApproachCone, DatasetConfig, generate, plan, whole_runway_in_view
 from sitl.errors import InputError
-from sitl.runner import prepare
+from sitl.world.setup import prepare
 
 # Typed out from LARD's data/infos.md, not imported: the test must catch a drifting header.
 LARD_HEADER = (
@@ -29,7 +29,7 @@ SMALL = {"camera.width_px": 256, "camera.height_px": 144}
 
 @pytest.fixture(scope="module")
 def prep(data_dir, root):
-    return prepare(root / "scenarios" / "default.yaml", SMALL)
+    return prepare(root / "scenarios" / "flight-only.yaml", SMALL)
 
 
 def _rows(path):

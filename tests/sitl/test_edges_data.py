@@ -14,11 +14,11 @@ import pytest
 
 from scenes.types import CameraIntrinsics, CameraModel, SurfaceId
 from scenes.types import Weather as SceneWeather
-from sitl import edges_data as ED
-from sitl import scenes_bridge as bridge
-from sitl.cli_scenes import shared_renderer
-from sitl.dataset import DatasetConfig, plan
-from sitl.world import World, runway_from_ourairports
+from sitl.datasets import edges as ED
+from sitl.bridges import scenes as bridge
+from sitl.bridges.renderer import shared_renderer
+from sitl.datasets.lard import DatasetConfig, plan
+from sitl.world.model import World, runway_from_ourairports
 from vision.edges import EdgeConfig, crop_roi
 from vision.geometry import polygon_bbox
 from vision.sf import inference

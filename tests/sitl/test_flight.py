@@ -3,7 +3,7 @@ import math
 import pytest
 
 from autopilot_stub.state import Controls
-from sitl.flight import KT, FlightModel
+from sitl.sim.flight import KT, FlightModel
 
 
 @pytest.mark.parametrize("gamma_deg", [-4.0, -6.0, -8.0, -10.0])

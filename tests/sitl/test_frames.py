@@ -10,12 +10,13 @@ import pytest
 from scenes.geometry import project_points
 from scenes.truth import runway_corners_enu
 from scenes.types import SurfaceId
-from sitl import scenes_bridge as bridge
-from sitl.cli_scenes import shared_renderer
+from sitl.bridges import scenes as bridge
+from sitl.bridges.renderer import shared_renderer
 from sitl.errors import InputError
-from sitl.frames import TRUTH_COLUMNS, FrameRecorder, frame_seed, truth_dict
-from sitl.results import table_from_columns, write_parquet
-from sitl.runner import execute, prepare
+from sitl.bridges.frames import TRUTH_COLUMNS, FrameRecorder, frame_seed, truth_dict
+from sitl.output.tables import table_from_columns, write_parquet
+from sitl.sim.runner import execute
+from sitl.world.setup import prepare
 
 SMALL = {"camera.width_px": 320, "camera.height_px": 180, "camera.fps": 5, "limits.max_sim_time_s": 10}
 
@@ -36,7 +37,7 @@ def inside_distance_px(uv: np.ndarray, quad: np.ndarray) -> np.ndarray:
 
 @pytest.fixture(scope="module")
 def recorded(data_dir, root, tmp_path_factory):
-    prep = prepare(root / "scenarios" / "default.yaml", SMALL)
+    prep = prepare(root / "scenarios" / "flight-only.yaml", SMALL)
     video = tmp_path_factory.mktemp("video") / "camera.mp4"
     rec = FrameRecorder(prep.world, prep.scenario, shared_renderer(), video, keep_frames=True, ids=True)
     heard: list[tuple[float, int, float]] = []
@@ -131,7 +132,7 @@ def test_a_failed_run_leaves_no_video_and_odd_sizes_are_refused(recorded, tmp_pa
         again(0.0, rec.states[0])
         raise RuntimeError("boom")
     assert list(tmp_path.iterdir()) == []
-    odd = prepare(root / "scenarios" / "default.yaml", {**SMALL, "camera.width_px": 321})
+    odd = prepare(root / "scenarios" / "flight-only.yaml", {**SMALL, "camera.width_px": 321})
     with pytest.raises(InputError, match="camera.width_px"):
         FrameRecorder(odd.world, odd.scenario, shared_renderer(), tmp_path / "odd.mp4")
     assert list(tmp_path.iterdir()) == []

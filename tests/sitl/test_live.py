@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from sitl.live import LiveRun, _lost_frames, _render_to_result_ms
-from sitl.runner import _lag_summary
+from sitl.sim.live import LiveRun, _lost_frames, _render_to_result_ms
+from sitl.sim.runner import lag_summary
 
 FPS = 30.0
 
@@ -41,9 +41,9 @@ def test_render_to_result_joins_on_the_exact_stream_time(tmp_path: Path) -> None
     assert s["render_to_result_ms_max"] == pytest.approx(80.0)
 
 
-def test_lag_summary_tells_a_run_that_kept_time_from_one_that_fell_behind() -> None:
-    kept = _lag_summary([0.0, 0.002, 0.0, 0.004] * 50)
+def testlag_summary_tells_a_run_that_kept_time_from_one_that_fell_behind() -> None:
+    kept = lag_summary([0.0, 0.002, 0.0, 0.004] * 50)
     assert kept["lag_s_max"] == pytest.approx(0.004) and kept["ticks_late_over_0_1_s"] == 0
-    behind = _lag_summary([0.01 * k for k in range(200)])  # a lag that grows by 10 ms a tick
+    behind = lag_summary([0.01 * k for k in range(200)])  # a lag that grows by 10 ms a tick
     assert behind["lag_s_final"] == pytest.approx(1.99) and behind["ticks_late_over_0_1_s"] == 189
-    assert _lag_summary([])["ticks"] == 0
+    assert lag_summary([])["ticks"] == 0

@@ -1,7 +1,7 @@
-"""sitl.metrics on hand-made truth and detection tables whose right answers are known.
+"""sitl.evaluation.metrics on hand-made truth and detection tables whose right answers are known.
 
 Detections are real ``vision.types.Detection`` objects turned into rows by ``as_record()``, and
-the truth tables have exactly ``sitl.frames.TRUTH_COLUMNS``, so a renamed column breaks these tests.
+the truth tables have exactly ``sitl.bridges.frames.TRUTH_COLUMNS``, so a renamed column breaks these tests.
 """
 
 from __future__ import annotations
@@ -12,8 +12,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from sitl import metrics as m
-from sitl.frames import TRUTH_COLUMNS
+from sitl.evaluation import metrics as m
+from sitl.bridges.frames import TRUTH_COLUMNS
 from vision.types import Detection, Line, Sideline, Status
 
 W, H = 1280, 720

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from scenes.truth import RunwayTruth
-from sitl.onboard_seat import truth_roi
+from sitl.bridges.vision_seat import truth_roi
 
 
 def _truth(left, right) -> RunwayTruth:

@@ -1,8 +1,8 @@
 """The criteria can fail: judged on hand-made records."""
 
-from sitl.outcome import Touchdown, evaluate_criteria
-from sitl.scenario import Expect, TouchdownBox
-from sitl.world import World, runway_from_ourairports
+from sitl.sim.outcome import Touchdown, evaluate_criteria
+from sitl.config.scenario import Expect, TouchdownBox
+from sitl.world.model import World, runway_from_ourairports
 
 
 def _td(along, cross, sink):
@@ -26,11 +26,11 @@ def test_flying_into_the_ground_is_a_crash(data_dir):
 
     from autopilot_stub.autopilot import Autopilot
     from autopilot_stub.state import Controls
-    from sitl.flight import FlightModel
-    from sitl.loop import Stop
-    from sitl.missions import approach_mission
-    from sitl.outcome import Monitor
-    from sitl.scenario import Approach
+    from sitl.sim.flight import FlightModel
+    from sitl.sim.loop import Stop
+    from sitl.world.missions import approach_mission
+    from sitl.sim.outcome import Monitor
+    from sitl.config.scenario import Approach
 
     world = World(runway_from_ourairports("EGFD", "17"))
     mission = approach_mission(world, Approach())

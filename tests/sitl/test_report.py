@@ -1,4 +1,4 @@
-"""sitl.report and the ``report`` subcommand on a tiny real sweep (three JSBSim runs of the default
+"""sitl.evaluation.report and the ``report`` subcommand on a tiny real sweep (three JSBSim runs of the default
 scenario), and on a run folder given detections and ground truth tables."""
 
 from __future__ import annotations
@@ -15,13 +15,13 @@ import pyarrow.parquet as pq
 import pytest
 import yaml
 
-from sitl import metrics as mx
-from sitl import report as rp
+from sitl.evaluation import metrics as mx
+from sitl.evaluation import report as rp
 from sitl.cli import main as sitl_main
-from sitl.cli_report import main
+from sitl.cli import main
 from sitl.errors import InputError
-from sitl.frames import TRUTH_COLUMNS
-from sitl.scenario import load_scenario
+from sitl.bridges.frames import TRUTH_COLUMNS
+from sitl.config.scenario import load_scenario
 from vision.types import Detection, Line, Sideline, Status
 
 GLIDESLOPES = (4, 6, 8)
@@ -71,7 +71,7 @@ def test_report_of_a_real_sweep(sweep_dir: Path, tmp_path: Path) -> None:
         assert f"glideslope_deg={g}" in runs
     # The touchdown numbers on the page are the runs' own.
     for rec in records:
-        assert f"<td>{rec['result']['touchdown']['along_track_m']:.1f}</td>" in runs
+        assert f"<td>{rec['touchdown']['along_track_m']:.1f}</td>" in runs
     # No detections in these runs: the vision sections say so, they are not drawn.
     for title in ("Sideline accuracy and F1 per scenario class and edge detector", "Per-stage timing",
                   "Accuracy against glideslope, nose and belly cameras",
@@ -81,7 +81,7 @@ def test_report_of_a_real_sweep(sweep_dir: Path, tmp_path: Path) -> None:
     assert rp.NO_DATA not in _section(page, "Touchdown dispersion")
     saved = json.loads((out / "metrics.json").read_text())
     assert sorted(r["flight"]["touchdown_along_m"] for r in saved["runs"]) == sorted(
-        r["result"]["touchdown"]["along_track_m"] for r in records)
+        r["touchdown"]["along_track_m"] for r in records)
     assert all(r["vision"] is None and r["settings"]["mount"] == "nose" for r in saved["runs"])
     assert all(r["settings"]["edge_detector"] is None for r in saved["runs"])  # vision off in these runs
     assert {r["settings"]["glideslope_deg"] for r in saved["runs"]} == set(map(float, GLIDESLOPES))
@@ -97,10 +97,11 @@ def _vision_run(sweep_dir: Path, dest: Path) -> tuple[Path, dict, dict]:
     from frame 1; frame 0 is a false detection; frame 5's left sideline is 40 px off."""
     dest.mkdir(parents=True)
     record = json.loads(next(iter(sorted(sweep_dir.glob("runs/*/result.json")))).read_text())
-    result = record["result"] | {"vision": {"decision": {"action": "land", "height_m": 30.0}},
+    record.pop("sweep")
+    result = record | {"vision": {"decision": {"action": "land", "height_m": 30.0}},
                                  "camera": {"width_px": 1280, "height_px": 720}}
     (dest / "result.json").write_text(json.dumps(result))
-    scenario = load_scenario("default", {"vision.enabled": True, "vision.edges": "sf", "vision.references": 6})
+    scenario = load_scenario("flight-only", {"vision.enabled": True, "vision.edges": "sf", "vision.references": 6})
     (dest / "scenario.yaml").write_text(yaml.safe_dump(scenario.model_dump(mode="json")))
     n = 6
     truth: dict[str, list] = {c: [math.nan] * n for c in TRUTH_COLUMNS}

@@ -2,7 +2,7 @@ import pydantic
 import pytest
 
 from sitl.errors import InputError
-from sitl.scenario import SCENARIO_DIR, load_scenario, parse_scenario, shipped_scenarios
+from sitl.config.scenario import SCENARIO_DIR, load_scenario, parse_scenario, shipped_scenarios
 
 
 def _write(tmp_path, text):

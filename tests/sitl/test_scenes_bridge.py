@@ -10,11 +10,11 @@ import pytest
 from autopilot_stub.geo import EnuFrame
 from scenes.geometry import project_points
 from scenes.types import CameraPose
-from sitl import data
-from sitl import scenes_bridge as bridge
-from sitl.camera import MOUNT_OFFSETS_M, Mount, camera_pose_enu
-from sitl.scenario import Camera, Weather
-from sitl.world import World, runway_from_ourairports
+from sitl.world import runway_data as data
+from sitl.bridges import scenes as bridge
+from sitl.bridges.camera import MOUNT_OFFSETS_M, Mount, camera_pose_enu
+from sitl.config.scenario import Camera, Weather
+from sitl.world.model import World, runway_from_ourairports
 
 
 @pytest.fixture(scope="module")
@@ -91,9 +91,9 @@ def test_closed_runways_are_left_out_and_surfaces_restyled(data_dir):
 
 
 def test_runway_geometry_scenarios_have_no_other_runways(root):
-    from sitl.runner import prepare
+    from sitl.world.setup import prepare
 
-    prep = prepare(root / "scenarios" / "default.yaml", {"airport": None, "runway": None, "runway_geometry": {
+    prep = prepare(root / "scenarios" / "flight-only.yaml", {"airport": None, "runway": None, "runway_geometry": {
         "threshold_lat_deg": 52.8, "threshold_lon_deg": -4.1, "heading_deg": 90.0}})
     airport = bridge.airport_for(prep.world, 0)
     assert airport.other_runways == () and airport.runway.width_m == 30.0 and airport.runway.heading_deg == 90.0

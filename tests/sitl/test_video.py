@@ -1,4 +1,4 @@
-"""Tests of sitl.video: the MP4 writer, and the live RTP / MPEG-TS streams decoded on loopback.
+"""Tests of sitl.bridges.video: the MP4 writer, and the live RTP / MPEG-TS streams decoded on loopback.
 
 The live tests run a real sender (libx264 through PyAV's rtp / mpegts muxers) paced at the frame
 rate against the real receiver (vision.stream), on free loopback ports, for a few seconds each.
@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from sitl.video import (
+from sitl.bridges.video import (
     TIME_BASE,
     Mp4Writer,
     VideoServer,

@@ -6,8 +6,8 @@ from __future__ import annotations
 
 import hashlib
 
-from sitl.closed_loop import fly
-from sitl.runner import prepare
+from sitl.sim.closed_loop import fly
+from sitl.world.setup import prepare
 
 SETTINGS = {"vision.enabled": True, "camera.width_px": 320, "camera.height_px": 240, "camera.fps": 10.0,
             "approach.start_distance_m": 600.0, "vision.start_distance_m": 600.0}
@@ -19,12 +19,12 @@ def _fingerprint(flown) -> tuple:
         frames.update(f.rgb.tobytes())
     detections = [{k: v for k, v in d.as_record().items() if not k.startswith("ms_")}
                   for d in flown.seat.onboard.detections]
-    r = flown.output.result
+    r = flown.result.to_dict()
     return frames.hexdigest(), detections, r["outcome"], r["vision"]["decision"], r["touchdown"]
 
 
 def test_same_scenario_and_seed_same_frames_detections_and_flight(data_dir):
-    prep = prepare("scenarios/default.yaml", SETTINGS)
+    prep = prepare("flight-only", SETTINGS)
     a = fly(prep, keep_frames=True)
     b = fly(prep, keep_frames=True)
     assert len(a.recorder.frames) > 100 and len(a.seat.onboard.detections) > 100

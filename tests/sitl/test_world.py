@@ -3,9 +3,9 @@ import math
 import numpy as np
 import pytest
 
-from sitl import data
+from sitl.world import runway_data as data
 from sitl.errors import InputError
-from sitl.world import World, runway_from_approach, runway_from_ourairports
+from sitl.world.model import World, runway_from_approach, runway_from_ourairports
 
 
 def test_egfd_17_from_ourairports(data_dir):

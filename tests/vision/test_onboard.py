@@ -16,13 +16,13 @@ from autopilot_stub.endpoint import Endpoint, MemoryPipe, UdpServer, mavlink
 from autopilot_stub.guidance import Phase
 from autopilot_stub.mavlink_link import AutopilotLink, allow_unsigned
 from autopilot_stub.state import Controls
-from sitl import scenes_bridge as bridge
-from sitl.cli_onboard import main as onboard_main
-from sitl.cli_references import build_reference_bank
-from sitl.cli_scenes import shared_renderer
-from sitl.flight import FlightModel
-from sitl.runner import autopilot_params, prepare
-from sitl.video import Mp4Writer
+from sitl.bridges import scenes as bridge
+from sitl.cli import main as onboard_main
+from sitl.bridges.references import build_reference_bank
+from sitl.bridges.renderer import shared_renderer
+from sitl.sim.flight import FlightModel
+from sitl.world.setup import autopilot_params, prepare
+from sitl.bridges.video import Mp4Writer
 from vision.decision import Action, DecisionConfig
 from vision.onboard import OnboardComputer, UdpTransport, parse_mavlink_url
 from vision.pipeline import PipelineConfig, VisionPipeline
@@ -105,7 +105,7 @@ class Rig:
 
 @pytest.fixture(scope="module")
 def prep(data_dir):
-    return prepare("scenarios/default.yaml", CAMERA)
+    return prepare("flight-only", CAMERA)
 
 
 @pytest.fixture(scope="module")

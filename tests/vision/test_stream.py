@@ -1,6 +1,6 @@
 """Tests of vision.stream, the companion computer's video receiver: stalls, open errors, files.
 
-The live tests use the simulator's real sender (sitl.video.VideoServer) on free loopback ports.
+The live tests use the simulator's real sender (sitl.bridges.video.VideoServer) on free loopback ports.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sitl.video import Mp4Writer, VideoServer, sdp_text
+from sitl.bridges.video import Mp4Writer, VideoServer, sdp_text
 from vision.stream import StreamEnded, StreamOpenError, VideoReceiver, pack_sim_time, unpack_sim_time
 
 W, H, FPS = 320, 240, 30

@@ -1,0 +1,371 @@
+"""Reference banks for the vision pipeline: rendered along a scenario's approach, or picked by an
+operator from a real video.
+
+- :func:`build_bank` (``references build SCENARIO --count 12 --out DIR``) renders
+  ``count`` frames of the
+  scenario's runway from the approach (distances spread geometrically between ``--near`` and
+  ``--far``, small lateral and vertical jitter from the scenario seed), marks the runway polygon
+  from the same camera model the renderer uses (near-left, near-right, far-right, far-left:
+  threshold to opposite threshold, as ``scenes.truth`` gives its corners), and saves the bank.
+- :func:`add_video_frame` (``runway-sitl references add VIDEO --frame N --roi x1,y1,...,x4,y4 --bank DIR``) adds one frame
+  of a real video with an operator-drawn polygon to a bank (created if it does not exist).
+- :func:`build_reference_bank` does the rendering for runs, cached in the user's cache directory
+  under a hash of everything the images depend on (the code that draws and describes them
+  included), so a bank is built once per airport, runway and camera; sweep workers that need the
+  same bank at once wait on a lock while one of them builds it, and a half-built bank is never read.
+
+References are rendered in clear daylight whatever the scenario's weather (they stand for the
+survey images taken before the flight), with the scenario's seed, so the procedural
+surroundings match what the camera sees in the run.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import functools
+import hashlib
+import json
+import math
+import shutil
+import uuid
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from scenes.geometry import project_points
+from scenes.renderer import Renderer
+from scenes.truth import runway_corners_enu
+from sitl.bridges import scenes as bridge
+from sitl.config import paths
+from sitl.config.scenario import Scenario, Weather
+from sitl.errors import InputError
+from sitl.output.atomic import staged_folder
+from sitl.world.setup import Prepared
+from sitl.world.model import World
+from vision.references import BankError, ReferenceBank, check_polygon
+
+__all__ = ["ReferenceView", "add_video_frame", "bank_cache_key", "build_bank", "build_reference_bank", "check_views",
+           "reference_views", "render_references"]
+
+CACHE_VERSION = 2  # bump when the bank format changes (code changes are hashed in by code_version)
+DEFAULT_NEAR_M, DEFAULT_FAR_M = 400.0, 2500.0
+DETECTORS = ("surf", "sift", "orb")
+
+
+@dataclass(frozen=True)
+class ReferenceView:
+    """Where one reference is taken: runway frame (m), pitch along the path (deg)."""
+
+    along_m: float  # negative: before the threshold
+    cross_m: float
+    height_m: float
+    pitch_deg: float
+
+
+def reference_views(scenario: Scenario, count: int, near_m: float = DEFAULT_NEAR_M,
+                    far_m: float = DEFAULT_FAR_M) -> list[ReferenceView]:
+    """``count`` approach positions from ``far_m`` to ``near_m`` before the threshold (geometric
+    spacing: the runway's size in the image goes as 1/distance), on the scenario's glide path
+    through its aim point, with lateral jitter (+-1.5 % of the distance, at most 25 m) and
+    glide-angle jitter (+-0.4 deg) drawn from the scenario seed."""
+    _check_count_range(count, near_m, far_m)
+    rng = np.random.default_rng([int(scenario.seed), 0x5EF])
+    a = scenario.approach
+    distances = np.geomspace(far_m, near_m, count) if count > 1 else np.array([math.sqrt(near_m * far_m)])
+    views = []
+    for d in distances:
+        cross = float(rng.uniform(-1.0, 1.0)) * min(25.0, 0.015 * float(d))
+        glide = a.glideslope_deg + float(rng.uniform(-0.4, 0.4))
+        height = (float(d) + a.aim_point_m) * math.tan(math.radians(glide))
+        views.append(ReferenceView(-float(d), cross, height, -glide))
+    return views
+
+
+def _check_count_range(count: int, near_m: float, far_m: float) -> None:
+    if not 1 <= int(count) <= 100:
+        raise InputError("--count", str(count), "must be between 1 and 100 (10-15 recommended)")
+    if not (math.isfinite(near_m) and math.isfinite(far_m) and 50.0 <= near_m < far_m <= 20_000.0):
+        raise InputError("--near/--far", f"{near_m}/{far_m}", "need 50 <= near < far <= 20000 m")
+
+
+def _polygon_px(world: World, scenario: Scenario, state) -> np.ndarray:
+    """(4, 2) runway polygon in the image (near-left, near-right, far-right, far-left)."""
+    rwy = bridge.landing_runway(world, scenario.weather.runway_surface)
+    pose = bridge.pose_for(world, state, scenario.camera)
+    uv, z = project_points(runway_corners_enu(rwy, "thresholds"), pose, bridge.intrinsics_for(scenario.camera))
+    if not np.all(z > 0):
+        raise ValueError("runway corner behind the camera")
+    return np.asarray(uv, dtype=np.float64)
+
+
+def render_references(world: World, scenario: Scenario, views: list[ReferenceView],
+                      renderer: Renderer) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """BGR images and polygons of the views (clear daylight, the scenario's seed and camera)."""
+    airport = bridge.airport_for(world, scenario.seed, scenario.weather.runway_surface)
+    intr = bridge.intrinsics_for(scenario.camera)
+    weather = bridge.weather_for(Weather(), scenario.seed)
+    images, polygons = [], []
+    for i, v in enumerate(views):
+        state = bridge.state_at(world, v.along_m, v.cross_m, v.height_m, pitch_deg=v.pitch_deg,
+                                speed_m_s=scenario.approach.approach_speed_m_s)
+        model = bridge.camera_model_for(scenario.camera, state)
+        frame = renderer.draw(airport, bridge.pose_for(world, state, scenario.camera), intr, weather, model,
+                              seed=int(scenario.seed) + i)
+        images.append(np.ascontiguousarray(frame.rgb[..., ::-1]))
+        polygons.append(_polygon_px(world, scenario, state))
+    return images, polygons
+
+
+# Source files whose code shapes a rendered bank: the scene and its drawing, the camera model, the
+# feature detectors and the bank format. Their contents are hashed into the cache key.
+_CODE_PACKAGES = ("scenes", "vision")
+_CODE_FILES = {"vision": ("references.py", "features.py", "surf.py", "_surf_hessian.py", "_surf_descriptor.py")}
+_HALL_FILES = ("bridges/scenes.py", "bridges/camera.py", "bridges/references.py")
+
+
+@functools.lru_cache(maxsize=1)
+def code_version() -> str:
+    """A hash of the code that draws and describes reference images (any change rebuilds banks)."""
+    import importlib.util
+
+    h = hashlib.sha256()
+    for pkg in _CODE_PACKAGES:
+        spec = importlib.util.find_spec(pkg)
+        root = Path(spec.origin).parent if spec and spec.origin else None
+        if root is None:
+            continue
+        names = _CODE_FILES.get(pkg)
+        files = [root / n for n in names] if names else sorted(root.glob("*.py"))
+        for f in files:
+            if f.is_file():
+                h.update(f.name.encode())
+                h.update(f.read_bytes())
+    hall = Path(__file__).resolve().parents[1]
+    for rel in _HALL_FILES:
+        h.update(rel.encode())
+        h.update((hall / rel).read_bytes())
+    return h.hexdigest()[:16]
+
+
+def bank_cache_key(world: World, scenario: Scenario, count: int, detector: str, near_m: float = DEFAULT_NEAR_M,
+                   far_m: float = DEFAULT_FAR_M) -> str:
+    """Hash of everything a rendered bank depends on: runway, camera, seed, glide path, detector,
+    range, and the code that renders and describes it."""
+    rw = world.runway
+    doc = {
+        "v": CACHE_VERSION, "code": code_version(),
+        "runway": [rw.airport, rw.designator, rw.threshold_lat_deg, rw.threshold_lon_deg, rw.elevation_m,
+                   rw.heading_deg, rw.length_m, rw.width_m, rw.displaced_threshold_m, rw.surface, rw.source],
+        "surface": scenario.weather.runway_surface,
+        "camera": scenario.camera.model_dump(mode="json"),
+        "approach": [scenario.approach.glideslope_deg, scenario.approach.aim_point_m],
+        "seed": int(scenario.seed),
+        "count": int(count), "detector": detector, "range": [float(near_m), float(far_m)],
+    }
+    return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def default_cache_dir() -> Path:
+    return paths.cache_dir("references")
+
+
+@contextlib.contextmanager
+def _locked(lock_path: Path):  # noqa: ANN202 - a context manager
+    """An exclusive lock (flock) on ``lock_path``: one builder at a time per bank; the lock goes
+    with the process if it dies."""
+    lock_path.parent.mkdir(parents=True, exist_ok=True)
+    with open(lock_path, "a+b") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+
+
+def _load_cached(target: Path, detector: str) -> ReferenceBank | None:
+    if not (target / "manifest.json").exists():
+        return None
+    try:
+        return ReferenceBank.load(target, detector=detector)
+    except BankError:
+        shutil.rmtree(target, ignore_errors=True)  # a broken cache is rebuilt, not trusted
+        return None
+
+
+def build_reference_bank(
+    prep: Prepared,
+    count: int = 12,
+    detector: str = "surf",
+    cache_dir: str | Path | None = None,
+    renderer: Renderer | None = None,
+    near_m: float = DEFAULT_NEAR_M,
+    far_m: float = DEFAULT_FAR_M,
+    use_cache: bool = True,
+) -> ReferenceBank:
+    """The scenario's rendered reference bank, from the cache (``cache_dir``, default the user's
+    cache directory) when built there before, else built and saved there. Processes that need the
+    same bank at once take a lock: one builds, the others load what it saved."""
+    world, scenario = prep.world, prep.scenario
+    if detector not in DETECTORS:
+        raise InputError("--detector", detector, f"unknown detector; choose one of {', '.join(DETECTORS)}")
+    if not use_cache:
+        return _render_bank(world, scenario, count, detector, near_m, far_m, renderer, key=None)[0]
+    key = bank_cache_key(world, scenario, count, detector, near_m, far_m)
+    root = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    target = root / key
+    bank = _load_cached(target, detector)  # the common case: no lock needed to read a finished bank
+    if bank is not None:
+        return bank
+    with _locked(root.with_name(f"{root.name}.locks") / f"{key}.lock"):  # beside the banks, not among them
+        bank = _load_cached(target, detector)  # built by another process while we waited
+        if bank is not None:
+            return bank
+        bank, images = _render_bank(world, scenario, count, detector, near_m, far_m, renderer, key)
+        save_bank(bank, target, images)
+    return bank
+
+
+def bank_dir_for(prep: Prepared, count: int, detector: str, cache_dir: str | Path | None = None) -> Path:
+    """Where :func:`build_reference_bank` keeps the scenario's bank."""
+    root = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    return root / bank_cache_key(prep.world, prep.scenario, count, detector)
+
+
+def _render_bank(world: World, scenario: Scenario, count: int, detector: str, near_m: float, far_m: float,
+                 renderer: Renderer | None, key: str | None) -> tuple[ReferenceBank, dict[str, np.ndarray]]:
+    views = reference_views(scenario, count, near_m, far_m)
+    images, polygons = render_references(world, scenario, views, renderer or _shared_renderer())
+    rw = world.runway
+    meta = {"airport": rw.airport, "runway": rw.designator, "source": "rendered", "scenario": scenario.name,
+            "width_px": scenario.camera.width_px, "height_px": scenario.camera.height_px,
+            "hfov_deg": scenario.camera.hfov_deg, "cache_key": key, "build_id": uuid.uuid4().hex,
+            "views": [[v.along_m, v.cross_m, v.height_m] for v in views]}
+    names = [f"ref{i:02d}_{-v.along_m:.0f}m" for i, v in enumerate(views)]
+    try:
+        bank = ReferenceBank.build(images, polygons, detector=detector, names=names, meta=meta,
+                                   work_scale=work_scale_for(scenario.camera.width_px))
+    except BankError as exc:
+        raise InputError(scenario.name, "references", str(exc)) from None
+    return bank, dict(zip(names, images, strict=True))
+
+
+def work_scale_for(width_px: int) -> float:
+    """Feature detection scale for a frame width: frames are detected at about 640 px wide (the
+    re-detection budget at 1280x720 is met at 0.5; smaller frames keep every pixel)."""
+    return min(1.0, 640.0 / float(width_px))
+
+
+def save_bank(bank: ReferenceBank, target: Path, images: dict[str, np.ndarray], keep_images: bool = False) -> None:
+    """Save the bank and ``images`` (name -> BGR, under ``images/``; with ``keep_images`` the images
+    already in ``target/images`` too) as one folder, swapped into place whole."""
+    with staged_folder(target) as staging:
+        bank.save(staging)
+        if keep_images and (target / "images").is_dir():
+            shutil.copytree(target / "images", staging / "images")
+        (staging / "images").mkdir(exist_ok=True)
+        for name, img in images.items():
+            if not cv2.imwrite(str(staging / "images" / f"{name}.png"), img):
+                raise OSError(f"could not write {staging / 'images' / name}.png")
+
+
+def _shared_renderer() -> Renderer:
+    from sitl.bridges.renderer import shared_renderer
+
+    return shared_renderer()
+
+
+def check_views(prep: Prepared, views: list[ReferenceView], source: str) -> None:
+    """Every view must see the whole runway in front of the camera (InputError otherwise)."""
+    sc = prep.scenario
+    for v in views:
+        state = bridge.state_at(prep.world, v.along_m, v.cross_m, v.height_m, pitch_deg=v.pitch_deg)
+        try:
+            check_polygon(_polygon_px(prep.world, sc, state), (sc.camera.height_px, sc.camera.width_px))
+        except (ValueError, BankError) as exc:
+            raise InputError(source, "camera", f"the runway is not in view {-v.along_m:.0f} m out: {exc}") from None
+
+
+def _check_bank_folder(out: Path, option: str, overwrite: bool = False) -> bool:
+    """True when ``out`` already holds a bank; InputError when it is something else."""
+    if out.exists() and not out.is_dir():
+        raise InputError(option, str(out), "exists and is not a folder")
+    existing = out.is_dir() and (out / "manifest.json").exists()
+    if out.is_dir() and any(out.iterdir()) and not existing and not overwrite:
+        raise InputError(option, str(out), "is a non-empty folder that is not a reference bank"
+                         + (" (use --overwrite)" if option == "--out" else ""))
+    return existing
+
+
+def build_bank(prep: Prepared, out: Path, count: int = 12, detector: str = "surf", near_m: float = DEFAULT_NEAR_M,
+               far_m: float = DEFAULT_FAR_M, overwrite: bool = False) -> tuple[ReferenceBank, list[ReferenceView]]:
+    """Render a bank along the scenario's approach into the folder ``out`` (every view is checked
+    first; nothing is written on bad input)."""
+    out = Path(out)
+    _check_bank_folder(out, "--out", overwrite)
+    if detector not in DETECTORS:
+        raise InputError("--detector", detector, f"unknown detector; choose one of {', '.join(DETECTORS)}")
+    _check_count_range(count, near_m, far_m)
+    views = reference_views(prep.scenario, count, near_m, far_m)
+    check_views(prep, views, str(prep.source))
+    bank, images = _render_bank(prep.world, prep.scenario, count, detector, near_m, far_m, None, key=None)
+    save_bank(bank, out, images)
+    return bank, views
+
+
+def read_video_frame(path: str, index: int) -> np.ndarray:
+    """Frame ``index`` (0-based) of a video or image folder as BGR; InputError if unreadable."""
+    from vision.io import FrameSourceError, open_frames
+
+    if index < 0:
+        raise InputError("--frame", str(index), "must be >= 0")
+    try:
+        src = open_frames(path)
+    except FrameSourceError as exc:
+        raise InputError(path, "", str(exc)) from None
+    with src:
+        for i, frame in src:
+            if i == index:
+                if frame is None:
+                    raise InputError(path, f"frame {index}", "cannot be decoded (corrupt); pick another")
+                return frame
+            if i > index:
+                break
+    raise InputError(path, "--frame", f"there is no frame {index} (the input has fewer frames)")
+
+
+def add_video_frame(video: str, frame_index: int, polygon: np.ndarray, bank_dir: Path, detector: str | None = None,
+                    name: str | None = None) -> tuple[ReferenceBank, str]:
+    """Add frame ``frame_index`` of ``video`` with the operator's runway polygon (near-left,
+    near-right, far-right, far-left, px) to the bank at ``bank_dir`` (created when missing)."""
+    bank_dir = Path(bank_dir)
+    existing = _check_bank_folder(bank_dir, "--bank")
+    if detector is not None and detector not in DETECTORS:
+        raise InputError("--detector", detector, f"unknown detector; choose one of {', '.join(DETECTORS)}")
+    try:
+        bank = ReferenceBank.load(bank_dir) if existing else None
+    except BankError as exc:
+        raise InputError("--bank", str(bank_dir), str(exc)) from None
+    if bank is not None and detector is not None and detector != bank.detector_name:
+        raise InputError("--detector", detector, f"the bank was built with {bank.detector_name!r}")
+    frame = read_video_frame(video, frame_index)
+    if bank is None:
+        bank = ReferenceBank(detector or "surf", {}, work_scale_for(frame.shape[1]))
+    shapes = {r.shape for r in bank.references}
+    if shapes and frame.shape[:2] not in shapes:
+        h, w = next(iter(shapes))
+        raise InputError(video, f"frame {frame_index}", f"is {frame.shape[1]}x{frame.shape[0]} but the "
+                         f"bank's references are {w}x{h}")
+    name = name or f"{Path(video).stem}_f{frame_index:05d}"
+    if any(r.name == name for r in bank.references):
+        raise InputError("--name", name, "the bank already has a reference of this name")
+    try:
+        check_polygon(np.asarray(polygon, np.float64).reshape(4, 2), frame.shape[:2], "--roi")
+        bank.add(frame, np.asarray(polygon, np.float64).reshape(4, 2), name)
+    except BankError as exc:
+        raise InputError(video, f"frame {frame_index}", str(exc)) from None
+    bank.meta.setdefault("source", "video")
+    save_bank(bank, bank_dir, {name: frame}, keep_images=True)
+    return bank, name

@@ -1,0 +1,337 @@
+"""The one place the hall maps its world and scenario into the types scenes/ draws from.
+
+scenes/ knows nothing of scenarios, OurAirports or JSBSim; everything it needs crosses here as
+its own plain types (``scenes.types``): the airport in the world's ENU frame, the camera's
+intrinsics and image model, the weather, and the camera pose for an aircraft state.
+
+Decisions made here, once:
+
+- The scene is flat: every runway lies on the threshold's tangent plane (z = 0). Over an airport
+  the Earth's curvature drops the far end of a 3 km runway by 0.7 m, below what the camera sees.
+  Positions of the other runways are exact horizontally (from geodetic coordinates to the
+  world's ENU frame); their headings are measured in that frame, not at their own location.
+- ``weather.runway_surface`` restyles the landing runway only (``worn``, ``asphalt``,
+  ``concrete``); ``wet`` and ``snow-edges`` are weather and act on every surface.
+- Mount offset: ``camera.offset_m`` defaults to the nose position (1.5, 0, 0). A belly mount with
+  that value is taken as "not set" and gets the belly position from ``MOUNT_OFFSETS_M``. The rule
+  depends on the value only, so a scenario dumped to a run folder and re-run gives the same pose.
+- ``scene.assets`` paths are resolved like ``mission`` (``world.scenario_relative``: absolute, the
+  working directory, beside the scenario file, the project root) and loaded here, so a missing or
+  unreadable mesh is an input error before the first frame. They stand on the runway frame's
+  ground plane (``height_m`` above it), with the flat-scene rule above.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from autopilot_stub.state import AircraftState
+from scenes.assets import Asset, AssetError, load_asset
+from scenes.types import Airport, CameraIntrinsics, CameraModel, CameraPose, RunwayGeometry, Surface, SurfaceId
+from scenes.types import Weather as SceneWeather
+from sitl.bridges.camera import MOUNT_OFFSETS_M, Mount, camera_pose_enu, camera_to_body
+from sitl.config.scenario import Camera, Scene, Weather
+from sitl.errors import InputError
+from sitl.world import runway_data as data
+from sitl.world.model import DEFAULT_WIDTH_M, World, _surface, scenario_relative
+
+SNOW_EDGES_COVER = 0.6  # snow lying on the ground when runway_surface is "snow-edges" and no cover is given
+NOSE_DEFAULT_OFFSET_M = (1.5, 0.0, 0.0)  # the scenario schema's default offset_m
+
+
+# Runways --------------------------------------------------------------------------------------
+
+
+def scene_surface(data_surface: str, runway_surface: str = "auto") -> Surface:
+    """The scenes surface for a runway: OurAirports' class (asphalt/concrete/grass) restyled by the
+    scenario's ``weather.runway_surface``."""
+    concrete = data_surface.startswith("concrete")
+    if runway_surface == "asphalt":
+        return "asphalt"
+    if runway_surface == "concrete":
+        return "concrete"
+    if runway_surface == "worn":
+        return "concrete-patched" if concrete else "asphalt-worn"
+    if data_surface == "grass":
+        return "grass-edge"  # the nearest scenes has: a pavement with grass over its edges
+    return "concrete" if concrete else "asphalt"
+
+
+def marking_designator(ident: str, heading_deg: float) -> str:
+    """A designator the Annex 14 markings can paint (1-2 digits, optional L/C/R). Idents such as
+    'N' or 'H1' on small fields are replaced by the number the heading gives."""
+    norm = data.normalise_designator(ident)
+    digits = "".join(c for c in norm if c.isdigit())
+    if norm[: len(digits)] == digits and 1 <= len(digits) <= 2 and norm[len(digits):] in ("", "L", "C", "R"):
+        return norm
+    number = round(heading_deg / 10.0) % 36 or 36
+    return f"{number:02d}"
+
+
+def _record_of(world: World) -> tuple[data.RunwayRecord, data.RunwayEnd, data.RunwayEnd] | None:
+    """The OurAirports strip the landing runway comes from: (record, landing end, opposite end)."""
+    rw = world.runway
+    if rw.source != "ourairports":
+        return None
+    wanted = data.normalise_designator(rw.designator)
+    for rec in data.airport_runways(rw.airport):
+        for end, other in ((rec.low, rec.high), (rec.high, rec.low)):
+            if data.normalise_designator(end.ident) == wanted:
+                return rec, end, other
+    return None
+
+
+def landing_runway(world: World, runway_surface: str = "auto") -> RunwayGeometry:
+    """The landing runway as scenes draws it: threshold at the ENU origin, the world's heading."""
+    rw = world.runway
+    found = _record_of(world)
+    opposite_displaced = found[2].displaced_threshold_ft * data.FT if found else 0.0
+    # Bad data must not stop a run: keep the displacements inside the pavement.
+    displaced = min(max(rw.displaced_threshold_m, 0.0), 0.45 * rw.length_m)
+    opposite_displaced = min(max(opposite_displaced, 0.0), 0.45 * rw.length_m)
+    return RunwayGeometry(
+        designator=marking_designator(rw.designator, rw.heading_deg),
+        opposite_designator=marking_designator(rw.opposite_designator or "", (rw.heading_deg + 180.0) % 360.0),
+        width_m=rw.width_m,
+        length_m=rw.length_m,
+        displaced_threshold_m=displaced,
+        opposite_displaced_threshold_m=opposite_displaced,
+        heading_deg=rw.heading_deg,
+        threshold_enu_m=(0.0, 0.0, 0.0),
+        surface=scene_surface(rw.surface, runway_surface),
+        lighted=rw.lighted,
+    )
+
+
+def _other_runway(world: World, rec: data.RunwayRecord) -> RunwayGeometry | None:
+    """One more runway of the airport in the world's ENU frame, landing in the direction nearer the
+    landing runway's (so its near threshold faces the same approach); None if it cannot be drawn."""
+    elev = world.runway.elevation_m
+    ends = []
+    for end, other in ((rec.low, rec.high), (rec.high, rec.low)):
+        p0 = world.enu.to_enu(end.lat_deg, end.lon_deg, elev)
+        p1 = world.enu.to_enu(other.lat_deg, other.lon_deg, elev)
+        axis = (p1 - p0)[:2]
+        between = float(np.hypot(*axis))
+        if between < 1.0:
+            return None
+        heading = math.degrees(math.atan2(axis[0], axis[1])) % 360.0
+        ends.append((end, other, p0, axis / between, between, heading))
+    ref = world.runway.heading_deg
+
+    def turn(h: float) -> float:
+        return abs((h - ref + 180.0) % 360.0 - 180.0)
+
+    end, other, p0, axis, between, heading = min(ends, key=lambda e: turn(e[5]))
+    length = rec.length_ft * data.FT if rec.length_ft else between
+    width = rec.width_ft * data.FT if rec.width_ft else DEFAULT_WIDTH_M
+    displaced = end.displaced_threshold_ft * data.FT
+    opposite = other.displaced_threshold_ft * data.FT
+    if not (0 <= displaced < length and 0 <= opposite < length - displaced) or width <= 0:
+        return None
+    threshold = p0[:2] + displaced * axis
+    return RunwayGeometry(
+        designator=marking_designator(end.ident, heading),
+        opposite_designator=marking_designator(other.ident, (heading + 180.0) % 360.0),
+        width_m=width,
+        length_m=length,
+        displaced_threshold_m=displaced,
+        opposite_displaced_threshold_m=opposite,
+        heading_deg=heading,
+        threshold_enu_m=(float(threshold[0]), float(threshold[1]), 0.0),  # flat scene, see the module docstring
+        surface=scene_surface(_surface(rec.surface)),
+        lighted=rec.lighted,
+    )
+
+
+def other_runways(world: World) -> tuple[RunwayGeometry, ...]:
+    """The airport's other open runways from OurAirports (none for runways not from the data)."""
+    found = _record_of(world)
+    if found is None:
+        return ()
+    landing = found[0]
+    out = []
+    for rec in data.airport_runways(world.runway.airport):
+        if rec is landing or rec.closed:
+            continue  # a closed strip is painted with crosses we do not draw: leave it out
+        geo = _other_runway(world, rec)
+        if geo is not None:
+            out.append(geo)
+    return tuple(out)
+
+
+_ASSET_IDS = {"building": SurfaceId.BUILDING, "tree": SurfaceId.TREE}
+
+
+def assets_for(scene: Scene | None, source: str | Path | None = None) -> tuple[Asset, ...]:
+    """The scenario's ``scene.assets`` as scenes takes them, paths resolved against the scenario
+    file ``source``; each file is loaded (and cached) now, so a bad one is an ``InputError``."""
+    if scene is None or not scene.assets:
+        return ()
+    src = Path(source) if source is not None else Path.cwd() / "<scenario>"
+    out = []
+    for i, a in enumerate(scene.assets):
+        path = scenario_relative(a.path, src)
+        where = f"scene.assets.{i}.path"
+        if not path.is_file():
+            raise InputError(str(src), where, f"no such asset file: {a.path}")
+        try:
+            load_asset(path)
+        except AssetError as exc:
+            raise InputError(str(path), where, exc.problem) from None
+        out.append(
+            Asset(
+                path=str(path.resolve()),
+                position_m=(a.along_m, a.cross_m, a.height_m),
+                frame="runway",
+                heading_deg=a.heading_deg,
+                scale=a.scale,
+                surface_id=_ASSET_IDS[a.surface],
+                colour_rgb=a.colour_rgb,
+                up_axis=a.up_axis,
+            )
+        )
+    return tuple(out)
+
+
+def airport_for(
+    world: World,
+    seed: int,
+    runway_surface: str = "auto",
+    *,
+    scene: Scene | None = None,
+    source: str | Path | None = None,
+) -> Airport:
+    """The whole airport of ``world`` for the renderer; ``seed`` places the procedural surroundings,
+    ``scene`` (the scenario's block, paths relative to the scenario file ``source``) adds assets."""
+    return Airport(
+        world.runway.airport,
+        landing_runway(world, runway_surface),
+        other_runways(world),
+        seed=int(seed),
+        assets=assets_for(scene, source),
+    )
+
+
+# Camera ---------------------------------------------------------------------------------------
+
+
+def intrinsics_for(camera: Camera) -> CameraIntrinsics:
+    """Pinhole intrinsics with radial distortion, square pixels, principal point at the centre."""
+    return CameraIntrinsics.from_fov(camera.width_px, camera.height_px, camera.hfov_deg, camera.k1, camera.k2)
+
+
+def motion_blur_px(camera: Camera, state: AircraftState) -> tuple[float, float]:
+    """(length px, direction deg) of the blur the body rates smear over one exposure.
+
+    The shutter is open for half the frame interval (the 180-degree rule of video cameras). A
+    rotation w (camera axes) moves the image centre by (-fx w_y, fy w_x) px/s; translation is
+    left out: at approach speeds it smears far less than the attitude wobble does.
+    """
+    intr = intrinsics_for(camera)
+    body_rates = np.array([state.roll_rate_rad_s, state.pitch_rate_rad_s, state.yaw_rate_rad_s])
+    w = camera_to_body(camera.pitch_deg).T @ body_rates
+    du, dv = -intr.fx * w[1], intr.fy * w[0]
+    shutter_s = 0.5 / camera.fps
+    return float(math.hypot(du, dv) * shutter_s), float(math.degrees(math.atan2(dv, du)))
+
+
+def camera_model_for(camera: Camera, state: AircraftState | None = None) -> CameraModel:
+    """The image model: mount (nose occlusion), noise, MSAA, and motion blur from ``state``'s body
+    rates when ``camera.motion_blur`` is on."""
+    model = CameraModel(
+        mount=camera.mount,
+        noise_sigma=camera.noise_sigma,
+        nose_top_deg=camera.nose_top_deg,
+        msaa_samples=camera.msaa,
+    )
+    if camera.motion_blur and state is not None:
+        length, angle = motion_blur_px(camera, state)
+        model = replace(model, motion_blur_px=length, motion_blur_angle_deg=angle)
+    return model
+
+
+def mount_for(camera: Camera) -> Mount:
+    """The camera mount, with the belly default offset rule of the module docstring."""
+    offset = tuple(float(v) for v in camera.offset_m)
+    if camera.mount == "belly" and offset == NOSE_DEFAULT_OFFSET_M:
+        offset = MOUNT_OFFSETS_M["belly"]
+    return Mount(camera.mount, camera.pitch_deg, (offset[0], offset[1], offset[2]))
+
+
+def pose_for(world: World, state: AircraftState, camera: Camera) -> CameraPose:
+    """Camera pose in the world's ENU frame for an aircraft state (exact across curvature)."""
+    position, rotation = camera_pose_enu(world, state, mount_for(camera))
+    return CameraPose.from_arrays(position, rotation)
+
+
+def weather_for(weather: Weather, seed: int) -> SceneWeather:
+    """The scenario's weather as scenes takes it; ``seed`` fixes what persists (lens drops)."""
+    cover = weather.snow_cover
+    if cover is None:
+        cover = SNOW_EDGES_COVER if weather.runway_surface == "snow-edges" else 0.0
+    return SceneWeather(
+        visibility_m=weather.visibility_m,
+        rain=weather.rain,
+        snow=weather.snow,
+        snow_cover=cover,
+        wet_runway=True if weather.runway_surface == "wet" else None,  # None: wet when it rains
+        sun_azimuth_deg=weather.sun_azimuth_deg,
+        sun_elevation_deg=weather.sun_elevation_deg,
+        night=weather.night,
+        overcast=weather.overcast,
+        seed=int(seed),
+    )
+
+
+# Aircraft states off the flight model -----------------------------------------------------------
+
+
+def state_at(
+    world: World,
+    along_m: float,
+    cross_m: float,
+    height_m: float,
+    *,
+    heading_deg: float | None = None,
+    pitch_deg: float = 0.0,
+    roll_deg: float = 0.0,
+    speed_m_s: float = 0.0,
+    time_s: float = 0.0,
+) -> AircraftState:
+    """An aircraft state at a runway-frame position, for single frames and datasets (no JSBSim).
+
+    ``heading_deg`` defaults to the runway heading; the velocity is along it at ``speed_m_s``.
+    """
+    lat, lon, alt = world.runway_to_geodetic(along_m, cross_m, height_m)
+    heading = world.runway.heading_deg if heading_deg is None else heading_deg
+    psi = math.radians(heading)
+    return AircraftState(
+        time_s=time_s, lat_deg=lat, lon_deg=lon, alt_msl_m=alt, height_agl_m=height_m,
+        vel_north_m_s=speed_m_s * math.cos(psi), vel_east_m_s=speed_m_s * math.sin(psi), vel_down_m_s=0.0,
+        roll_rad=math.radians(roll_deg), pitch_rad=math.radians(pitch_deg), yaw_rad=psi,
+        roll_rate_rad_s=0.0, pitch_rate_rad_s=0.0, yaw_rate_rad_s=0.0,
+        airspeed_m_s=speed_m_s, alpha_rad=0.0, beta_rad=0.0, on_ground=height_m <= 0.0,
+    )
+
+
+def aim_state(world: World, state: AircraftState, camera: Camera, target_enu_m: np.ndarray) -> AircraftState:
+    """``state`` turned (heading and pitch, roll kept) so the camera's boresight passes through
+    ``target_enu_m``. Iterated on the real pose, so the mount offset and the curvature tilt are
+    taken into account."""
+    target = np.asarray(target_enu_m, dtype=float)
+    s = state
+    for _ in range(12):  # with roll the two corrections couple: a few more rounds to converge
+        pose = pose_for(world, s, camera)
+        cam = pose.R.T @ (target - pose.position)
+        right, down, fwd = cam
+        yaw_err = math.atan2(right, fwd)  # target right of the boresight: turn right
+        pitch_err = math.atan2(-down, math.hypot(right, fwd))  # target above: pitch up
+        s = replace(s, yaw_rad=s.yaw_rad + yaw_err, pitch_rad=s.pitch_rad + pitch_err)
+        if abs(yaw_err) < 1e-10 and abs(pitch_err) < 1e-10:
+            break
+    return s

@@ -1,0 +1,62 @@
+"""``onboard``: the vision computer as its own process, against a live autopilot."""
+
+from __future__ import annotations
+
+import argparse
+
+from sitl.cli.common import add_quiet, options_from
+
+EDGES = ("canny", "sf")
+
+
+def cmd_onboard(args: argparse.Namespace) -> int:
+    from sitl.config.keys import read_signing_key
+    from sitl.offline.onboard_process import OnboardOptions, run_onboard
+
+    key = read_signing_key(args.signing_key) if args.signing_key else None
+    return run_onboard(options_from(args, OnboardOptions, signing_key=key))
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    o = sub.add_parser(
+        "onboard", help="run the vision computer against a live autopilot (MAVLink UDP + video stream)",
+        description="The onboard vision computer as its own process: MAVLink to the autopilot, the camera "
+        "stream in, land/abort at the decision height. Exit 0 when the decision was acknowledged, 1 on "
+        "timeout or refusal, 2 on bad input.",
+    )
+    o.add_argument("--mavlink", default="udpout:127.0.0.1:14550", help="udpout:HOST:PORT or udpin:HOST:PORT")
+    o.add_argument("--video", required=True, metavar="SDP_OR_URL", help="SDP file, udp:// URL or video file")
+    o.add_argument("--references", required=True, metavar="DIR", help="reference bank folder")
+    o.add_argument("--intrinsics", metavar="FILE", help="JSON/YAML with K, dist (and width/height)")
+    o.add_argument("--hfov", type=float, default=None, metavar="DEG", help="horizontal field of view (default 60)")
+    o.add_argument("--size", default=None, metavar="WxH", help="image size (default 1280x720)")
+    o.add_argument("--edges", choices=EDGES, default="canny")
+    o.add_argument("--sf-trees", type=int, default=2, dest="sf_trees", metavar="N",
+                   help="Structured Forests trees evaluated per location (default 2)")
+    o.add_argument("--sf-model", metavar="FILE", dest="sf_model")
+    o.add_argument("--camera-pitch", type=float, default=-8.0, metavar="DEG", dest="camera_pitch",
+                   help="camera boresight above the body x axis, as the scenario's camera.pitch_deg: negative "
+                   "looks down (default -8)")
+    o.add_argument("--decision-height", type=float, default=30.0, metavar="M", dest="decision_height")
+    o.add_argument("--window", type=int, default=15, metavar="N", help="frames the decision looks back over")
+    o.add_argument("--signing-key", metavar="FILE", dest="signing_key",
+                   help="sign with this key (32-byte file or passphrase file)")
+    o.add_argument("--system-id", type=int, default=1, dest="system_id")
+    o.add_argument("--target-system", type=int, default=1, dest="target_system")
+    o.add_argument("--timeout", type=float, default=600.0, metavar="S", help="give up after S seconds")
+    o.add_argument("--redetect-after-decision", type=int, default=10, dest="redetect_after_decision", metavar="N",
+                   help="after the decision, look for a lost runway on every N-th frame only (default 10; 1: every "
+                        "frame)")
+    o.add_argument("--video-queue", type=int, default=8, dest="video_queue", metavar="N",
+                   help="decoded frames held while the pipeline is busy (a re-detection takes longer than a "
+                        "frame period); beyond N the oldest are dropped (default 8: 0.27 s at 30 fps)")
+    o.add_argument("--video-timeout", type=float, default=1.0, metavar="S", dest="video_timeout",
+                   help="no frame this long: video lost")
+    o.add_argument("--open-timeout", type=float, default=None, metavar="S", dest="open_timeout",
+                   help="wait this long for the stream to start (default: --timeout), then go on without video")
+    o.add_argument("--exit-on-decision", action="store_true", dest="exit_on_decision",
+                   help="leave as soon as the decision is acknowledged (default: stay until touchdown or go-around)")
+    o.add_argument("--any-bank-size", action="store_true", dest="any_bank_size")
+    o.add_argument("--out", metavar="DIR", help="also write detections.parquet/.csv and summary.json here")
+    add_quiet(o)
+    o.set_defaults(func=cmd_onboard)

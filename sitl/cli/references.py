@@ -1,0 +1,76 @@
+"""``references build`` and ``references add``."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from sitl.cli.common import add_quiet, add_set
+from sitl.errors import EXIT_OK
+
+DETECTORS = ("surf", "sift", "orb")
+DEFAULT_NEAR_M, DEFAULT_FAR_M = 400.0, 2500.0  # as sitl.bridges.references (not imported: start-up time)
+
+
+def cmd_build(args: argparse.Namespace) -> int:
+    from sitl.bridges.references import _check_count_range, build_bank
+    from sitl.config.overrides import parse_set
+    from sitl.world.setup import prepare
+
+    _check_count_range(args.count, args.near, args.far)
+    prep = prepare(args.scenario, parse_set(args.set))
+    bank, views = build_bank(prep, Path(args.out), args.count, args.detector, args.near, args.far, args.overwrite)
+    if not args.quiet:
+        n_kp = [len(r.keypoints) for r in bank.references]
+        print(f"{args.out}/: {len(bank)} references of {prep.world.runway.airport} {prep.world.runway.designator} "
+              f"({prep.scenario.camera.width_px}x{prep.scenario.camera.height_px}, {args.detector}, "
+              f"{min(n_kp)}-{max(n_kp)} keypoints, {-views[0].along_m:.0f}-{-views[-1].along_m:.0f} m)")
+    return EXIT_OK
+
+
+def cmd_add(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from sitl.bridges.references import add_video_frame
+    from sitl.config.values import parse_floats
+
+    polygon = np.array(parse_floats(args.roi, 8, "--roi"), dtype=np.float64).reshape(4, 2)
+    bank, name = add_video_frame(args.video, args.frame, polygon, Path(args.bank), args.detector, args.name)
+    if not args.quiet:
+        print(f"{args.bank}/: added {name} ({len(bank.references[-1].keypoints)} keypoints); {len(bank)} references")
+    return EXIT_OK
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    ref = sub.add_parser("references", help="build or extend the vision pipeline's reference bank",
+                         description="Reference banks: images of one runway with its polygon marked, "
+                         "features cached (the feature-matching stage of the vision pipeline).")
+    rsub = ref.add_subparsers(dest="references_command", metavar="ACTION", required=True,
+                              parser_class=sub._parser_class)  # noqa: SLF001 - one error style
+    b = rsub.add_parser("build", help="render references along a scenario's approach and save the bank",
+                        description="Render COUNT frames of the scenario's runway on its approach (clear "
+                        "daylight, the scenario's camera and seed), distances spread from --far to --near, and "
+                        "save the bank (manifest.json, features.npz, images/).")
+    b.add_argument("scenario", help="scenario YAML file, or the name of a shipped one")
+    b.add_argument("--count", type=int, default=12, metavar="N", help="number of references (default 12)")
+    b.add_argument("--out", required=True, metavar="DIR", help="bank folder to write")
+    b.add_argument("--detector", default="surf", choices=DETECTORS, help="feature detector (default surf)")
+    b.add_argument("--near", type=float, default=DEFAULT_NEAR_M, metavar="M", help="nearest distance (m)")
+    b.add_argument("--far", type=float, default=DEFAULT_FAR_M, metavar="M", help="farthest distance (m)")
+    add_set(b)
+    b.add_argument("--overwrite", action="store_true", help="replace a non-empty folder that is not a bank")
+    add_quiet(b)
+    b.set_defaults(func=cmd_build)
+    a = rsub.add_parser("add", help="add a frame of a real video, with its runway polygon, to a bank",
+                        description="Add frame N of VIDEO (a video file or image folder) with the runway polygon "
+                        "the operator marked (near-left, near-right, far-right, far-left, in pixels) to the bank "
+                        "at --bank (created when it does not exist).")
+    a.add_argument("video", help="video file or folder of images")
+    a.add_argument("--frame", type=int, required=True, metavar="N", help="frame index (0-based)")
+    a.add_argument("--roi", required=True, metavar="x1,y1,x2,y2,x3,y3,x4,y4",
+                   help="runway corners near-left, near-right, far-right, far-left (px)")
+    a.add_argument("--bank", required=True, metavar="DIR", help="bank folder (created if missing)")
+    a.add_argument("--detector", default=None, choices=DETECTORS, help="detector of a new bank (default surf)")
+    a.add_argument("--name", default=None, help="reference name (default <video>_fNNNNN)")
+    add_quiet(a)
+    a.set_defaults(func=cmd_add)

@@ -1,0 +1,14 @@
+"""Names users give (a scenario's or sweep's ``name``) turned into safe file names: a name is
+never a path, so nothing is written outside the output folder asked for."""
+
+from __future__ import annotations
+
+import re
+
+_UNSAFE = re.compile(r"[^A-Za-z0-9._-]+")
+
+
+def safe_name(name: str, fallback: str = "unnamed") -> str:
+    """Letters, digits, '.', '_' and '-' only; no leading dot; at most 100 characters."""
+    s = _UNSAFE.sub("_", str(name)).strip("._-")[:100]
+    return s or fallback

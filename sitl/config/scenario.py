@@ -1,0 +1,308 @@
+"""Scenario files: a YAML document validated against a schema with defaults.
+
+YAML only overrides defaults; unknown keys, wrong types and out-of-range values are errors naming
+the file, the field path and what is allowed. A loaded scenario is immutable (frozen models).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from sitl.config import paths
+from sitl.config.overrides import apply_overrides
+from sitl.config.yamlio import load_yaml
+from sitl.errors import InputError
+
+SCENARIO_DIR = paths.scenarios_dir()
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True)
+
+
+class RunwayGeometry(_Model):
+    """An explicit runway, for fields not in the data."""
+
+    name: str = "CUSTOM"
+    designator: str = "09"
+    threshold_lat_deg: float = Field(ge=-90, le=90)
+    threshold_lon_deg: float = Field(ge=-180, le=180)
+    elevation_m: float = 0.0
+    heading_deg: float = Field(ge=0, lt=360)
+    length_m: float = Field(default=1500.0, gt=100, le=6000)
+    width_m: float = Field(default=30.0, ge=10, le=100)
+    displaced_threshold_m: float = Field(default=0.0, ge=0)
+
+
+class MapOffset(_Model):
+    """Where the autopilot believes the runway is, relative to where it is (GNSS/map error)."""
+
+    lateral_m: float = Field(default=0.0, ge=-500, le=500, description="positive: believed right")
+    longitudinal_m: float = Field(default=0.0, ge=-2000, le=2000, description="positive: believed further")
+
+
+class Approach(_Model):
+    glideslope_deg: float = Field(default=6.0, ge=4.0, le=10.0)
+    start_distance_m: float = Field(default=3000.0, ge=500.0, le=20000.0, description="from the threshold")
+    aim_point_m: float = Field(default=100.0, ge=0.0, le=1000.0, description="glide path meets runway")
+    approach_speed_m_s: float = Field(default=22.0, ge=18.0, le=35.0)
+    decision_height_m: float = Field(default=30.0, ge=5.0, le=300.0)
+    flare_height_m: float | None = Field(default=None, ge=1.0, le=30.0, description="None: from sink rate")
+    map_offset: MapOffset = MapOffset()
+    go_around_at_height_m: float | None = Field(
+        default=None, ge=1.0, le=1000.0, description="command a go-around at this height (scripted)"
+    )
+    missed_approach_height_m: float = Field(default=120.0, ge=30.0, le=1000.0)
+
+
+class Wind(_Model):
+    speed_kt: float = Field(default=0.0, ge=0.0, le=40.0)
+    from_deg: float = Field(default=0.0, ge=0.0, le=360.0, description="true direction it blows from")
+    crosswind_kt: float | None = Field(
+        default=None, ge=-40.0, le=40.0, description="shorthand: wind at 90 deg to the runway (+ from the right)"
+    )
+    gust_kt: float = Field(default=0.0, ge=0.0, le=30.0, description="peak gust above the steady wind")
+    turbulence: Literal["none", "light", "moderate", "severe"] = "none"
+
+    @model_validator(mode="after")
+    def _one_way(self) -> Wind:
+        if self.crosswind_kt is not None and self.speed_kt != 0.0:
+            raise ValueError("give either speed_kt/from_deg or crosswind_kt, not both")
+        return self
+
+
+class Aircraft(_Model):
+    model: Literal["ultra"] = "ultra"
+
+
+class Camera(_Model):
+    mount: Literal["nose", "belly"] = "nose"
+    pitch_deg: float = Field(default=-8.0, ge=-90.0, le=30.0, description="below the body x axis: negative")
+    offset_m: tuple[float, float, float] = (1.5, 0.0, 0.0)
+    width_px: int = Field(default=1280, ge=64, le=4096)
+    height_px: int = Field(default=720, ge=48, le=4096)
+    hfov_deg: float = Field(default=60.0, gt=5.0, lt=150.0)
+    fps: float = Field(default=30.0, gt=0.0, le=120.0)
+    k1: float = 0.0
+    k2: float = 0.0
+    noise_sigma: float = Field(default=0.0, ge=0.0, le=50.0)
+    motion_blur: bool = False
+    enabled: bool = False
+    msaa: Literal[0, 2, 4] = Field(default=0, description="multisample anti-aliasing samples (0: off)")
+    nose_top_deg: float = Field(
+        default=3.5, ge=0.0, le=45.0, description="nose mount: the nose's top edge below the optical axis"
+    )
+
+
+class Weather(_Model):
+    visibility_m: float = Field(default=20000.0, ge=10.0, le=100000.0)
+    rain: float = Field(default=0.0, ge=0.0, le=1.0)
+    snow: float = Field(default=0.0, ge=0.0, le=1.0)
+    overcast: float = Field(default=0.0, ge=0.0, le=1.0)
+    sun_elevation_deg: float = Field(default=45.0, ge=-90.0, le=90.0)
+    sun_azimuth_deg: float = Field(default=180.0, ge=0.0, le=360.0)
+    night: bool = False
+    runway_surface: Literal["auto", "asphalt", "concrete", "worn", "wet", "snow-edges"] = "auto"
+    snow_cover: float | None = Field(
+        default=None, ge=0.0, le=1.0, description="snow lying on the ground; None: 0.6 with snow-edges, else 0"
+    )
+
+
+class VisionDecision(_Model):
+    """When the vision module says LAND at the decision height (else ABORT: go around)."""
+
+    window_frames: int = Field(default=15, ge=1, le=300)
+    min_found_fraction: float = Field(default=0.8, ge=0.0, le=1.0)
+    min_confidence: float = Field(default=0.6, ge=0.0, le=1.0)
+    max_lateral_offset_m: float = Field(default=5.0, ge=0.0, le=100.0)
+    max_heading_error_deg: float = Field(default=5.0, ge=0.0, le=45.0)
+
+
+class Vision(_Model):
+    """The onboard vision module in the loop (needs the camera)."""
+
+    enabled: bool = False
+    detector: Literal["surf", "sift", "orb"] = "surf"
+    edges: Literal["sf", "canny"] = "canny"
+    sf_trees: int = Field(default=2, ge=1, le=8, description="Structured Forests trees evaluated per location")
+    roi_source: Literal["detect", "truth"] = Field(
+        default="detect", description="detect: SURF + homography + CSRT (the pipeline); truth: the runway "
+        "polygon from the ground truth each frame, to evaluate the edge, Hough and Kalman stages alone")
+    references: int = Field(default=12, ge=1, le=30, description="reference images in the bank")
+    redetect_every: int = Field(default=10, ge=1, le=1000, description="frames between feature re-detections")
+    redetect_after_decision_every: int = Field(
+        default=10, ge=1, le=1000, description="after the land/abort decision, a lost runway is re-detected "
+        "on every this many frames only (1: every frame)")
+    start_distance_m: float = Field(default=2500.0, ge=100.0, le=20000.0,
+                                    description="camera and vision run once this close to the threshold")
+    decision: VisionDecision = VisionDecision()
+
+
+class SceneAsset(_Model):
+    """A mesh file (OBJ, glTF, GLB) standing in the scene, placed in the runway frame."""
+
+    path: str = Field(min_length=1, description="absolute, or relative to the scenario file")
+    along_m: float = Field(default=0.0, ge=-30000.0, le=30000.0, description="from the threshold, landing direction")
+    cross_m: float = Field(default=0.0, ge=-30000.0, le=30000.0, description="right of the centreline: positive")
+    height_m: float = Field(default=0.0, ge=-100.0, le=1000.0, description="the model's origin above the runway")
+    heading_deg: float = Field(default=0.0, ge=-360.0, le=360.0,
+                               description="the model's north, clockwise from the landing direction")
+    scale: float = Field(default=1.0, gt=0.0, le=1000.0)
+    up_axis: Literal["y", "z"] = Field(default="y", description="y: glTF/OBJ convention; z: already z-up")
+    surface: Literal["building", "tree"] = Field(default="building", description="its id in the id image")
+    colour_rgb: tuple[float, float, float] | None = Field(
+        default=None, description="linear albedo 0..1 overriding the file's colours"
+    )
+
+    @model_validator(mode="after")
+    def _colour_range(self) -> SceneAsset:
+        if self.colour_rgb is not None and not all(0.0 <= c <= 1.0 for c in self.colour_rgb):
+            raise ValueError(f"colour_rgb values must be in [0, 1], got {list(self.colour_rgb)}")
+        return self
+
+
+class Scene(_Model):
+    """What the renderer draws besides the runways and the procedural surroundings."""
+
+    assets: tuple[SceneAsset, ...] = Field(default=(), max_length=64)
+
+
+class Limits(_Model):
+    max_sim_time_s: float = Field(default=600.0, gt=0.0, le=7200.0)
+
+
+class TouchdownBox(_Model):
+    """Where touchdown must happen, in the runway frame. None: the touchdown zone, half-width/2."""
+
+    along_min_m: float | None = None
+    along_max_m: float | None = None
+    cross_max_m: float | None = Field(default=None, ge=0.0)
+
+
+class Expect(_Model):
+    outcome: Literal["landed", "go-around", "any"] | None = None
+    touchdown: TouchdownBox | None = None
+    max_sink_rate_m_s: float | None = Field(default=None, gt=0.0)
+    max_glideslope_error_deg_rms: float | None = Field(default=None, gt=0.0)
+    decision: Literal["land", "abort"] | None = Field(default=None, description="the vision module's decision")
+
+
+class Scenario(_Model):
+    name: str = "unnamed"
+    description: str = ""
+    seed: int = Field(default=0, ge=0, lt=2**31)
+    airport: str | None = Field(default=None, min_length=3, max_length=8)
+    runway: str | None = None
+    runway_geometry: RunwayGeometry | None = None
+    mission: str | None = Field(default=None, description="QGC WPL 110 file to fly instead of the approach")
+    aircraft: Aircraft = Aircraft()
+    approach: Approach = Approach()
+    wind: Wind = Wind()
+    camera: Camera = Camera()
+    weather: Weather = Weather()
+    vision: Vision = Vision()
+    scene: Scene = Scene()
+    limits: Limits = Limits()
+    expect: Expect = Expect()
+    record_hz: float = Field(default=10.0, gt=0.0, le=120.0)
+
+    @model_validator(mode="after")
+    def _runway_given_once(self) -> Scenario:
+        if self.runway_geometry is not None and (self.airport or self.runway):
+            raise ValueError("give airport+runway or runway_geometry, not both")
+        if (self.airport is None) != (self.runway is None):
+            raise ValueError("airport and runway go together")
+        if self.runway_geometry is None and self.airport is None and self.mission is None:
+            raise ValueError("name a runway: airport+runway, runway_geometry, or a mission to derive it from")
+        return self
+
+
+def _describe(err: dict[str, Any]) -> tuple[str, str]:
+    loc = ".".join(str(p) for p in err["loc"]) or "(top level)"
+    msg = err["msg"]
+    ctx = err.get("ctx") or {}
+    kind = err["type"]
+    if kind == "extra_forbidden":
+        return loc, "unknown key"
+    if kind == "literal_error" and "expected" in ctx:
+        msg = f"expected one of {ctx['expected']}"
+    elif kind in ("greater_than_equal", "less_than_equal", "greater_than", "less_than"):
+        msg = msg.replace("Input should be", "must be")
+    if "input" in err and kind not in ("missing",):
+        value = err["input"]
+        if not isinstance(value, dict | list):
+            msg = f"{msg} (got {value!r})"
+    if msg.startswith("Value error, "):
+        msg = msg[len("Value error, "):]
+    return loc, msg
+
+
+def _allowed_keys(model: type[BaseModel], loc: tuple) -> list[str]:
+    """The keys allowed where an unknown key was found, to name them in the error."""
+    current: Any = model
+    for part in loc[:-1]:
+        fields = getattr(current, "model_fields", {})
+        if part not in fields:
+            return []
+        annotation = fields[part].annotation
+        args = getattr(annotation, "__args__", (annotation,))
+        current = next((a for a in args if isinstance(a, type) and issubclass(a, BaseModel)), None)
+        if current is None:
+            return []
+    return sorted(getattr(current, "model_fields", {}))
+
+
+def parse_scenario(raw: Any, source: str = "<scenario>") -> Scenario:
+    """Validate an already-parsed YAML document."""
+    if raw is None:
+        raw = {}
+    if not isinstance(raw, dict):
+        raise InputError(source, "(top level)", f"expected a mapping of keys, got {type(raw).__name__}")
+    try:
+        return Scenario.model_validate(raw)
+    except ValidationError as exc:
+        errors = exc.errors()
+        loc, msg = _describe(errors[0])
+        if errors[0]["type"] == "extra_forbidden":
+            allowed = _allowed_keys(Scenario, tuple(errors[0]["loc"]))
+            if allowed:
+                msg = f"unknown key; allowed: {', '.join(allowed)}"
+        more = f" (and {len(errors) - 1} more error{'s' if len(errors) > 2 else ''})" if len(errors) > 1 else ""
+        raise InputError(source, loc, msg + more) from None
+
+
+
+def load_scenario(path: str | Path, overrides: dict[str, Any] | None = None) -> Scenario:
+    """Load and validate a scenario file. ``overrides`` are dotted keys (``wind.speed_kt``) applied
+    to the YAML before validation, for sweeps and the CLI's ``--set``."""
+    path = resolve_scenario_path(path)
+    raw = load_yaml(path)
+    if overrides:
+        raw = apply_overrides(raw if raw is not None else {}, overrides, str(path))
+    return parse_scenario(raw, str(path))
+
+
+def resolve_scenario_path(path: str | Path) -> Path:
+    """A scenario file, or the name of a shipped one (``default`` -> the packaged default.yaml),
+    from any working directory. A file of that name in the working directory wins."""
+    p = Path(path)
+    if p.is_file():
+        return p
+    return paths.shipped(p, SCENARIO_DIR, ".yaml") or p
+
+
+def shipped_scenarios() -> list[tuple[str, str]]:
+    """(name, description) of every scenario in scenarios/."""
+    out = []
+    for path in sorted(SCENARIO_DIR.glob("*.yaml")):
+        try:
+            raw = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
+            desc = str(raw.get("description", "")).strip().splitlines()[0] if raw.get("description") else ""
+        except yaml.YAMLError:
+            desc = "(invalid YAML)"
+        out.append((path.stem, desc))
+    return out

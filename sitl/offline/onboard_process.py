@@ -1,0 +1,212 @@
+"""The onboard vision computer as its own process, against a live autopilot (``runway-sitl onboard``).
+
+It connects to the autopilot over MAVLink UDP (``--mavlink udpout:127.0.0.1:14550``: the stub's
+``runway-sitl autopilot`` or a real flight controller's telemetry port), reads the camera stream
+(``--video``: an SDP file for RTP, a ``udp://`` MPEG-TS URL, or a video file; see
+``vision/stream.py``), runs the vision pipeline on every frame during the landing phase, and at the
+decision height sends the decision (DO_GO_AROUND or NAV_LAND) until the autopilot acknowledges it.
+It stops once the decision is acknowledged and the vehicle has left the landing phase (touchdown
+or go-around; it keeps its heartbeat going until then, since the autopilot treats a silent
+companion on final as a lost link; a vehicle silent for 3 s ends the wait too): exit 0. At
+``--timeout``, or when the command is refused or never answered: exit 1. Bad input is reported
+before anything connects: exit 2.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+from sitl.config.values import parse_size
+from sitl.errors import InputError
+from sitl.offline.detections import detection_row, detections_table
+from sitl.offline.inputs import load_intrinsics, sf_model_path, size_from_intrinsics
+from sitl.output.run_folder import RunFolder
+from vision.decision import DecisionConfig
+from vision.edges import EdgeConfig
+from vision.onboard import OnboardComputer, UdpTransport, parse_mavlink_url
+from vision.pipeline import PipelineConfig, VisionPipeline
+from vision.references import BankError, ReferenceBank
+
+__all__ = ["OnboardOptions", "run_onboard"]
+
+
+@dataclass(frozen=True)
+class OnboardOptions:
+    """What ``runway-sitl onboard`` takes (the CLI's flags, one field each). ``signing_key`` is
+    the key itself (32 bytes), read by the caller."""
+
+    video: str
+    references: str
+    mavlink: str = "udpout:127.0.0.1:14550"
+    intrinsics: str | None = None
+    hfov: float | None = None
+    size: str | None = None
+    edges: str = "canny"
+    sf_trees: int = 2
+    sf_model: str | None = None
+    camera_pitch: float = -8.0  # as the scenario's camera.pitch_deg: negative looks down
+    decision_height: float = 30.0
+    window: int = 15
+    signing_key: bytes | None = None
+    system_id: int = 1
+    target_system: int = 1
+    timeout: float = 600.0
+    redetect_after_decision: int = 10
+    video_queue: int = 8
+    video_timeout: float = 1.0
+    open_timeout: float | None = None
+    exit_on_decision: bool = False
+    any_bank_size: bool = False
+    out: str | None = None
+    quiet: bool = False
+
+
+
+def _receiver(source: str, timeout_s: float, max_queue: int):
+    try:
+        from vision.stream import StreamOpenError, VideoReceiver
+    except ImportError as exc:
+        raise InputError("--video", source, f"the video receiver (vision/stream.py) is not available: {exc}") from None
+    try:
+        return VideoReceiver(source, timeout_s=0.05, open_timeout_s=timeout_s, max_queue=max_queue)
+    except (StreamOpenError, ValueError) as exc:
+        raise InputError("--video", "", str(exc)) from None
+
+
+def run_onboard(args: OnboardOptions) -> int:
+    """Check everything, connect, run until the decision is acknowledged and the vehicle has left
+    the landing phase. 0: acknowledged; 1: no decision, refused or unanswered."""
+    try:
+        parse_mavlink_url(args.mavlink)
+    except ValueError as exc:
+        raise InputError("--mavlink", args.mavlink, str(exc)) from None
+    if args.open_timeout is None:
+        args = replace(args, open_timeout=args.timeout)  # a camera that starts late (gated by distance) is fine
+    for name in ("decision_height", "timeout", "video_timeout", "open_timeout"):
+        v = getattr(args, name)
+        if not (math.isfinite(v) and v > 0):
+            raise InputError(f"--{name.replace('_', '-')}", str(v), "must be > 0")
+    if args.redetect_after_decision < 1:
+        raise InputError("--redetect-after-decision", str(args.redetect_after_decision), "must be >= 1 (frames)")
+    if args.video_queue < 1:
+        raise InputError("--video-queue", str(args.video_queue), "must be >= 1 (frames)")
+    try:
+        bank = ReferenceBank.load(args.references)
+    except BankError as exc:
+        raise InputError("--references", args.references, str(exc)) from None
+    if args.intrinsics is not None and args.size is None:
+        size = size_from_intrinsics(args.intrinsics)
+    else:
+        size = parse_size(args.size or "1280x720")
+    intr = load_intrinsics(args.intrinsics, size[0], size[1], args.hfov)
+    if (intr.height, intr.width) not in {r.shape for r in bank.references} and not args.any_bank_size:
+        raise InputError("--references", args.references, f"the bank's references are not {intr.width}x{intr.height} "
+                         "like the camera (rebuild it, or pass --any-bank-size)")
+    key = args.signing_key
+    sf_model = sf_model_path(args.sf_model) if args.edges == "sf" else None
+    try:
+        edges = EdgeConfig(method=args.edges, model_path=sf_model, sf_trees=args.sf_trees)
+        pipe = VisionPipeline(PipelineConfig(edges=edges, mount_pitch_deg=-args.camera_pitch), bank, intr)
+        decision = DecisionConfig(decision_height_m=args.decision_height, window_frames=args.window)
+    except ValueError as exc:
+        raise InputError("config", "", str(exc)) from None
+    out = Path(args.out) if args.out else None
+    if out is not None and out.exists() and not out.is_dir():
+        raise InputError("--out", args.out, "exists and is not a folder")
+    rx = _receiver(args.video, args.open_timeout, args.video_queue)
+    try:
+        return _run(args, rx, pipe, decision, intr, key, out)
+    finally:
+        rx.close()
+
+
+
+def _run(args: OnboardOptions, rx, pipe: VisionPipeline, decision: DecisionConfig, intr, key: bytes | None,
+         out: Path | None) -> int:
+    from vision.stream import StreamEnded, StreamError
+
+    t0 = time.monotonic()
+
+    def clock() -> float:
+        return time.monotonic() - t0
+
+    transport = UdpTransport(args.mavlink)
+    say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
+    onboard = OnboardComputer(transport, pipe, decision, system_id=args.system_id, clock=clock,
+                              target_system=args.target_system, video_timeout_s=args.video_timeout,
+                              redetect_after_decision_every=args.redetect_after_decision,
+                              on_statustext=lambda sev, text: say(f"vehicle: {text.rstrip(chr(0))}"))
+    if key is not None:
+        onboard.setup_signing(key)
+    say(f"onboard: MAVLink {args.mavlink}, video {args.video}, {len(pipe.detector.bank)} references, "  # type: ignore[union-attr]
+        f"decision at {decision.decision_height_m:g} m")
+    stream_ok, size_checked, done_at = True, False, None
+    # Per processed frame: its stream time and the wall clock (CLOCK_MONOTONIC, shared by every
+    # process on the machine) when it arrived and when the pipeline was done with it, so the rig can
+    # measure render-to-result latency across the process boundary.
+    frame_times: list[tuple[float, float, float, bool]] = []
+    try:
+        while clock() < args.timeout:
+            if stream_ok:
+                try:
+                    item = rx.read(timeout_s=0.02)
+                except StreamEnded:
+                    stream_ok, item = False, None
+                    say("onboard: video ended")
+                except StreamError as exc:
+                    if not size_checked and "no decodable video within" not in str(exc):
+                        raise InputError("--video", "", str(exc)) from None  # a source that cannot work
+                    # no stream in time, or it died: carry on without video (lost video aborts at DH)
+                    stream_ok, item = False, None
+                    say(f"onboard: video: {exc}")
+                if item is not None:
+                    frame = item.frame_rgb
+                    if not size_checked:
+                        if frame.shape[:2] != (intr.height, intr.width):
+                            raise InputError("--video", args.video, f"frames are {frame.shape[1]}x{frame.shape[0]} "
+                                             f"but the intrinsics are for {intr.width}x{intr.height}")
+                        size_checked = True
+                    t_in = time.monotonic()
+                    det = onboard.on_frame(frame[..., ::-1], clock())
+                    frame_times.append((float(item.pts_s), t_in, time.monotonic(), det is not None))
+            else:
+                time.sleep(0.02)
+            onboard.update(clock())
+            if onboard.done and done_at is None:
+                done_at = clock()
+            # After an accepted decision keep the heartbeat going while the vehicle is still landing
+            # (it treats a silent companion on final as a lost link), unless told to leave at once.
+            silent = onboard.last_vehicle_s is not None and clock() - onboard.last_vehicle_s > 3.0
+            if done_at is not None and clock() - done_at > 0.3 and (
+                    args.exit_on_decision or not onboard.acknowledged or not onboard.landing or silent):
+                break
+    finally:
+        transport.close()
+        if out is not None:
+            with RunFolder(out) as folder:
+                rows = [detection_row(d, d.frame_index, None) for d in onboard.detections]
+                folder.write_table("detections.parquet", detections_table(rows), csv_name="detections.csv")
+                _write_frame_times(folder.path("frame_times.csv"), frame_times)
+                folder.publish(onboard.summary(), "summary.json")
+    s = onboard.summary()
+    d, c = onboard.decision, onboard.command
+    if d is None:
+        say(f"onboard: no decision within {args.timeout:g} s ({'landing' if onboard.landing else 'not landing'}, "
+            f"{len(onboard.detections)} frames processed, vehicle {'seen' if onboard.vehicle_seen else 'never heard'})")
+        return 1
+    assert c is not None
+    fate = f"{c.result_name} after {len(c.sent_at_s)} send(s)" if c.result is not None else \
+        f"not acknowledged after {len(c.sent_at_s)} send(s)"
+    say(f"onboard: {d.action.value.upper()} at {d.height_m:.1f} m ({'; '.join(d.reasons)}); {c.name} {fate}; "
+        f"{s['found']}/{s['detections']} frames with the runway")
+    return 0 if c.accepted else 1
+
+
+def _write_frame_times(path: Path, rows: list[tuple[float, float, float, bool]]) -> None:
+    """One row per received frame; ``processed`` is 0 for frames before the landing phase."""
+    lines = ["stream_time_s,received_monotonic_s,done_monotonic_s,processed"] + [
+        f"{a!r},{b:.6f},{c:.6f},{int(d)}" for a, b, c, d in rows]
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")

@@ -1,0 +1,13 @@
+name: flight-only
+description: Flight only (no camera, no vision) - clear-weather 6 deg approach to Llanbedr (EGFD) runway 17, calm air, from 3 km.
+seed: 1
+airport: EGFD
+runway: "17"
+approach:
+  glideslope_deg: 6.0
+  start_distance_m: 3000
+expect:
+  outcome: landed
+  touchdown: {}          # the touchdown zone, within a quarter of the runway width
+  max_sink_rate_m_s: 3.0
+  max_glideslope_error_deg_rms: 0.5

@@ -1,0 +1,61 @@
+"""Reference banks in the user's cache: keyed by everything that shapes them, and built once when
+several sweep workers need the same bank at the same moment (one builds under a lock, the others
+load what it saved; a half-built bank is never read)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+from sitl.bridges import references as refs
+from sitl.config import paths
+
+SMALL = {"camera.width_px": 320, "camera.height_px": 180}
+
+BUILD = """
+import json, sys
+from sitl.bridges.references import build_reference_bank
+from sitl.world.setup import prepare
+prep = prepare("flight-only", {"camera.width_px": 320, "camera.height_px": 180})
+bank = build_reference_bank(prep, count=3, detector="orb", cache_dir=sys.argv[1])
+print(json.dumps({"build_id": bank.meta["build_id"], "n": len(bank)}))
+"""
+
+
+def test_eight_workers_build_the_same_bank_once(tmp_path: Path) -> None:
+    cache = tmp_path / "cache"
+    env = {**os.environ, "LP_NUM_THREADS": "1"}
+    procs = [subprocess.Popen([sys.executable, "-c", BUILD, str(cache)], stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True, env=env) for _ in range(8)]
+    outs = []
+    for p in procs:
+        out, err = p.communicate(timeout=600)
+        assert p.returncode == 0, err
+        outs.append(json.loads(out.strip().splitlines()[-1]))
+    assert {o["n"] for o in outs} == {3}
+    assert len({o["build_id"] for o in outs}) == 1  # one build; the other seven loaded it
+    banks = [p for p in cache.iterdir() if not p.name.startswith(".")]
+    assert len(banks) == 1 and (banks[0] / "manifest.json").is_file()
+
+
+def test_the_default_cache_is_the_users_not_the_checkout(tmp_path: Path, monkeypatch) -> None:
+    monkeypatch.setenv(paths.CACHE_ENV, str(tmp_path / "c"))
+    assert refs.default_cache_dir() == tmp_path / "c" / "references"
+    monkeypatch.delenv(paths.CACHE_ENV)
+    root = Path(__file__).resolve().parents[2]
+    assert not refs.default_cache_dir().is_relative_to(root)
+
+
+def test_the_key_follows_the_code_that_draws_the_bank(monkeypatch) -> None:
+    from sitl.world.setup import prepare
+
+    prep = prepare("flight-only", SMALL)
+    a = refs.bank_cache_key(prep.world, prep.scenario, 3, "orb")
+    monkeypatch.setattr(refs, "code_version", lambda: "another-renderer")
+    assert refs.bank_cache_key(prep.world, prep.scenario, 3, "orb") != a
+    other = prepare("flight-only", {**SMALL, "camera.hfov_deg": 50.0})
+    monkeypatch.undo()
+    assert refs.bank_cache_key(other.world, other.scenario, 3, "orb") != a
