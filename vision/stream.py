@@ -17,7 +17,7 @@ Frame times. The simulator stamps every frame with its simulated time and sequen
 H.264 SEI message (user data unregistered, :data:`SIM_TIME_SEI_UUID`); when it is present ``pts_s``
 is that simulated time exactly, whatever the transport did to the timestamps. Otherwise (a real
 camera, a recorded video) ``pts_s`` is the stream's own presentation time. This module defines the
-stamp because it is the receiving side; the sender (``sitl/video.py``) imports it from here.
+stamp because it is the receiving side; the sender (``sitl/bridges/video.py``) imports it from here.
 
 This module stands alone: it imports nothing from sitl/, scenes/ or autopilot_stub/.
 """
