@@ -4,6 +4,12 @@ commands with acknowledgements, and message signing.
 It identifies as an ArduPilot fixed-wing (MAV_TYPE_FIXED_WING, MAV_AUTOPILOT_ARDUPILOTMEGA, ArduPlane
 mode numbers) so that ground stations show mode names. ``update(state)`` is called at the
 autopilot rate with simulated time; it handles what arrived and sends what is due.
+
+No message can raise out of a handler: what cannot be used is answered with the proper
+MAV_RESULT (COMMAND_ACK), MAV_MISSION_* (MISSION_ACK) or the unchanged PARAM_VALUE, and counted
+in the endpoint's counters (``rejected_command``, ``rejected_mission``, ``rejected_param``); the
+checks are the pure functions of ``autopilot_stub.link_checks``. A handler that raises anyway is
+a bug: it is caught, counted in ``handler_errors`` and the run goes on.
 """
 
 from __future__ import annotations
@@ -11,6 +17,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from autopilot_stub import link_checks as lc
 from autopilot_stub import mission as ms
 from autopilot_stub import params as pm
 from autopilot_stub.autopilot import Autopilot
@@ -48,7 +55,7 @@ _UNSIGNED_OK = frozenset({M.MAVLINK_MSG_ID_RADIO_STATUS})  # what radios inject,
 @dataclass
 class _Upload:
     count: int
-    items: dict[int, ms.MissionItem] = field(default_factory=dict)
+    items: list[ms.MissionItem] = field(default_factory=list)  # received in order: items[i].seq == i
     use_int: bool = True
     peer: tuple[int, int] = (255, 0)
     last_request_s: float = 0.0
@@ -85,6 +92,7 @@ class AutopilotLink:
         self._upload: _Upload | None = None
         self._events_sent = 0
         self.commands: list[CommandRecord] = []
+        self.handler_errors: list[str] = []
         self.onboard_last_heartbeat_s: float | None = None
         self.onboard_seen = False
         self.lost_link_triggered = False
@@ -195,26 +203,36 @@ class AutopilotLink:
             target = getattr(msg, "target_system", None)
             if target not in (None, 0, self.ep.mav.srcSystem):
                 return  # for another vehicle
-            handler(msg, src)
+            try:
+                handler(msg, src)
+            except Exception as exc:  # noqa: BLE001 - a packet must never end the run; counted, fuzzed to zero
+                self.ep.counters.handler_errors += 1
+                self.handler_errors.append(f"{kind}: {type(exc).__name__}: {exc}"[:200])
 
     def _on_param_request_list(self, msg, src) -> None:
         for i, spec in enumerate(pm.SPECS):
             self._param_value(spec, i)
 
     def _on_param_request_read(self, msg, src) -> None:
-        name = msg.param_id.rstrip("\x00") if isinstance(msg.param_id, str) else msg.param_id.decode().rstrip("\x00")
-        if msg.param_index >= 0 and msg.param_index < len(pm.SPECS):
+        name = _param_name(msg.param_id)
+        if 0 <= msg.param_index < len(pm.SPECS):
             self._param_value(pm.SPECS[msg.param_index], msg.param_index)
         elif name in pm.BY_NAME:
             self._param_value(pm.BY_NAME[name], pm.SPECS.index(pm.BY_NAME[name]))
 
     def _on_param_set(self, msg, src) -> None:
-        name = msg.param_id.rstrip("\x00") if isinstance(msg.param_id, str) else msg.param_id.decode().rstrip("\x00")
+        name = _param_name(msg.param_id)
         spec = pm.BY_NAME.get(name)
         if spec is None:
-            self.statustext(f"unknown parameter {name}", M.MAV_SEVERITY_WARNING)
+            self.ep.counters.rejected_param += 1
+            self.statustext(f"unknown parameter {name!r}"[:50], M.MAV_SEVERITY_WARNING)
             return
-        self.ap.params = pm.set_value(spec, msg.param_value, self.ap.params, self.settings)
+        problem = pm.check_value(spec, msg.param_value)
+        if problem is None:
+            self.ap.params = pm.set_value(spec, msg.param_value, self.ap.params, self.settings)
+        else:  # refused: the unchanged value goes back, which is how a GCS learns the set failed
+            self.ep.counters.rejected_param += 1
+            self.statustext(f"refused {problem}"[:50], M.MAV_SEVERITY_WARNING)
         self._param_value(spec, pm.SPECS.index(spec))
 
     def _param_value(self, spec: pm.ParamSpec, index: int) -> None:
@@ -222,12 +240,29 @@ class AutopilotLink:
         self.ep.mav.param_value_send(spec.name.encode(), value, M.MAV_PARAM_TYPE_REAL32, len(pm.SPECS), index)
 
     # Mission protocol: upload ----------------------------------------------------------------
+    def _mission_reject(self, peer: tuple[int, int], result: int, why: str, mission_type: int = 0) -> None:
+        """Answer an upload with an error: the upload ends, the flown mission stays as it was."""
+        self.ep.counters.rejected_mission += 1
+        self.ep.mav.mission_ack_send(peer[0], peer[1], result, mission_type)
+        if why:
+            self.statustext(f"mission rejected: {why}"[:50], M.MAV_SEVERITY_WARNING)
+
     def _on_mission_count(self, msg, src) -> None:
-        if getattr(msg, "mission_type", 0) != M.MAV_MISSION_TYPE_MISSION:
-            self.ep.mav.mission_ack_send(src[0], src[1], M.MAV_MISSION_UNSUPPORTED, msg.mission_type)
+        mission_type = getattr(msg, "mission_type", 0)
+        if mission_type != M.MAV_MISSION_TYPE_MISSION:
+            self._mission_reject(src, M.MAV_MISSION_UNSUPPORTED, "", mission_type)
             return
-        if msg.count < 1:
-            self.ep.mav.mission_ack_send(src[0], src[1], M.MAV_MISSION_INVALID)
+        up = self._upload
+        if up is not None and up.peer != src:
+            self._mission_reject(src, M.MAV_MISSION_DENIED, "another upload is in progress")
+            return
+        if msg.count < 2:
+            self._upload = None
+            self._mission_reject(src, M.MAV_MISSION_INVALID, f"count {msg.count}: needs home and an item")
+            return
+        if msg.count > lc.MAX_MISSION_ITEMS:
+            self._upload = None
+            self._mission_reject(src, M.MAV_MISSION_NO_SPACE, f"count {msg.count} > {lc.MAX_MISSION_ITEMS}")
             return
         self._upload = _Upload(count=msg.count, peer=src)
         self._request_next()
@@ -235,7 +270,7 @@ class AutopilotLink:
     def _request_next(self) -> None:
         up = self._upload
         assert up is not None
-        seq = next(i for i in range(up.count) if i not in up.items)
+        seq = len(up.items)
         up.last_request_s = self.now_s
         if up.use_int:
             self.ep.mav.mission_request_int_send(up.peer[0], up.peer[1], seq)
@@ -243,60 +278,95 @@ class AutopilotLink:
             self.ep.mav.mission_request_send(up.peer[0], up.peer[1], seq)
 
     def _on_mission_item_int(self, msg, src) -> None:
-        self._receive_item(msg, 1e-7, use_int=True)
+        self._receive_item(msg, src, 1e-7, use_int=True)
 
     def _on_mission_item(self, msg, src) -> None:
-        self._receive_item(msg, 1.0, use_int=False)
+        self._receive_item(msg, src, 1.0, use_int=False)
 
-    def _receive_item(self, msg, scale: float, use_int: bool) -> None:
+    def _receive_item(self, msg, src, scale: float, use_int: bool) -> None:
         up = self._upload
-        if up is None:
+        if up is None or up.peer != src:
+            self.ep.counters.rejected_mission += 1  # stray: no upload from this peer; nothing to answer
+            return
+        mission_type = getattr(msg, "mission_type", 0)
+        if mission_type != M.MAV_MISSION_TYPE_MISSION:
+            self._upload = None
+            self._mission_reject(src, M.MAV_MISSION_UNSUPPORTED, "", mission_type)
+            return
+        expected = len(up.items)
+        if msg.seq < expected:  # a repeat (our request crossed it): ask again for what we need
+            self._request_next()
+            return
+        if msg.seq != expected:
+            self._upload = None
+            self._mission_reject(src, M.MAV_MISSION_INVALID_SEQUENCE, f"item {msg.seq}, expected {expected}")
             return
         up.use_int = use_int
         up.retries = 0
-        up.items[msg.seq] = ms.MissionItem(
+        raw = ms.MissionItem(
             seq=msg.seq, command=msg.command, frame=msg.frame, current=msg.current, autocontinue=msg.autocontinue,
             param1=msg.param1, param2=msg.param2, param3=msg.param3, param4=msg.param4,
             lat_deg=msg.x * scale, lon_deg=msg.y * scale, alt_m=msg.z,
         )
+        item, result, why = lc.check_item(raw)
+        if item is None:
+            self._upload = None
+            self._mission_reject(src, result, f"item {msg.seq}: {why}")
+            return
+        up.items.append(item)
         if len(up.items) < up.count:
             self._request_next()
             return
-        mission = ms.Mission(tuple(up.items[i] for i in range(up.count)))
         self._upload = None
+        shape = lc.validate_mission_shape(up.items)
+        if shape is not None:
+            self._mission_reject(src, shape[0], shape[1])
+            return
+        mission = ms.Mission(tuple(up.items))
         try:
             self.ap.set_mission(mission)
-        except ms.MissionError as exc:
-            self.ep.mav.mission_ack_send(up.peer[0], up.peer[1], M.MAV_MISSION_UNSUPPORTED)
-            self.statustext(f"mission rejected: {exc}"[:50], M.MAV_SEVERITY_WARNING)
+        except (ms.MissionError, ValueError, ArithmeticError) as exc:
+            self._mission_reject(src, M.MAV_MISSION_INVALID, str(exc))
             return
-        self.ep.mav.mission_ack_send(up.peer[0], up.peer[1], M.MAV_MISSION_ACCEPTED)
-        self.statustext(f"mission received: {mission.__len__()} items")
+        self.ep.mav.mission_ack_send(src[0], src[1], M.MAV_MISSION_ACCEPTED)
+        self.statustext(f"mission received: {len(mission)} items")
+
+    def _on_mission_clear_all(self, msg, src) -> None:
+        # The stub always flies a mission: clearing it is refused, the mission stays.
+        self._mission_reject(src, M.MAV_MISSION_DENIED, "", getattr(msg, "mission_type", 0))
 
     def _upload_timeouts(self) -> None:
         up = self._upload
         if up is None or self.now_s - up.last_request_s < 1.0:
             return
         if up.retries >= 5:
-            self.ep.mav.mission_ack_send(up.peer[0], up.peer[1], M.MAV_MISSION_OPERATION_CANCELLED)
             self._upload = None
+            self._mission_reject(up.peer, M.MAV_MISSION_OPERATION_CANCELLED, "")
             return
         up.retries += 1
         self._request_next()
 
     # Mission protocol: download --------------------------------------------------------------
     def _on_mission_request_list(self, msg, src) -> None:
-        self.ep.mav.mission_count_send(src[0], src[1], len(self.ap.mission))
+        mission_type = getattr(msg, "mission_type", 0)
+        count = len(self.ap.mission) if mission_type == M.MAV_MISSION_TYPE_MISSION else 0  # no fence, no rally
+        self.ep.mav.mission_count_send(src[0], src[1], count, mission_type)
 
     def _on_mission_request_int(self, msg, src) -> None:
+        if getattr(msg, "mission_type", 0) != M.MAV_MISSION_TYPE_MISSION:
+            self._mission_reject(src, M.MAV_MISSION_UNSUPPORTED, "", msg.mission_type)
+            return
         self._send_item(msg.seq, src, as_int=True)
 
     def _on_mission_request(self, msg, src) -> None:
+        if getattr(msg, "mission_type", 0) != M.MAV_MISSION_TYPE_MISSION:
+            self._mission_reject(src, M.MAV_MISSION_UNSUPPORTED, "", msg.mission_type)
+            return
         self._send_item(msg.seq, src, as_int=False)
 
     def _send_item(self, seq: int, src, as_int: bool) -> None:
         if not 0 <= seq < len(self.ap.mission):
-            self.ep.mav.mission_ack_send(src[0], src[1], M.MAV_MISSION_INVALID_SEQUENCE)
+            self._mission_reject(src, M.MAV_MISSION_INVALID_SEQUENCE, "")
             return
         it = self.ap.mission.items[seq]
         current = 1 if seq == self.ap.current else 0
@@ -314,6 +384,9 @@ class AutopilotLink:
     def _on_mission_set_current(self, msg, src) -> None:
         if self.ap.set_current(msg.seq, self.now_s):
             self.ep.mav.mission_current_send(msg.seq, len(self.ap.mission))
+        else:  # refused: say where we are instead (as ArduPilot does)
+            self.ep.counters.rejected_mission += 1
+            self.ep.mav.mission_current_send(min(self.ap.current, len(self.ap.mission) - 1), len(self.ap.mission))
 
     def _on_request_data_stream(self, msg, src) -> None:
         pass  # ground stations ask; our rates are set by SET_MESSAGE_INTERVAL or the config
@@ -328,7 +401,20 @@ class AutopilotLink:
                                     msg.z], src, msg)
 
     def _command(self, command: int, p: list[float], src, msg) -> None:
-        result = self.execute_command(command, p)
+        """Every command gets exactly one COMMAND_ACK, whatever its parameters."""
+        invalid = lc.validate_command(command, p)
+        if invalid is not None:
+            result = invalid[0]
+            self.statustext(f"{ms.command_name(command)[8:]} refused: {invalid[1]}"[:50], M.MAV_SEVERITY_WARNING)
+        else:
+            try:
+                result = self.execute_command(command, p)
+            except Exception as exc:  # noqa: BLE001 - a bug, not the sender's fault: FAILED, counted
+                self.ep.counters.handler_errors += 1
+                self.handler_errors.append(f"command {command}: {type(exc).__name__}: {exc}"[:200])
+                result = M.MAV_RESULT_FAILED
+        if result != M.MAV_RESULT_ACCEPTED:
+            self.ep.counters.rejected_command += 1
         self.ep.mav.command_ack_send(command, result, 0, 0, src[0], src[1])
         name = ms.command_name(command)
         self.commands.append(CommandRecord(round(self.now_s, 4), name, src, _RESULT_NAMES.get(result, str(result)),
@@ -366,6 +452,7 @@ class AutopilotLink:
             name = next((n for n, i in _MSG_IDS.items() if i == int(p[0])), None)
             if name is None:
                 return M.MAV_RESULT_UNSUPPORTED
+            # validate_command let through -1 (off), 0 (default) or an interval of at least 1 ms
             self.rates[name] = 0.0 if p[1] < 0 else (DEFAULT_RATES_HZ[name] if p[1] == 0 else 1e6 / p[1])
             self._next_due.setdefault(name, self.now_s)
             return M.MAV_RESULT_ACCEPTED
@@ -398,6 +485,11 @@ _RESULT_NAMES = {
     M.MAV_RESULT_ACCEPTED: "ACCEPTED", M.MAV_RESULT_TEMPORARILY_REJECTED: "TEMPORARILY_REJECTED",
     M.MAV_RESULT_DENIED: "DENIED", M.MAV_RESULT_UNSUPPORTED: "UNSUPPORTED", M.MAV_RESULT_FAILED: "FAILED",
 }
+
+
+def _param_name(raw: str | bytes) -> str:
+    text = raw if isinstance(raw, str) else raw.decode("ascii", errors="replace")
+    return text.split("\x00", 1)[0]
 
 
 def allow_unsigned(msg_id: int) -> bool:

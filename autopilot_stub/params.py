@@ -1,11 +1,14 @@
 """The stub's tunables as MAVLink parameters (PARAM_REQUEST_LIST / READ / SET -> PARAM_VALUE).
 
 Names follow ArduPlane's style (upper case, 16 characters at most). Each maps to a field of
-``AutopilotParams`` or of the link's own settings, with bounds.
+``AutopilotParams`` or of the link's own settings, with bounds. A value that is not finite, lies
+outside the bounds, or is fractional for an integer parameter is refused (``check_value`` says
+why), never clamped: NaN compares false with everything, so a clamp would let it through.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 
 from autopilot_stub.autopilot import AutopilotParams
@@ -21,6 +24,7 @@ class ParamSpec:
     lo: float
     hi: float
     doc: str
+    integer: bool = False
 
 
 SPECS: tuple[ParamSpec, ...] = (
@@ -34,7 +38,8 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("WP_RADIUS", "waypoint_radius_m", 5.0, 500.0, "waypoint acceptance radius, m"),
     ParamSpec("WP_LOITER_RAD", "loiter_radius_m", 30.0, 1000.0, "loiter radius, m"),
     ParamSpec(
-        "LINK_LOST_ACT", "link.lost_link_action", 0.0, 1.0, "onboard link lost on approach: 0 continue, 1 go around"
+        "LINK_LOST_ACT", "link.lost_link_action", 0.0, 1.0, "onboard link lost on approach: 0 continue, 1 go around",
+        integer=True,
     ),
     ParamSpec("LINK_LOST_TMO", "link.lost_link_timeout_s", 1.0, 60.0, "seconds without onboard heartbeat = lost"),
 )
@@ -54,9 +59,28 @@ def get(spec: ParamSpec, params: AutopilotParams, link: LinkSettings) -> float:
     return 0.0 if value is None else float(value)
 
 
+def check_value(spec: ParamSpec, value: float) -> str | None:
+    """Why ``value`` cannot be stored in ``spec`` (None if it can)."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        return f"{spec.name}: not a number ({value!r})"
+    if not math.isfinite(v):
+        return f"{spec.name}: {v} is not a finite number"
+    if not spec.lo <= v <= spec.hi:
+        return f"{spec.name}: {v:g} outside {spec.lo:g}..{spec.hi:g}"
+    if spec.integer and v != round(v):
+        return f"{spec.name}: {v:g} is not an integer"
+    return None
+
+
 def set_value(spec: ParamSpec, value: float, params: AutopilotParams, link: LinkSettings) -> AutopilotParams:
-    """Clamp to the spec's bounds and store; returns the (new) AutopilotParams."""
-    v = min(max(float(value), spec.lo), spec.hi)
+    """Store a checked value; returns the (new) AutopilotParams. Raises ValueError (the reason
+    from ``check_value``) for a value it refuses, leaving everything unchanged."""
+    problem = check_value(spec, value)
+    if problem is not None:
+        raise ValueError(problem)
+    v = float(value)
     if spec.field.startswith("link."):
         name = spec.field[5:]
         setattr(link, name, int(round(v)) if name == "lost_link_action" else v)
