@@ -158,7 +158,7 @@ class UdpServer:
             self.sock.close()
             raise
         self.sock.setblocking(False)
-        self.peer_table = peers or PeerTable()
+        self.peer_table = peers if peers is not None else PeerTable()
         self.clock = clock
         self.max_datagrams_per_receive = max_datagrams_per_receive
 
