@@ -118,6 +118,10 @@ class Autopilot:
         self._load(mission)
         self.current = min(self.current, len(mission) - 1)
         self.glide = None
+        if not self.mission.items[self.current].is_nav:
+            # The kept index is a DO item in the new mission: run on to its next NAV item (or the
+            # end), as at any other arrival at a DO item; flying to a DO item has no target.
+            self._run_do_commands()
 
     def set_current(self, index: int, time_s: float) -> bool:
         """Jump to a mission item (MISSION_SET_CURRENT, MISSION_START, DO_LAND_START)."""

@@ -53,8 +53,9 @@ COMMAND_PARAMS: dict[int, dict[int, Bound]] = {
     M.MAV_CMD_NAV_LAND: {
         0: Bound(0.0, 10_000.0),  # abort altitude
         1: Bound(0, 2, integer=True),  # precision-land mode
-        3: Bound(-360.0, 360.0, nan_ok=True),  # yaw
-        4: _LAT, 5: _LON, 6: _ALT,
+        # yaw and the landing point: NaN is "not given" (the onboard computer sends it so), else in range
+        3: Bound(-360.0, 360.0, nan_ok=True),
+        4: Bound(-90.0, 90.0, nan_ok=True), 5: Bound(-180.0, 180.0, nan_ok=True), 6: Bound(*ALT_RANGE_M, nan_ok=True),
     },
     M.MAV_CMD_DO_SET_MODE: {0: Bound(0, 255, integer=True), 1: Bound(0, 2**32 - 1, integer=True)},
     M.MAV_CMD_MISSION_START: {0: Bound(0, 65535, integer=True), 1: Bound(0, 65535, integer=True)},

@@ -24,6 +24,8 @@ Nothing here imports sitl/, scenes/ or autopilot_stub/: this is the onboard comp
 
 from __future__ import annotations
 
+import hashlib
+import hmac
 import math
 import os
 import socket
@@ -44,10 +46,45 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink  # noqa: E402
 __all__ = ["CommandState", "OnboardComputer", "OnboardCounters", "UdpTransport", "mavlink", "parse_mavlink_url"]
 
 M = mavlink
-# Signing timestamps count 10 us units since 2015-01-01 (MAVLink 2). The rig's vehicle starts its
-# lockstep runs at this epoch plus simulated time; starting here too keeps signed lockstep runs
-# reproducible, and any newer timestamp the vehicle sends moves ours forward.
-SIGNING_EPOCH_S = 1_700_000_000 - 1_420_070_400
+# Signing timestamps count 10 us units since 2015-01-01 00:00 UTC, from the real time (MAVLink 2
+# signing spec): the vehicle refuses anything stamped before it started, less a minute.
+SIGNING_EPOCH_UNIX_S = 1_420_070_400
+_SIGNING_WINDOW_TICKS = 60 * 100_000  # a new stream may be this far behind our clock (the spec's minute)
+
+
+def _signing_timestamp(unix_s: float) -> int:
+    return min(max(int((unix_s - SIGNING_EPOCH_UNIX_S) * 100_000), 0), 2**48 - 1)
+
+
+class _MAVLink(M.MAVLink):
+    """pymavlink's codec, stamping from the real clock and checking signatures before a stream's
+    timestamp moves (pymavlink 2.4.50 stores it first, so one forged packet stamped near 2**48
+    would blind us to the vehicle's telemetry)."""
+
+    signing_clock: Callable[[], float] = staticmethod(time.time)
+
+    def send(self, mavmsg, force_mavlink1: bool = False) -> None:
+        if self.signing.sign_outgoing:
+            self.signing.timestamp = max(self.signing.timestamp, _signing_timestamp(self.signing_clock()))
+        super().send(mavmsg, force_mavlink1=force_mavlink1)
+
+    def check_signature(self, msgbuf: bytearray, srcSystem: int, srcComponent: int) -> bool:  # noqa: N803
+        key = self.signing.secret_key
+        if key is None or len(msgbuf) < 25:
+            return False
+        expected = hashlib.sha256(bytes(key) + bytes(msgbuf[:-6])).digest()[:6]
+        if not hmac.compare_digest(expected, bytes(msgbuf[-6:])):
+            return False
+        tlow, thigh = struct.unpack("<IH", bytes(msgbuf[-12:-6]))
+        timestamp = tlow + (thigh << 32)
+        stream = (msgbuf[-13], srcSystem, srcComponent)
+        last = self.signing.stream_timestamps.get(stream)
+        own = max(self.signing.timestamp, _signing_timestamp(self.signing_clock()))
+        if (last is not None and timestamp <= last) or (last is None and timestamp + _SIGNING_WINDOW_TICKS < own):
+            return False  # a replay, or a new stream stamped over a minute ago
+        self.signing.stream_timestamps[stream] = timestamp
+        self.signing.timestamp = max(self.signing.timestamp, timestamp)
+        return True
 STATUS_CODES = {Status.LOST: 0.0, Status.COASTING: 1.0, Status.TRACKING: 2.0, Status.DETECTING: 3.0}
 _RESULTS = {M.MAV_RESULT_ACCEPTED: "ACCEPTED", M.MAV_RESULT_TEMPORARILY_REJECTED: "TEMPORARILY_REJECTED",
             M.MAV_RESULT_DENIED: "DENIED", M.MAV_RESULT_UNSUPPORTED: "UNSUPPORTED", M.MAV_RESULT_FAILED: "FAILED",
@@ -234,7 +271,7 @@ class OnboardComputer:
         self.max_sends = int(max_sends)
         self.process_before_landing = process_before_landing
         self.on_statustext = on_statustext
-        self.mav = M.MAVLink(_Writer(self), srcSystem=int(system_id), srcComponent=int(component_id))
+        self.mav = _MAVLink(_Writer(self), srcSystem=int(system_id), srcComponent=int(component_id))
         self.mav.robust_parsing = True
         self.signing = False
         self.counters = OnboardCounters()
@@ -282,25 +319,26 @@ class OnboardComputer:
 
     # Signing -------------------------------------------------------------------------------------
 
-    def setup_signing(self, key: bytes, allow_unsigned: Callable[[int], bool] | None = None) -> None:
+    def setup_signing(self, key: bytes, allow_unsigned: Callable[[int], bool] | None = None,
+                      signing_clock: Callable[[], float] = time.time) -> None:
         """Sign what we send with the 32-byte ``key``; accept only messages signed with it (except
-        message ids for which ``allow_unsigned(msg_id)`` is true, e.g. RADIO_STATUS)."""
+        message ids for which ``allow_unsigned(msg_id)`` is true, e.g. RADIO_STATUS).
+        ``signing_clock()`` is the real time in Unix seconds (injectable for tests)."""
         if len(key) != 32:
             raise ValueError(f"a MAVLink signing key is 32 bytes, got {len(key)}")
         s = self.mav.signing
         s.secret_key = bytes(key)
         s.sign_outgoing = True
         s.link_id = 0
-        s.timestamp = int((SIGNING_EPOCH_S + self.clock()) * 100_000)
+        self.mav.signing_clock = signing_clock
+        s.timestamp = _signing_timestamp(signing_clock())
+        s.stream_timestamps = {}
         s.allow_unsigned_callback = (lambda _mav, msg_id: bool(allow_unsigned(msg_id))) if allow_unsigned else None
         self.signing = True
 
     # Sending -------------------------------------------------------------------------------------
 
     def _emit(self, buf: bytes) -> None:
-        if self.signing:
-            s = self.mav.signing
-            s.timestamp = max(s.timestamp, int((SIGNING_EPOCH_S + self.clock()) * 100_000))
         self.transport.send(buf)  # type: ignore[attr-defined]
         self.counters.sent += 1
 

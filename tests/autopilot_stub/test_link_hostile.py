@@ -70,6 +70,15 @@ def test_nav_land_with_a_latitude_of_95_is_denied():
     assert acks[0].result == M.MAV_RESULT_DENIED
 
 
+def test_nav_land_as_the_onboard_computer_sends_it_is_accepted():
+    """NaN yaw and landing point mean "not given" (vision/onboard.py sends them so)."""
+    rig = LinkRig()
+    acks = rig.command(M.MAV_CMD_NAV_LAND, 0, 0, 0, NAN, NAN, NAN, NAN)
+    assert acks[0].result == M.MAV_RESULT_ACCEPTED and rig.vehicle.counters.rejected_command == 0
+    acks = rig.command(M.MAV_CMD_NAV_LAND, 0, 0, 0, NAN, INF, NAN, NAN)
+    assert acks[0].result == M.MAV_RESULT_DENIED
+
+
 def test_go_around_after_hostile_commands_still_works():
     rig = LinkRig()
     for p in ((1, NAN), (1, INF)):
