@@ -207,7 +207,8 @@ class AutopilotLink:
                 handler(msg, src)
             except Exception as exc:  # noqa: BLE001 - a packet must never end the run; counted, fuzzed to zero
                 self.ep.counters.handler_errors += 1
-                self.handler_errors.append(f"{kind}: {type(exc).__name__}: {exc}"[:200])
+                if len(self.handler_errors) < 100:
+                    self.handler_errors.append(f"{kind}: {type(exc).__name__}: {exc}"[:200])
 
     def _on_param_request_list(self, msg, src) -> None:
         for i, spec in enumerate(pm.SPECS):
@@ -411,7 +412,8 @@ class AutopilotLink:
                 result = self.execute_command(command, p)
             except Exception as exc:  # noqa: BLE001 - a bug, not the sender's fault: FAILED, counted
                 self.ep.counters.handler_errors += 1
-                self.handler_errors.append(f"command {command}: {type(exc).__name__}: {exc}"[:200])
+                if len(self.handler_errors) < 100:
+                    self.handler_errors.append(f"command {command}: {type(exc).__name__}: {exc}"[:200])
                 result = M.MAV_RESULT_FAILED
         if result != M.MAV_RESULT_ACCEPTED:
             self.ep.counters.rejected_command += 1
