@@ -6,6 +6,7 @@ any time between ticks.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from autopilot_stub import guidance as gd
@@ -41,8 +42,20 @@ class AutopilotParams:
     decrab_height_m: float = 6.0
     final_l1_period_s: float = 14.0
     waypoint_radius_m: float = 40.0
-    loiter_radius_m: float = 80.0
+    loiter_radius_m: float = ms.WP_LOITER_RAD_DEFAULT_M  # WP_LOITER_RAD; the bank limit may widen it
+    rtl_altitude_m: float = ms.RTL_ALTITUDE_DEFAULT_M  # above home
+    # RTL_AUTOLAND: 0 loiter at home, 1 fly home then the landing sequence after the DO_LAND_START
+    # nearest the aircraft, 2 go to that landing sequence at once. ArduPlane's default is 0; this
+    # rig exists to land, so a mission that asks for RTL with a landing sequence lands.
+    rtl_autoland: int = 1
+    glide_path_from_mission: bool = False  # the leg into NAV_LAND sets the glideslope (ArduPlane)
+    min_glideslope_deg: float = 2.5
+    max_glideslope_deg: float = 12.0
+    loiter_alt_tolerance_m: float = 5.0  # LOITER_TO_ALT: "reached" within this
     brake: float = 0.6
+
+
+TAKEOFF_MIN_HEIGHT_M = 10.0  # a takeoff is never complete below this height above the ground
 
 
 @dataclass
@@ -57,6 +70,10 @@ class _Nav:
     e: float
     n: float
     alt_msl_m: float
+    above_terrain_m: float | None = None  # terrain frames: the target follows the terrain below
+
+
+TerrainModel = Callable[[float, float], float]  # (lat_deg, lon_deg) -> terrain elevation, m MSL
 
 
 @dataclass
@@ -72,6 +89,8 @@ class Autopilot:
     mission: ms.Mission
     params: AutopilotParams = field(default_factory=AutopilotParams)
     rate_hz: float = 50.0
+    # The terrain the TERRAIN_ALT frames and the landing refer to. None: flat at home's elevation.
+    terrain_msl_m: TerrainModel | None = None
 
     def __post_init__(self) -> None:
         self._load(self.mission)
@@ -96,6 +115,15 @@ class Autopilot:
         self.events: list[Event] = []
         self.time_s = 0.0
         self.e = self.n = 0.0
+        self.lat_deg, self.lon_deg = self.mission.home.lat_deg, self.mission.home.lon_deg
+        self.rtl_loitering = False
+        self._last_alt_msl_m = self.home_alt_msl_m
+
+    def terrain_at(self, lat_deg: float, lon_deg: float) -> float:
+        """Terrain elevation (m MSL) under a point: the terrain model's, else flat at home."""
+        if self.terrain_msl_m is None:
+            return self.home_alt_msl_m
+        return float(self.terrain_msl_m(lat_deg, lon_deg))
 
     def _load(self, mission: ms.Mission) -> None:
         self.mission = mission
@@ -104,11 +132,21 @@ class Autopilot:
         self.frame = EnuFrame(home.lat_deg, home.lon_deg, home.alt_m)
         self.nav: list[_Nav | None] = []
         for it in mission.items:
-            if it.is_nav or it.seq == 0:
+            if it.command == ms.NAV_RETURN_TO_LAUNCH:
+                self.nav.append(_Nav(0.0, 0.0, self.home_alt_msl_m + self.params.rtl_altitude_m))
+            elif it.is_nav or it.seq == 0:
                 e, n, _ = self.frame.to_enu(it.lat_deg, it.lon_deg, 0.0)
-                self.nav.append(_Nav(float(e), float(n), it.alt_msl_m(self.home_alt_msl_m)))
+                terrain = self.terrain_at(it.lat_deg, it.lon_deg)
+                self.nav.append(_Nav(float(e), float(n), it.alt_msl_m(self.home_alt_msl_m, terrain),
+                                     it.alt_m if it.terrain_relative else None))
             else:
                 self.nav.append(None)
+
+    def _target_alt(self, nav: _Nav) -> float:
+        """A nav point's altitude target now: terrain frames ride on the terrain under the aircraft."""
+        if nav.above_terrain_m is None:
+            return nav.alt_msl_m
+        return self.terrain_at(self.lat_deg, self.lon_deg) + nav.above_terrain_m
 
     # Mission and mode changes from the ground station ----------------------------------------
     def set_mission(self, mission: ms.Mission) -> None:
@@ -175,6 +213,8 @@ class Autopilot:
     # The tick --------------------------------------------------------------------------------
     def tick(self, s: AircraftState) -> Controls:
         self.time_s = s.time_s
+        self.lat_deg, self.lon_deg = s.lat_deg, s.lon_deg
+        self._last_alt_msl_m = s.alt_msl_m
         e, n, _ = self.frame.to_enu(s.lat_deg, s.lon_deg, 0.0)
         self.e, self.n = float(e), float(n)
         p = self.phase
@@ -185,18 +225,20 @@ class Autopilot:
         if p is Phase.GO_AROUND:
             return self._go_around(s)
         if self.hold is not None:
-            return self._loiter(s, self.hold, self.params.loiter_radius_m, True)
+            return self._loiter(s, self.hold, self.params.loiter_radius_m, self.params.loiter_radius_m >= 0)
         item = self.mission.items[self.current] if self.current < len(self.mission) else None
         if item is None:
             last = self.prev
-            return self._loiter(s, last, self.params.loiter_radius_m, True)
+            return self._loiter(s, last, self.params.loiter_radius_m, self.params.loiter_radius_m >= 0)
         if item.command == ms.NAV_LAND:
             return self._land(s, item)
-        if item.command in (ms.NAV_LOITER_TIME, ms.NAV_LOITER_TURNS, ms.NAV_LOITER_UNLIM):
-            radius = abs(item.param3) or self.params.loiter_radius_m
-            return self._loiter_item(s, item, radius)
+        if item.is_loiter:
+            return self._loiter_item(s, item, item.loiter_radius_m(self.params.loiter_radius_m))
+        if item.command == ms.NAV_RETURN_TO_LAUNCH:
+            return self._rtl(s)
         if item.command == ms.NAV_TAKEOFF:  # already airborne: treat as a climb to its altitude
-            return self._waypoint(s, self.prev, _Nav(self.e, self.n, item.alt_msl_m(self.home_alt_msl_m)))
+            alt = item.alt_msl_m(self.home_alt_msl_m, self.terrain_at(s.lat_deg, s.lon_deg))
+            return self._waypoint(s, self.prev, _Nav(self.e, self.n, alt))
         return self._waypoint(s, self.prev, self.nav[self.current])  # type: ignore[arg-type]
 
     # Mission sequencing -----------------------------------------------------------------------
@@ -205,6 +247,10 @@ class Autopilot:
             if self.nav[i] is not None and (i == 0 or self.mission.items[i].is_nav):
                 return self.nav[i]
         return None
+
+    @property
+    def _alt_now(self) -> float:
+        return self._last_alt_msl_m
 
     def _here(self, s: AircraftState) -> _Nav:
         e, n, _ = self.frame.to_enu(s.lat_deg, s.lon_deg, 0.0)
@@ -232,10 +278,16 @@ class Autopilot:
                     continue
             self.current += 1
 
-    def _advance(self, s: AircraftState) -> None:
+    def _advance(self, s: AircraftState, here: bool = False) -> None:
+        """The current item is done; ``here``: the next leg starts from the aircraft's position
+        (items without a position of their own, such as a takeoff at 0, 0)."""
         nav = self.nav[self.current]
-        if nav is not None:
+        item = self.mission.items[self.current] if self.current < len(self.mission) else None
+        if here or (item is not None and item.command == ms.NAV_TAKEOFF and not item.has_position):
+            self.prev = self._here(s)
+        elif nav is not None:
             self.prev = nav
+        self.rtl_loitering = False
         self._log(s.time_s, "mission", f"item {self.current} done")
         self.current += 1
         self.loiter = _LoiterState()
@@ -250,7 +302,7 @@ class Autopilot:
             return Phase.APPROACH
         if cmd == ms.NAV_TAKEOFF and self.phase is Phase.TAKEOFF:
             return Phase.TAKEOFF
-        if cmd in (ms.NAV_LOITER_TIME, ms.NAV_LOITER_TURNS, ms.NAV_LOITER_UNLIM):
+        if cmd in ms.LOITER_COMMANDS:
             return Phase.LOITER
         return Phase.APPROACH if self.landing_sequence else Phase.CRUISE
 
@@ -348,35 +400,129 @@ class Autopilot:
         else:
             accel = 0.0
         frac = clamp(along / leg, 0.0, 1.0) if leg > 1 else 1.0
-        alt_target = a.alt_msl_m + (b.alt_msl_m - a.alt_msl_m) * frac
+        alt_a, alt_b = self._target_alt(a), self._target_alt(b)
+        alt_target = alt_a + (alt_b - alt_a) * frac
         climb = self._climb_to(s, alt_target)
         return self._fly(s, accel, p.bank_limit_deg, climb, self._speed_target(), self._flap())
 
+    def loiter_radius_flown_m(self, radius_m: float, speed_m_s: float) -> float:
+        """The radius actually flown: the asked one, widened to what the bank limit allows at this
+        speed (ArduPlane limits WP_LOITER_RAD by the roll limit the same way)."""
+        tan_bank = math.tan(math.radians(self.params.bank_limit_deg))
+        return max(abs(radius_m), speed_m_s * speed_m_s / (gd.G * tan_bank) * 1.1)
+
+    def _heading_to_next_ok(self, s: AircraftState) -> bool:
+        """Heading-required loiter exits: the ground track points at the next NAV item (10 deg)."""
+        nxt = next((self.nav[i] for i in range(self.current + 1, len(self.mission))
+                    if self.mission.items[i].is_nav and self.nav[i] is not None), None)
+        if nxt is None or s.groundspeed_m_s < 1.0:
+            return True
+        bearing = math.atan2(nxt.e - self.e, nxt.n - self.n)
+        track = math.atan2(s.vel_east_m_s, s.vel_north_m_s)
+        return abs(wrap_pi(bearing - track)) < math.radians(10.0)
+
     def _loiter_item(self, s: AircraftState, item: ms.MissionItem, radius: float) -> Controls:
+        """LOITER_UNLIM / TURNS / TIME / TO_ALT as ArduPlane flies them: the time and the turns
+        count from the moment the aircraft is on the circle."""
         centre = self.nav[self.current]
         assert centre is not None
         st = self.loiter
+        radius = self.loiter_radius_flown_m(radius, self._speed_target())
         rx, ry = self.e - centre.e, self.n - centre.n
         dist = math.hypot(rx, ry)
-        if not st.entered and abs(dist - radius) < 0.25 * radius:
+        if not st.entered and abs(dist - radius) < max(0.25 * radius, 15.0):
             st.entered, st.start_time_s = True, s.time_s
+            self._log(s.time_s, "mission", f"item {self.current}: on the loiter circle ({radius:.0f} m)")
         if st.entered:
             bearing = math.atan2(rx, ry)
             if st.last_bearing is not None:
                 st.angle_rad += abs(wrap_pi(bearing - st.last_bearing))
             st.last_bearing = bearing
-            done = (item.command == ms.NAV_LOITER_TIME and s.time_s - st.start_time_s >= item.param1) or (
-                item.command == ms.NAV_LOITER_TURNS and st.angle_rad >= 2 * math.pi * item.param1
-            )
+            cmd = item.command
+            if cmd == ms.NAV_LOITER_TIME:
+                done = s.time_s - st.start_time_s >= item.param1
+            elif cmd == ms.NAV_LOITER_TURNS:
+                done = st.angle_rad >= 2 * math.pi * item.param1
+            elif cmd == ms.NAV_LOITER_TO_ALT:
+                done = abs(s.alt_msl_m - self._target_alt(centre)) <= self.params.loiter_alt_tolerance_m
+            else:
+                done = False  # LOITER_UNLIM: until told otherwise
+            if done and item.loiter_heading_required():
+                done = self._heading_to_next_ok(s)
             if done:
                 self._advance(s)
                 return self.tick(s)
-        return self._loiter(s, centre, radius, item.param3 >= 0)
+        return self._loiter(s, centre, radius, item.loiter_clockwise())
 
     def _loiter(self, s: AircraftState, centre: _Nav, radius: float, clockwise: bool) -> Controls:
+        radius = self.loiter_radius_flown_m(radius, self._speed_target())
         accel, _ = gd.l1_loiter((self.e, self.n), self._vel(s), (centre.e, centre.n), radius, clockwise, L1Params())
-        climb = self._climb_to(s, centre.alt_msl_m)
+        climb = self._climb_to(s, self._target_alt(centre))
         return self._fly(s, accel, self.params.bank_limit_deg, climb, self._speed_target(), self._flap())
+
+    # Return to launch --------------------------------------------------------------------------
+    def nearest_landing_start(self) -> int | None:
+        """The DO_LAND_START to use: the nearest one to the aircraft, in all three dimensions, by
+        its own position when it has one, else by the first NAV item after it (ArduPlane)."""
+        best, best_d = None, math.inf
+        for i in self.mission.indices_of(ms.DO_LAND_START):
+            it = self.mission.items[i]
+            if it.has_position:
+                e, n, _ = self.frame.to_enu(it.lat_deg, it.lon_deg, 0.0)
+                alt = it.alt_msl_m(self.home_alt_msl_m)
+            else:
+                nav = next((self.nav[j] for j in range(i + 1, len(self.mission))
+                            if self.mission.items[j].is_nav and self.nav[j] is not None), None)
+                if nav is None:
+                    continue
+                e, n, alt = nav.e, nav.n, nav.alt_msl_m
+            d = math.dist((float(e), float(n), alt), (self.e, self.n, self._alt_now))
+            if d < best_d:
+                best, best_d = i, d
+        return best
+
+    def _jump_to_landing(self, s: AircraftState) -> Controls | None:
+        start = self.nearest_landing_start()
+        if start is None:
+            return None
+        self._log(s.time_s, "mission", f"RTL autoland: landing sequence from item {start}")
+        self.prev = self._here(s)
+        self.rtl_loitering = False
+        self.set_current(start, s.time_s)
+        return self.tick(s)
+
+    def _rtl(self, s: AircraftState) -> Controls:
+        """NAV_RETURN_TO_LAUNCH: home at the RTL altitude (climbing at once if below it, else
+        descending in proportion to the distance), circle it; with RTL_AUTOLAND the landing
+        sequence follows (2: at once, 1: once circling home)."""
+        p = self.params
+        if p.rtl_autoland == 2:
+            out = self._jump_to_landing(s)
+            if out is not None:
+                return out
+        home = self.nav[self.current]
+        assert home is not None
+        radius = self.loiter_radius_flown_m(p.loiter_radius_m, self._speed_target())
+        dist = math.hypot(self.e - home.e, self.n - home.n)
+        if not self.rtl_loitering and dist <= radius * 1.25:
+            self.rtl_loitering = True
+            self._log(s.time_s, "mission", "RTL: circling home")
+        if self.rtl_loitering:
+            if p.rtl_autoland == 1:
+                out = self._jump_to_landing(s)
+                if out is not None:
+                    return out
+            return self._loiter(s, home, p.loiter_radius_m, p.loiter_radius_m >= 0)
+        a = self.prev
+        leg = max(math.hypot(home.e - a.e, home.n - a.n), 1.0)
+        accel, _ = gd.l1_line((self.e, self.n), self._vel(s), (a.e, a.n), (home.e, home.n), L1Params())
+        start_alt = a.alt_msl_m
+        if start_alt <= home.alt_msl_m:
+            alt_target = home.alt_msl_m
+        else:
+            alt_target = home.alt_msl_m + (start_alt - home.alt_msl_m) * clamp(dist / leg, 0.0, 1.0)
+        climb = self._climb_to(s, alt_target)
+        return self._fly(s, accel, p.bank_limit_deg, climb, self._speed_target(), self._flap())
 
     # Landing ---------------------------------------------------------------------------------
     def _land(self, s: AircraftState, item: ms.MissionItem) -> Controls:
@@ -389,7 +535,7 @@ class Autopilot:
         course = math.atan2(land.e - a.e, land.n - a.n)
         if self.glide is None:
             self.land_course_rad = course
-            self.glide = GlidePath(land.e, land.n, land.alt_msl_m, course, math.radians(p.glideslope_deg))
+            self.glide = self._glide_path(s, item, land, a, course)
             self.landing_sequence = True
         glide = self.glide
         far = (land.e + 5000 * math.sin(course), land.n + 5000 * math.cos(course))
@@ -431,6 +577,27 @@ class Autopilot:
             s, accel, p.flare_bank_limit_deg, -sink, p.approach_speed_m_s * 0.95, p.land_flap,
             heading_hold_rad=heading, pitch_limits_deg=(-6.0, 12.0),
         )
+
+    def _glide_path(self, s: AircraftState, item: ms.MissionItem, land: _Nav, a: _Nav, course: float) -> GlidePath:
+        """The glide path to the NAV_LAND point, aimed at the ground there (the terrain model, as
+        ArduPlane's rangefinder-corrected landing does); its slope from the scenario, or with
+        ``glide_path_from_mission`` from the leg into the NAV_LAND (as ArduPlane flies it)."""
+        p = self.params
+        ground = self.terrain_at(item.lat_deg, item.lon_deg)
+        if abs(land.alt_msl_m - ground) > 1.0:
+            self._log(s.time_s, "mission", f"NAV_LAND altitude {land.alt_msl_m:.1f} m MSL is "
+                      f"{land.alt_msl_m - ground:+.1f} m off the ground there: aiming at the ground")
+        slope_deg = p.glideslope_deg
+        if p.glide_path_from_mission:
+            run = math.hypot(land.e - a.e, land.n - a.n)
+            mission_deg = math.degrees(math.atan2(a.alt_msl_m - ground, run)) if run > 1.0 else math.nan
+            if p.min_glideslope_deg <= mission_deg <= p.max_glideslope_deg:
+                slope_deg = mission_deg
+                self._log(s.time_s, "mission", f"glide path from the mission: {mission_deg:.2f} deg")
+            else:
+                self._log(s.time_s, "mission", f"the mission's final leg descends at {mission_deg:.2f} deg, outside "
+                          f"{p.min_glideslope_deg:g}..{p.max_glideslope_deg:g}: flying {slope_deg:g} deg")
+        return GlidePath(land.e, land.n, ground, course, math.radians(slope_deg))
 
     def _rollout(self, s: AircraftState) -> Controls:
         p = self.params
@@ -486,11 +653,15 @@ class Autopilot:
     def _takeoff(self, s: AircraftState) -> Controls:
         p = self.params
         item = self.mission.items[self.current]
-        target_alt = item.alt_msl_m(self.home_alt_msl_m)
+        target_alt = item.alt_msl_m(self.home_alt_msl_m, self.terrain_at(s.lat_deg, s.lon_deg))
         line = self.takeoff_line
         assert line is not None and self.takeoff_course_rad is not None
         course = self.takeoff_course_rad
-        if s.alt_msl_m >= target_alt - 5.0:
+        # Done when airborne above the takeoff altitude (ArduPlane: relative altitude above the
+        # item's), never on the wheels: a target at or below the ground is a climb to the
+        # minimum height, not a takeoff completed on the runway.
+        airborne = not s.on_ground and s.height_agl_m >= TAKEOFF_MIN_HEIGHT_M
+        if airborne and s.alt_msl_m >= target_alt:
             self._advance(s)
             self.phase = Phase.CRUISE if self.phase is Phase.TAKEOFF else self.phase
             return self.tick(s)

@@ -292,6 +292,11 @@ class FlightModel:
         f = self.fdm
         return bool(f["gear/unit[0]/WOW"] or f["gear/unit[1]/WOW"] or f["gear/unit[2]/WOW"])
 
+    def main_gear_half_track_m(self) -> float:
+        """Half the distance between the main wheels, from the model's contact points."""
+        f = self.fdm
+        return abs(f["gear/unit[1]/y-position"] - f["gear/unit[2]/y-position"]) * 0.0254 / 2.0
+
     def main_gear_on_ground(self) -> bool:
         return bool(self.fdm["gear/unit[1]/WOW"] or self.fdm["gear/unit[2]/WOW"])
 

@@ -6,10 +6,12 @@ given, so a mission built from a shifted runway is exactly a flight controller w
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from dataclasses import replace
 
 from autopilot_stub import mission as ms
 from sitl.scenario import Approach
-from sitl.world import World
+from sitl.world import Runway, World, runway_from_approach
 
 
 def approach_mission(world: World, approach: Approach) -> ms.Mission:
@@ -39,3 +41,39 @@ def approach_mission(world: World, approach: Approach) -> ms.Mission:
         ),
     ]
     return ms.Mission(tuple(items))
+
+
+def runway_from_mission(mission: ms.Mission, aim_point_m: float, name: str = "MISSION") -> Runway:
+    """The runway a mission implies when the scenario names none: at the NAV_LAND point (the aim
+    point), in the direction of the leg into it, on flat terrain at home's elevation.
+
+    Home (item 0) is where the aircraft stands before the takeoff, so its altitude is the ground's;
+    relative altitudes are above it. The NAV_LAND altitude, in its frame, is where the mission
+    puts the landing point: when that is not the ground (a non-zero relative altitude), it is
+    recorded as an assumption rather than lifting the runway into the air. Raises MissionError
+    when there is no NAV_LAND."""
+    land = mission.index_of(ms.NAV_LAND)
+    if land is None:
+        raise ms.MissionError(None, "no NAV_LAND item, and the scenario names no runway to derive one from")
+    item = mission.items[land]
+    prev = next((it for it in reversed(mission.items[1:land]) if it.is_nav and it.has_position
+                 and it.command not in (ms.NAV_TAKEOFF, ms.NAV_RETURN_TO_LAUNCH)), mission.home)
+    elevation = mission.home.alt_m
+    runway = runway_from_approach(item.lat_deg, item.lon_deg, elevation, prev.lat_deg, prev.lon_deg,
+                                  aim_point_m, name=name)
+    land_msl = item.alt_msl_m(mission.home.alt_m, elevation)
+    notes = [f"elevation {elevation:.1f} m from home (item 0): flat terrain"]
+    if abs(land_msl - elevation) > 0.5:
+        notes.append(f"NAV_LAND altitude {item.alt_m:g} m ({ms.frame_name(item.frame)}) is "
+                     f"{land_msl - elevation:+.1f} m from the ground: the landing aims at the ground")
+    return replace(runway, assumptions=runway.assumptions + tuple(notes))
+
+
+def flat_terrain(elevation_m: float) -> Callable[[float, float], float]:
+    """The terrain model for the autopilot's TERRAIN_ALT frames and landing: flat at the runway's
+    elevation (the hook for a terrain model)."""
+
+    def terrain(lat_deg: float, lon_deg: float) -> float:
+        return elevation_m
+
+    return terrain

@@ -22,7 +22,7 @@ from sitl.companion import ScriptedCompanion
 from sitl.errors import InputError
 from sitl.flight import KT, FlightModel
 from sitl.loop import LockstepLoop, LoopConfig, LoopStats
-from sitl.missions import approach_mission
+from sitl.missions import approach_mission, flat_terrain, runway_from_mission
 from sitl.outcome import Monitor, evaluate_criteria, touchdown_zone_m
 from sitl.scenario import Scenario, load_scenario
 
@@ -91,16 +91,10 @@ def prepare_scenario(scenario: Scenario, source: Path) -> Prepared:
 
 
 def _runway_from_mission(mission: ms.Mission, scenario: Scenario, path: str) -> wd.Runway:
-    land = mission.index_of(ms.NAV_LAND)
-    if land is None:
-        raise InputError(path, "", "no NAV_LAND item, and the scenario names no runway to derive one from")
-    prev = next((mission.items[i] for i in range(land - 1, 0, -1) if mission.items[i].is_nav
-                 and mission.items[i].command != ms.NAV_TAKEOFF), mission.home)
-    item = mission.items[land]
-    return wd.runway_from_approach(
-        item.lat_deg, item.lon_deg, item.alt_msl_m(mission.home.alt_m), prev.lat_deg, prev.lon_deg,
-        scenario.approach.aim_point_m, name=Path(path).stem.upper(),
-    )
+    try:
+        return runway_from_mission(mission, scenario.approach.aim_point_m, name=Path(path).stem.upper())
+    except ms.MissionError as exc:
+        raise InputError(path, "", exc.message) from None
 
 
 def autopilot_params(sc: Scenario) -> AutopilotParams:
@@ -111,6 +105,7 @@ def autopilot_params(sc: Scenario) -> AutopilotParams:
         flare_height_m=a.flare_height_m,
         decision_height_m=a.decision_height_m,
         missed_approach_height_m=a.missed_approach_height_m,
+        glide_path_from_mission=a.glide_path == "mission",
     )
 
 
@@ -204,7 +199,7 @@ def execute(
     rng = np.random.default_rng(sc.seed)
     jsbsim_seed = int(rng.integers(1, 2**31 - 1))
     fm = FlightModel(sc.aircraft.model)
-    ap = Autopilot(prep.mission, autopilot_params(sc))
+    ap = Autopilot(prep.mission, autopilot_params(sc), terrain_msl_m=flat_terrain(world.runway.elevation_m))
     start = prep.mission.items[prep.start_index - 1] if not prep.on_ground else prep.mission.home
     if prep.on_ground:
         rwy_heading = world.runway.heading_deg

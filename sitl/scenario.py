@@ -43,7 +43,10 @@ class MapOffset(_Model):
 
 
 class Approach(_Model):
-    glideslope_deg: float = Field(default=6.0, ge=4.0, le=10.0)
+    glideslope_deg: float = Field(default=6.0, ge=2.5, le=12.0, description="3: conventional; 4-10: the design sweep")
+    glide_path: Literal["mission", "scenario"] = Field(
+        default="scenario", description="mission: the leg into NAV_LAND sets the slope (ArduPlane); scenario: "
+        "glideslope_deg")
     start_distance_m: float = Field(default=3000.0, ge=500.0, le=20000.0, description="from the threshold")
     aim_point_m: float = Field(default=100.0, ge=0.0, le=1000.0, description="glide path meets runway")
     approach_speed_m_s: float = Field(default=22.0, ge=18.0, le=35.0)
@@ -181,7 +184,9 @@ class TouchdownBox(_Model):
 
 
 class Expect(_Model):
-    outcome: Literal["landed", "go-around", "any"] | None = None
+    outcome: Literal[
+        "landed", "go-around", "runway-excursion", "undershoot", "hard-landing", "crash", "timeout", "any"
+    ] | None = None
     touchdown: TouchdownBox | None = None
     max_sink_rate_m_s: float | None = Field(default=None, gt=0.0)
     max_glideslope_error_deg_rms: float | None = Field(default=None, gt=0.0)
