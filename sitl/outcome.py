@@ -144,12 +144,13 @@ def landed_verdict(td: Touchdown, stop_gear: GearOnRunway) -> Stop:
 
 
 def contact_cause(point: str, phase: Phase) -> str:
-    """Why an airframe point touching the ground is a crash, in the words of an accident report."""
-    if "wingtip" in point:
-        return f"wing strike: the {point} struck the ground ({phase.value})"
-    if phase in (Phase.FLARE, Phase.ROLLOUT, Phase.LANDED) or (phase is Phase.TAKEOFF and point == "tail"):
-        return f"{point} strike: the {point} struck the ground ({phase.value})"
-    return f"controlled flight into terrain: the {point} struck the ground ({phase.value})"
+    """Why an airframe point touching the ground is a crash, in the words of an accident report:
+    away from a takeoff or a landing it is controlled flight into terrain, whatever touched."""
+    strike = "wing strike" if "wingtip" in point else f"{point} strike"
+    what = f"{strike}: the {point} struck the ground ({phase.value})"
+    if phase in LANDING_PHASES or phase is Phase.TAKEOFF:
+        return what
+    return f"controlled flight into terrain: {what}"
 
 
 @dataclass
