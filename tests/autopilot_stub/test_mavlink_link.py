@@ -162,7 +162,7 @@ def test_upload_with_unsupported_command_is_refused(tmp_path, data_dir):
     for _ in range(50):
         for m in rig.run(0.02):
             if m.get_type() == "MISSION_REQUEST_INT":
-                cmd = M.MAV_CMD_NAV_WAYPOINT if m.seq == 0 else M.MAV_CMD_NAV_RETURN_TO_LAUNCH
+                cmd = M.MAV_CMD_NAV_WAYPOINT if m.seq == 0 else M.MAV_CMD_DO_SET_SERVO
                 rig.gcs.mav.mission_item_int_send(1, 1, m.seq, 3, cmd, 0, 1, 0, 0, 0, 0, 528000000, -41000000, 10)
             if m.get_type() == "MISSION_ACK":
                 assert m.type == M.MAV_MISSION_UNSUPPORTED

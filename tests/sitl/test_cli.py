@@ -36,7 +36,7 @@ def test_failed_criterion_exits_1(tmp_path, root, data_dir):
 
 
 BAD = {
-    "glideslope": ("airport: EGFD\nrunway: '17'\napproach: {glideslope_deg: 12}\n", "approach.glideslope_deg"),
+    "glideslope": ("airport: EGFD\nrunway: '17'\napproach: {glideslope_deg: 13}\n", "approach.glideslope_deg"),
     "yaml": ("airport: [EGFD\n", "invalid YAML"),
     "airport": ("airport: QQQQ\nrunway: '17'\n", "unknown airport 'QQQQ'"),
     "runway": ("airport: EGFD\nrunway: '18'\n", "runway '18' not found at EGFD"),
@@ -61,13 +61,13 @@ def test_mission_with_unsupported_command_exit_2(tmp_path, root, data_dir):
     m = tmp_path / "m.waypoints"
     m.write_text(
         "QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t52.81\t-4.13\t6\t1\n"
-        "1\t0\t3\t20\t0\t0\t0\t0\t0\t0\t0\t1\n"
+        "1\t0\t2\t183\t5\t1500\t0\t0\t0\t0\t0\t1\n"
     )
     sc = tmp_path / "s.yaml"
     sc.write_text(f"airport: EGFD\nrunway: '17'\nmission: {m}\n")
     p = cli("run", str(sc), "--out", str(tmp_path / "out"), cwd=root)
     assert p.returncode == 2
-    assert "item 1" in p.stderr and "MAV_CMD_NAV_RETURN_TO_LAUNCH" in p.stderr
+    assert "item 1" in p.stderr and "MAV_CMD_DO_SET_SERVO (183)" in p.stderr
     assert not (tmp_path / "out").exists()
 
 

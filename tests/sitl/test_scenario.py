@@ -33,8 +33,8 @@ def test_unknown_key_names_the_field_and_the_allowed_keys(tmp_path):
 
 
 def test_out_of_range_glideslope(tmp_path):
-    p = _write(tmp_path, "airport: EGFD\nrunway: '17'\napproach: {glideslope_deg: 12}\n")
-    with pytest.raises(InputError, match=r"approach\.glideslope_deg: must be less than or equal to 10 \(got 12\)"):
+    p = _write(tmp_path, "airport: EGFD\nrunway: '17'\napproach: {glideslope_deg: 13}\n")
+    with pytest.raises(InputError, match=r"approach\.glideslope_deg: must be less than or equal to 12 \(got 13\)"):
         load_scenario(p)
 
 
@@ -63,7 +63,7 @@ def test_overrides_apply_before_validation(tmp_path):
     p = _write(tmp_path, "airport: EGFD\nrunway: '17'\n")
     assert load_scenario(p, {"approach.glideslope_deg": 9.0}).approach.glideslope_deg == 9.0
     with pytest.raises(InputError, match="approach.glideslope_deg"):
-        load_scenario(p, {"approach.glideslope_deg": 3.0})
+        load_scenario(p, {"approach.glideslope_deg": 2.0})
 
 
 def test_every_shipped_scenario_validates(data_dir):
