@@ -9,8 +9,11 @@
   - Steep approaches (10 deg at 22 m/s needs a drag-to-lift ratio of about 0.18 at idle) need drag
     devices: full flaps plus large airbrakes (fcs/speedbrake-cmd-norm) that add drag, not lift loss.
   - Propulsion is two electric motors modelled as external forces: static thrust falling linearly
-    with airspeed to zero at the propeller's pitch speed, behind a first-order motor lag. This keeps
-    the model self-contained (no engine or propeller tables borrowed from elsewhere).
+    with true airspeed to zero at the propeller's pitch speed, behind a first-order motor lag, and
+    in proportion to the air density (thrust lapse). A fixed-pitch propeller at a given propeller
+    speed and advance ratio gives T = C_T(J) rho n^2 D^4: at equal propeller speed thrust scales with
+    rho / rho0 (atmosphere/sigma), and the pitch speed, a kinematic limit, stays a true airspeed.
+    This keeps the model self-contained (no engine or propeller tables borrowed from elsewhere).
   - The aerodynamic reference point is the centre of gravity, so the pitching-moment coefficients
     below are about the CG and their static margin can be read off directly (Cm_alpha/CL_alpha).
 
@@ -182,11 +185,13 @@
         <output>fcs/throttle-pos-norm</output>
       </actuator>
       <fcs_function name="propulsion/thrust-per-motor-n">
-        <!-- T = T_static * throttle * max(0, 1 - V / V_pitch): T_static 450 N, V_pitch 60 m/s. -->
+        <!-- T = T_static * throttle * sigma * max(0, 1 - V_true / V_pitch): T_static 450 N at sea
+             level, V_pitch 60 m/s, sigma = rho / rho0. -->
         <function>
           <product>
             <value> 450.0 </value>
             <property>fcs/throttle-pos-norm</property>
+            <property>atmosphere/sigma</property>
             <max>
               <value> 0.0 </value>
               <difference>
