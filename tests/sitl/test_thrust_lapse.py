@@ -61,7 +61,6 @@ def test_go_around_at_4000_m_climbs_as_the_lapse_predicts(tmp_path, data_dir):
     drag = _full_thrust_n(sigma, vt) * trim.throttle
     predicted = (_full_thrust_n(sigma, vt) - drag) * vt / weight
     without_lapse = (_full_thrust_n(1.0, vt) - drag) * vt / weight
-    print(f"4000 m go-around: climb {climb:.2f} m/s at {cas:.1f} m/s CAS; predicted {predicted:.2f}, without lapse {without_lapse:.2f}")
     assert climb == pytest.approx(predicted, rel=0.1)
     assert without_lapse > 1.8 * predicted  # the lapse is what holds it back, not the speed
     assert math.isfinite(climb) and climb < 3.0
