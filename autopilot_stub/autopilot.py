@@ -41,6 +41,7 @@ class AutopilotParams:
     flare_bank_limit_deg: float = 8.0
     decrab_height_m: float = 6.0
     final_l1_period_s: float = 14.0
+    final_l1_damping: float = 1.0  # critically damped: no S-turns after joining a short final
     waypoint_radius_m: float = 40.0
     loiter_radius_m: float = ms.WP_LOITER_RAD_DEFAULT_M  # WP_LOITER_RAD; the bank limit may widen it
     rtl_altitude_m: float = ms.RTL_ALTITUDE_DEFAULT_M  # above home
@@ -52,6 +53,17 @@ class AutopilotParams:
     min_glideslope_deg: float = 2.5
     max_glideslope_deg: float = 12.0
     loiter_alt_tolerance_m: float = 5.0  # LOITER_TO_ALT: "reached" within this
+    # Stabilised-approach gates (airline practice, scaled to a small UAV): at each height and at
+    # the decision height, or go around naming what failed.
+    stabilised_gates: bool = True
+    gate_heights_m: tuple[float, ...] = (100.0,)
+    gate_lateral_m: float = 5.0  # lateral limit: this plus gate_lateral_deg seen from the aim point
+    gate_lateral_deg: float = 2.0
+    gate_vertical_deg: float = 1.0
+    gate_bank_deg: float = 20.0
+    gate_speed_low_m_s: float = 4.0
+    gate_speed_high_m_s: float = 8.0
+    gate_sink_extra_m_s: float = 2.5
     brake: float = 0.6
 
 
@@ -104,6 +116,8 @@ class Autopilot:
         self.jumps_done: dict[int, int] = {}
         self.loiter = _LoiterState()
         self.glide: GlidePath | None = None
+        self.final_established = False
+        self._gate_last_height_m: float | None = None
         self.land_course_rad = 0.0
         self.capture_time_s: float | None = None
         self.flare_height_m: float | None = None
@@ -156,6 +170,8 @@ class Autopilot:
         self._load(mission)
         self.current = min(self.current, len(mission) - 1)
         self.glide = None
+        self.final_established = False
+        self._gate_last_height_m = None
 
     def set_current(self, index: int, time_s: float) -> bool:
         """Jump to a mission item (MISSION_SET_CURRENT, MISSION_START, DO_LAND_START)."""
@@ -164,6 +180,8 @@ class Autopilot:
         self.hold = None
         self.current = index
         self.glide = None
+        self.final_established = False
+        self._gate_last_height_m = None
         self.loiter = _LoiterState()
         self._log(time_s, "mission", f"current item set to {index}")
         self._run_do_commands()
@@ -392,7 +410,7 @@ class Autopilot:
         leg = math.hypot(b.e - a.e, b.n - a.n)
         along = ((self.e - a.e) * (b.e - a.e) + (self.n - a.n) * (b.n - a.n)) / leg if leg > 1 else leg
         dist = math.hypot(b.e - self.e, b.n - self.n)
-        if dist < p.waypoint_radius_m or along >= leg:
+        if dist < max(p.waypoint_radius_m, self._turn_lead_m(s, a, b)) or along >= leg:
             self._advance(s)
             return self.tick(s) if self.phase is not Phase.LANDED else self._rollout(s)
         if leg > 1:
@@ -404,6 +422,34 @@ class Autopilot:
         alt_target = alt_a + (alt_b - alt_a) * frac
         climb = self._climb_to(s, alt_target)
         return self._fly(s, accel, p.bank_limit_deg, climb, self._speed_target(), self._flap())
+
+    def _next_nav(self, index: int) -> _Nav | None:
+        """The NAV point after item ``index`` in mission order (DO items skipped)."""
+        for i in range(index + 1, len(self.mission)):
+            if self.mission.items[i].is_nav and self.nav[i] is not None:
+                return self.nav[i]
+        return None
+
+    def _turn_lead_m(self, s: AircraftState, a: _Nav, b: _Nav) -> float:
+        """Turn anticipation: start the turn onto the next leg where a turn at the bank limit's
+        radius meets it tangentially, R tan(turn / 2), so a short final is joined, not overshot.
+        The radius is from the ground speed (the wind is in it) at 80 % of the bank limit, leaving
+        the lateral guidance room to correct."""
+        c = self._next_nav(self.current)
+        item = self.mission.items[self.current]
+        nxt = next((self.mission.items[i] for i in range(self.current + 1, len(self.mission))
+                    if self.mission.items[i].is_nav), None)
+        if c is None or nxt is None or nxt.is_loiter or item.is_loiter:
+            return 0.0
+        out_len = math.hypot(c.e - b.e, c.n - b.n)
+        if out_len < 1.0:
+            return 0.0
+        turn = abs(wrap_pi(math.atan2(c.e - b.e, c.n - b.n) - math.atan2(b.e - a.e, b.n - a.n)))
+        vg = max(s.groundspeed_m_s, 10.0)
+        radius = vg * vg / (gd.G * math.tan(math.radians(0.8 * self.params.bank_limit_deg)))
+        roll_in_s = 1.0  # the time to roll into the turn, flown straight on
+        lead = radius * math.tan(min(turn, math.radians(150.0)) / 2.0) + vg * roll_in_s * min(turn / 0.5, 1.0)
+        return min(lead, 0.5 * out_len)
 
     def loiter_radius_flown_m(self, radius_m: float, speed_m_s: float) -> float:
         """The radius actually flown: the asked one, widened to what the bank limit allows at this
@@ -539,11 +585,22 @@ class Autopilot:
             self.landing_sequence = True
         glide = self.glide
         far = (land.e + 5000 * math.sin(course), land.n + 5000 * math.cos(course))
-        accel, _ = gd.l1_line((self.e, self.n), self._vel(s), (a.e, a.n), far,
-                              L1Params(period_s=self.params.final_l1_period_s))
+        final_l1 = L1Params(period_s=p.final_l1_period_s, damping=p.final_l1_damping)
+        accel, cross = gd.l1_line((self.e, self.n), self._vel(s), (a.e, a.n), far, final_l1)
+        track = math.atan2(s.vel_east_m_s, s.vel_north_m_s)
+        if not self.final_established and abs(wrap_pi(track - course)) < math.radians(15.0) and abs(cross) < 15.0:
+            self.final_established = True
+            self._log(s.time_s, "mission", f"established on the final course ({cross:+.1f} m)")
+        # The turn onto final may use the full bank limit; once established, the final's limit holds.
+        turn_bank = p.final_bank_limit_deg if self.final_established else p.bank_limit_deg
         vg_along = s.vel_east_m_s * math.sin(course) + s.vel_north_m_s * math.cos(course)
         glide_alt = glide.target_alt_msl_m(self.e, self.n)
         tan_gs = math.tan(glide.glideslope_rad)
+        failed = self._stabilised_gates(s, cross, vg_along * tan_gs)
+        if failed is not None:
+            self._log(s.time_s, "command", f"go-around: unstable approach, {failed}")
+            self._begin_go_around(s.time_s)
+            return self._go_around(s)
 
         if self.phase is Phase.APPROACH:
             if s.alt_msl_m >= glide_alt - 2.0:
@@ -551,7 +608,7 @@ class Autopilot:
                 self._set_phase(Phase.FINAL, s.time_s)
             else:
                 climb = self._climb_to(s, min(a.alt_msl_m, glide_alt))
-                return self._fly(s, accel, p.bank_limit_deg, climb, p.approach_speed_m_s, p.land_flap)
+                return self._fly(s, accel, turn_bank, climb, p.approach_speed_m_s, p.land_flap)
 
         if self.phase is Phase.FINAL:
             sink_nominal = max(vg_along, 5.0) * tan_gs
@@ -563,7 +620,7 @@ class Autopilot:
                 self._set_phase(Phase.FLARE, s.time_s)
             else:
                 climb = self._climb_to(s, glide_alt, -max(vg_along, 0.0) * tan_gs)
-                bank = p.final_bank_limit_deg if s.height_agl_m > 15 else p.flare_bank_limit_deg
+                bank = turn_bank if s.height_agl_m > 15 else p.flare_bank_limit_deg
                 return self._fly(s, accel, bank, climb, p.approach_speed_m_s, p.land_flap)
 
         if s.on_ground:
@@ -577,6 +634,49 @@ class Autopilot:
             s, accel, p.flare_bank_limit_deg, -sink, p.approach_speed_m_s * 0.95, p.land_flap,
             heading_hold_rad=heading, pitch_limits_deg=(-6.0, 12.0),
         )
+
+    def _stabilised_gates(self, s: AircraftState, cross_m: float, sink_nominal_m_s: float) -> str | None:
+        """Stabilised-approach gates: crossing each gate height on the way down, the approach must
+        be established on the final course and the glide path, wings nearly level, on speed and
+        not sinking fast. Returns the failed gate and check (None: stable, or no gate crossed).
+        Gates above the height the landing leg began at are not judged (a short circuit final)."""
+        p = self.params
+        if not p.stabilised_gates or self.phase not in (Phase.APPROACH, Phase.FINAL) or self.glide is None:
+            return None
+        h = s.height_agl_m
+        last = self._gate_last_height_m
+        self._gate_last_height_m = h if last is None else min(last, h)
+        if last is None:
+            return None
+        for gate in sorted({*p.gate_heights_m, p.decision_height_m}, reverse=True):
+            if not last > gate >= h:
+                continue
+            dev = self.glide.deviation_deg(self.e, self.n, s.alt_msl_m)
+            # Like a localiser: an angle seen from the aim point, plus a floor for the last metres.
+            to_aim = max(self.glide.distance_to_aim_m(self.e, self.n), 0.0)
+            lateral_limit = p.gate_lateral_m + to_aim * math.tan(math.radians(p.gate_lateral_deg))
+            sink = s.vel_down_m_s
+            checks = (
+                ("lateral", self.final_established and abs(cross_m) <= lateral_limit,
+                 f"{cross_m:+.1f} m off the final course (limit {lateral_limit:.0f} m)"
+                 if self.final_established else "not established on the final course"),
+                ("vertical", self.phase is Phase.FINAL and abs(dev) <= p.gate_vertical_deg,
+                 f"{dev:+.2f} deg off the glide path (limit {p.gate_vertical_deg:g})"
+                 if self.phase is Phase.FINAL else "glide path not captured"),
+                ("bank", abs(math.degrees(s.roll_rad)) <= p.gate_bank_deg,
+                 f"bank {math.degrees(s.roll_rad):+.1f} deg (limit {p.gate_bank_deg:g})"),
+                ("airspeed", -p.gate_speed_low_m_s <= s.airspeed_m_s - p.approach_speed_m_s <= p.gate_speed_high_m_s,
+                 f"airspeed {s.airspeed_m_s:.1f} m/s (approach {p.approach_speed_m_s:g}, "
+                 f"-{p.gate_speed_low_m_s:g}/+{p.gate_speed_high_m_s:g})"),
+                ("sink", sink <= sink_nominal_m_s + p.gate_sink_extra_m_s,
+                 f"sink {sink:.1f} m/s (nominal {sink_nominal_m_s:.1f} + {p.gate_sink_extra_m_s:g})"),
+            )
+            bad = [f"{name}: {text}" for name, ok, text in checks if not ok]
+            self._log(s.time_s, "mission", f"{gate:g} m gate: " + ("; ".join(bad) if bad else "stable ("
+                      + "; ".join(text for _, _, text in checks) + ")"))
+            if bad:
+                return f"{gate:g} m gate failed - " + "; ".join(bad)
+        return None
 
     def _glide_path(self, s: AircraftState, item: ms.MissionItem, land: _Nav, a: _Nav, course: float) -> GlidePath:
         """The glide path to the NAV_LAND point, aimed at the ground there (the terrain model, as

@@ -89,3 +89,33 @@ def test_waypoint_below_the_ground_is_controlled_flight_into_terrain(tmp_path, d
     assert r["outcome"] == "crash"
     assert "controlled flight into terrain" in r["reason"] and r["reason"].startswith("at ")
     assert r["sim_time_s"] < 200
+
+
+def _final_leg(r, tr):
+    """Samples from the moment the aircraft was established on the final course to touchdown."""
+    t0 = _event_time(r, "established on the final course")
+    return [i for i, t in enumerate(tr["time_s"]) if t >= t0 and tr["phase"][i] in ("final", "flare")]
+
+
+@pytest.mark.parametrize("seed", [3, 5])
+def test_short_final_in_15_kt_crosswind_is_captured(tmp_path, seed, data_dir):
+    # A 350 m final from a base turn at 40 m, 15 kt across it, light turbulence: the turn is
+    # anticipated, the final is joined without S-turns, and the 15 deg limit holds once on it.
+    r, tr = _fly(tmp_path, fm.circuit_rows(final_m=350.0, final_alt_m=40.0, loiter=(19, 5, 0, 1)),
+                 f"seed: {seed}\nwind: {{crosswind_kt: 15, turbulence: light}}\n")
+    assert r["outcome"] == "landed", r["reason"]
+    leg = _final_leg(r, tr)
+    assert len(leg) > 50
+    assert max(abs(tr["roll_deg"][i]) for i in leg if tr["height_m"][i] > 15.0) <= 15.0 + 3.0  # limit + overshoot
+    assert abs(r["touchdown"]["cross_track_m"]) < r["runway"]["width_m"] / 4
+    assert any(e["text"].startswith("30 m gate: stable") for e in r["events"])
+
+
+def test_final_turned_at_the_decision_height_goes_around_by_the_gate(tmp_path, data_dir):
+    # The base turn at 25 m puts the turn onto final across the 30 m gate: not established there.
+    r, _ = _fly(tmp_path, fm.circuit_rows(final_m=350.0, final_alt_m=25.0, loiter=(19, 5, 0, 1)),
+                "seed: 3\nwind: {crosswind_kt: -15, turbulence: light}\n")
+    assert r["outcome"] == "go-around", r["reason"]
+    assert "30 m gate failed" in r["reason"] and "not established on the final course" in r["reason"]
+    assert r["go_around"]["reason"].startswith("go-around: unstable approach, 30 m gate failed")
+    assert r["touchdown"] is None
