@@ -25,7 +25,7 @@ def test_typo_in_axis_fails_before_any_run(tmp_path, root, data_dir):
     with pytest.raises(InputError) as exc:
         sw.load_sweep(p)
     assert "axes.approach.glidslope_deg" in exc.value.one_line()
-    p = _sweep_file(tmp_path, root, "  approach.glideslope_deg: [4, 12]\n")
+    p = _sweep_file(tmp_path, root, "  approach.glideslope_deg: [4, 13]\n")
     with pytest.raises(InputError, match=r"run 1 \(approach.glideslope_deg\)"):
         sw.load_sweep(p)
 
