@@ -12,8 +12,8 @@ from sitl.sim.runner import FlightRecord
 from sitl.world.setup import Prepared
 from sitl.world.model import World
 
-# Without an ``expect: outcome``, a run still fails when the rig crashed the aircraft or ran out of time.
-BAD_OUTCOMES = ("crashed", "timeout")
+# Without an ``expect: outcome``, a run still fails when it crashed, landed unsafely, ran out of time or was stopped.
+BAD_OUTCOMES = ("crash", "hard-landing", "runway-excursion", "undershoot", "timeout", "stopped")
 
 
 def runway_info(world: World) -> RunwayInfo:
@@ -36,7 +36,7 @@ def criteria_for(prep: Prepared, record: FlightRecord, decision: str | None) -> 
     out = [Criterion(**c) for c in evaluate_criteria(sc.expect, prep.world, outcome, m.touchdown,
                                                      m.glideslope_summary())]
     if sc.expect.outcome is None:
-        out.insert(0, Criterion(name="completed", passed=outcome not in BAD_OUTCOMES,
+        out.insert(0, Criterion(name="safe_ending", passed=outcome not in BAD_OUTCOMES,
                                 expected=f"not {' or '.join(BAD_OUTCOMES)}", actual=outcome))
     if sc.expect.decision is not None:
         actual = decision or "none"

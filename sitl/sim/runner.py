@@ -30,6 +30,7 @@ from sitl.sim.loop import LockstepLoop, LoopConfig, LoopStats, Stop
 from sitl.sim.outcome import Monitor
 from sitl.world.setup import Prepared, autopilot_params
 from sitl.sim.wind import Gust, gust_schedule, wind_ned_m_s
+from sitl.world.missions import flat_terrain
 from sitl.world.model import World
 
 FAULT_ENV = "RUNWAY_SITL_FAULT"  # "sim:SECONDS": raise an internal error at that simulated time (tests)
@@ -93,7 +94,7 @@ def execute(
     rng = np.random.default_rng(sc.seed)
     jsbsim_seed = int(rng.integers(1, 2**31 - 1))
     fm = FlightModel(sc.aircraft.model)
-    ap = Autopilot(prep.mission, autopilot_params(sc))
+    ap = Autopilot(prep.mission, autopilot_params(sc), terrain_msl_m=flat_terrain(world.runway.elevation_m))
     controls = _place(prep, fm, ap, jsbsim_seed)
     # The atmosphere after the trim: run_ic() and trimming reset the wind (see specs/jsbsim.md).
     wn, we = wind_ned_m_s(sc, world)

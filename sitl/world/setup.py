@@ -12,7 +12,7 @@ from autopilot_stub.autopilot import AutopilotParams
 from sitl.config.scenario import Scenario, load_scenario, resolve_scenario_path
 from sitl.errors import InputError
 from sitl.world import model as wd
-from sitl.world.missions import approach_mission
+from sitl.world.missions import approach_mission, runway_from_mission
 
 
 @dataclass(frozen=True)
@@ -80,16 +80,10 @@ def _runway(scenario: Scenario, source: Path, mission: ms.Mission | None, missio
 
 
 def _runway_from_mission(mission: ms.Mission, scenario: Scenario, path: str) -> wd.Runway:
-    land = mission.index_of(ms.NAV_LAND)
-    if land is None:
-        raise InputError(path, "", "no NAV_LAND item, and the scenario names no runway to derive one from")
-    prev = next((mission.items[i] for i in range(land - 1, 0, -1) if mission.items[i].is_nav
-                 and mission.items[i].command != ms.NAV_TAKEOFF), mission.home)
-    item = mission.items[land]
-    return wd.runway_from_approach(
-        item.lat_deg, item.lon_deg, item.alt_msl_m(mission.home.alt_m), prev.lat_deg, prev.lon_deg,
-        scenario.approach.aim_point_m, name=Path(path).stem.upper(),
-    )
+    try:
+        return runway_from_mission(mission, scenario.approach.aim_point_m, name=Path(path).stem.upper())
+    except ms.MissionError as exc:
+        raise InputError(path, "", exc.message) from None
 
 
 def autopilot_params(sc: Scenario) -> AutopilotParams:
@@ -100,4 +94,5 @@ def autopilot_params(sc: Scenario) -> AutopilotParams:
         flare_height_m=a.flare_height_m,
         decision_height_m=a.decision_height_m,
         missed_approach_height_m=a.missed_approach_height_m,
+        glide_path_from_mission=a.glide_path == "mission",
     )
