@@ -87,6 +87,24 @@ def _mad(xs: Sequence[float], med: float) -> float:
     return statistics.median(abs(x - med) for x in xs)
 
 
+# Comparisons allow this much float noise (a mean of window values that is exactly the threshold
+# must not fail by 1e-16); beyond it a failing value always prints apart from its threshold.
+_EPS = 1e-9
+
+
+def _versus(value: float, limit: float, digits: int, percent: bool = False) -> tuple[str, str]:
+    """``value`` and ``limit`` formatted with at least ``digits`` decimals and as many more (up to
+    10) as it takes for them to print differently: a failing value is never shown rounded onto its
+    threshold ("0.60 < 0.60"). ``percent`` prints fractions as percentages."""
+    k = 100.0 if percent else 1.0
+    sfx = "%" if percent else ""
+    for d in range(digits, 11):
+        a, b = f"{value * k:.{d}f}", f"{limit * k:.{d}f}"
+        if a != b:
+            break
+    return a + sfx, b + sfx
+
+
 def decide(history: Sequence[Detection], config: DecisionConfig, height_m: float | None = None,
            times_s: Sequence[float | None] | None = None, now_s: float | None = None,
            crabs_deg: Sequence[float | None] | None = None) -> Decision:
@@ -125,22 +143,28 @@ def decide(history: Sequence[Detection], config: DecisionConfig, height_m: float
         reasons.append(f"{stale} of the window's frames older than {config.max_window_s:g} s")
     elif n < config.window_frames:
         reasons.append(f"only {n} of {config.window_frames} frames seen")
-    if found < config.min_found_fraction:
-        reasons.append(f"runway found in {found:.0%} of frames < {config.min_found_fraction:.0%}")
-    if conf < config.min_confidence:
-        reasons.append(f"mean confidence {conf:.2f} < {config.min_confidence:.2f}")
+    if found < config.min_found_fraction - _EPS:
+        a, b = _versus(found, config.min_found_fraction, 0, percent=True)
+        reasons.append(f"runway found in {a} of frames < {b}")
+    if conf < config.min_confidence - _EPS:
+        a, b = _versus(conf, config.min_confidence, 2)
+        reasons.append(f"mean confidence {a} < {b}")
     if off is None or head is None:
         if config.require_estimate:
             reasons.append("no lateral offset / heading estimate (telemetry or sidelines missing)")
     else:
-        if abs(off) > config.max_lateral_offset_m:
-            reasons.append(f"lateral offset {off:+.1f} m beyond +-{config.max_lateral_offset_m:.1f} m")
-        if abs(head) > config.max_heading_error_deg:
-            reasons.append(f"heading error {head:+.1f} deg beyond +-{config.max_heading_error_deg:.1f} deg")
-        if config.max_offset_mad_m is not None and (mad := _mad(offs, off)) > config.max_offset_mad_m:
-            reasons.append(f"lateral offset unstable: MAD {mad:.1f} m > {config.max_offset_mad_m:.1f} m")
-        if config.max_heading_mad_deg is not None and (mad := _mad(heads, head)) > config.max_heading_mad_deg:
-            reasons.append(f"heading error unstable: MAD {mad:.1f} deg > {config.max_heading_mad_deg:.1f} deg")
+        if abs(off) > config.max_lateral_offset_m + _EPS:
+            a, b = _versus(abs(off), config.max_lateral_offset_m, 1)
+            reasons.append(f"lateral offset {'-' if off < 0 else '+'}{a} m beyond +-{b} m")
+        if abs(head) > config.max_heading_error_deg + _EPS:
+            a, b = _versus(abs(head), config.max_heading_error_deg, 1)
+            reasons.append(f"heading error {'-' if head < 0 else '+'}{a} deg beyond +-{b} deg")
+        if config.max_offset_mad_m is not None and (mad := _mad(offs, off)) > config.max_offset_mad_m + _EPS:
+            a, b = _versus(mad, config.max_offset_mad_m, 1)
+            reasons.append(f"lateral offset unstable: MAD {a} m > {b} m")
+        if config.max_heading_mad_deg is not None and (mad := _mad(heads, head)) > config.max_heading_mad_deg + _EPS:
+            a, b = _versus(mad, config.max_heading_mad_deg, 1)
+            reasons.append(f"heading error unstable: MAD {a} deg > {b} deg")
     action = Action.ABORT if reasons else Action.LAND
     return Decision(action, tuple(reasons) or ("all criteria met",), win[-1].frame_index, height_m, found, conf,
                     off, head)

@@ -135,11 +135,20 @@ class RoiDetector:
         timings = {"features": (t1 - t0) * 1e3, "match": (t2 - t1) * 1e3, "homography": (t3 - t2) * 1e3}
         h, w = frame.shape[:2]
         if best is None:
-            why = f"no reference had {cfg.min_inliers} ratio-test matches (best {max(counts, default=0)})"
-            return RoiResult(None, why, tuple(counts), tuple(inliers), len(kp), timings)
+            return RoiResult(None, self._why_no_fit(counts, inliers), tuple(counts), tuple(inliers), len(kp), timings)
         i, H = best
         roi, why = self.check_homography(H, i, inliers[i], counts[i], w, h)
         return RoiResult(roi, why, tuple(counts), tuple(inliers), len(kp), timings)
+
+    def _why_no_fit(self, counts: list[int], inliers: list[int]) -> str:
+        """Why no homography came out: too few matches everywhere, or every fit tried failed."""
+        cfg = self.config
+        best = max(counts, default=0)
+        if best < cfg.min_inliers:
+            return f"no reference had {cfg.min_inliers} ratio-test matches (best {best})"
+        tried = [i for i, n in enumerate(inliers) if n >= 0 and counts[i] >= cfg.min_inliers]
+        return (f"every homography fit failed ({len(tried)} reference{'s' if len(tried) != 1 else ''} with "
+                f">= {cfg.min_inliers} ratio-test matches tried, best {best} matches)")
 
     def _iterations(self, n_matches: int, need: int) -> int:
         """Fit iterations for ``n_matches`` matches of which at least ``need`` (and the acceptance

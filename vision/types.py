@@ -7,7 +7,8 @@ Conventions used throughout ``vision/``:
   pixel (0, 0)), theta canonical in ``[-pi/2, pi/2)``. OpenCV's ``HoughLines`` uses the same
   equation with theta in ``[0, pi)``; we move near-vertical lines (OpenCV's theta near 0 *or* near pi)
   to theta near 0 so a runway sideline never jumps across the wrap. ``theta`` is then the line's
-  angle from the vertical (positive: the top leans left), and "within 45 degrees of vertical" is
+  angle from the vertical, positive when the top leans right (u grows going up the image: the
+  left sideline of a runway ahead has theta > 0, the right one theta < 0), and "within 45 degrees of vertical" is
   ``|theta| <= pi/4``, which is the paper's ``theta in [pi/4, 3pi/4]`` for the line direction.
 * Runway polygons are ``(4, 2)`` float64 in the order near-left, near-right, far-right, far-left
   (as seen from the approach): the near edge is the landing threshold.

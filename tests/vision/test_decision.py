@@ -58,3 +58,32 @@ def test_config_errors() -> None:
         DecisionConfig(window_frames=0)
     with pytest.raises(ValueError, match="min_found_fraction"):
         DecisionConfig(min_found_fraction=1.5)
+
+
+@pytest.mark.parametrize("history, absent, present", [
+    # 0.5999 rounds to 0.60 at two decimals: the message must not read "0.60 < 0.60"
+    ([det(i, conf=0.5999) for i in range(10)], "0.60 < 0.60", "mean confidence 0.5999 < 0.6000"),
+    ([det(i, off=5.04) for i in range(10)], "+5.0 m beyond +-5.0 m", "lateral offset +5.04 m beyond +-5.00 m"),
+    ([det(i, head=-5.01) for i in range(10)], "-5.0 deg beyond +-5.0 deg", "heading error -5.01 deg beyond +-5.00 deg"),
+])
+def test_failing_value_is_never_printed_on_its_threshold(history, absent, present) -> None:
+    d = decide(history, CFG, 30.0)
+    assert d.action is Action.ABORT
+    assert not any(absent in r for r in d.reasons), d.reasons
+    assert any(present in r for r in d.reasons), d.reasons
+
+
+def test_found_fraction_just_below_the_threshold_prints_apart() -> None:
+    cfg = DecisionConfig(window_frames=1000, min_found_fraction=0.8, min_confidence=0.0)
+    hist = [det(i, found=i >= 201) for i in range(1000)]  # 79.9 % found
+    d = decide(hist, cfg, 30.0)
+    assert any("runway found in 79.9% of frames < 80.0%" in r for r in d.reasons), d.reasons
+
+
+def test_a_mean_exactly_on_the_threshold_passes_despite_float_noise() -> None:
+    # the mean of these is 0.6 in exact arithmetic, 0.6 - 1e-16 in floats
+    confs = [0.9, 0.4, 0.5, 0.5, 0.8, 0.9, 0.7, 0.1, 0.8, 0.4]
+    hist = [det(i, conf=c) for i, c in enumerate(confs)]
+    assert sum(confs) / 10 < 0.6  # the float noise this test is about
+    d = decide(hist, CFG, 30.0)
+    assert not any("confidence" in r for r in d.reasons), d.reasons

@@ -97,3 +97,17 @@ def test_line_geometry_round_trips() -> None:
     assert clip_line_to_box(Line(500.0, 0.0), (0, 0, 100, 100)) is None
     assert intersect(Line(0.0, 0.0), Line(5.0, 0.0)) is None
     np.testing.assert_allclose(intersect(Line(3.0, 0.0), Line(4.0, math.pi / 2 - 1e-12 - math.pi)), [3, -4], atol=1e-6)
+
+
+def test_theta_sign_convention_matches_the_documentation() -> None:
+    import vision.types as vt
+
+    # top leans right: going up the image (v decreasing) u grows
+    leans_right = line_from_points(np.array([100.0, 300.0]), np.array([150.0, 100.0]))
+    leans_left = line_from_points(np.array([150.0, 300.0]), np.array([100.0, 100.0]))
+    assert leans_right.theta > 0 > leans_left.theta
+    assert leans_right.direction[0] > 0 and leans_right.direction[1] < 0  # up the image, to the right
+    assert "positive when the top leans right" in " ".join(vt.__doc__.split())
+    # a runway ahead: its left sideline leans right, its right sideline leans left
+    f = render(Approach(distance_m=600), 640, 360)
+    assert f.left.theta > 0 > f.right.theta

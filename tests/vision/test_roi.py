@@ -122,3 +122,15 @@ def test_detection_is_deterministic_and_methods_agree(method: str) -> None:
     fitted = [i for i, n in enumerate(a.inliers) if n >= 0]
     assert all(a.matches[i] <= a.roi.inliers for i, n in enumerate(a.inliers) if n < 0 and a.matches[i] >= 15)
     assert a.roi.reference in fitted
+
+
+def test_every_fit_failing_is_not_reported_as_too_few_matches() -> None:
+    # Plenty of ratio-test matches, but all on one line: no homography can be fitted to them.
+    det = RoiDetector(reference_bank())
+    t = np.linspace(0, 200, 60)
+    pts = np.stack([100 + t, 50 + 0.5 * t], axis=1).reshape(-1, 1, 2).astype(np.float32)
+    det._match = lambda *a: (pts, pts + np.float32(2.0))  # the real fit on degenerate input
+    res = det.detect(render(TARGETS[0], seed=0).image)
+    assert res.roi is None
+    assert res.reason.startswith("every homography fit failed"), res.reason
+    assert "best 60 matches" in res.reason
