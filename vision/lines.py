@@ -25,13 +25,14 @@ Steps (conventions in vision/types.py):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
 
 from vision.edges import Crop
-from vision.geometry import line_from_points, line_to_frame
+from vision.geometry import intersect, line_from_points, line_to_frame
+from vision.selection import Expectation, SelectionConfig, choose_pair, gate_candidate
 from vision.types import HoughLine, Line, Roi
 
 __all__ = ["LinesConfig", "SidelineMeasurement", "find_sidelines", "hough_lines", "merge_lines",
@@ -45,7 +46,15 @@ class LinesConfig:
     votes_frac: float = 0.3  # of the sideline's expected length (crop px)
     min_votes: int = 15
     max_lines: int = 60  # strongest lines kept from the accumulator
-    max_from_vertical_deg: float = 45.0
+    max_from_vertical_deg: float = 45.0  # the paper's rule (angle_rule "paper")
+    # "geometry": candidates gated and the pair chosen by vision.selection (the angle follows the
+    # prior sides, up to select.max_from_vertical_deg); "paper": |theta| <= max_from_vertical_deg and,
+    # on each side, the lines near the prior merged (the paper's method, for reproducing it)
+    angle_rule: str = "geometry"
+    select: SelectionConfig = field(default_factory=SelectionConfig)
+    merge_px: float = 2.0  # geometry rule: lines this close (and merge_deg) to the chosen one are merged
+    merge_frac: float = 0.04  # of the width at the reference row, if more than merge_px
+    merge_deg: float = 2.0
     gate_frac: float = 0.12  # of the runway's width at the middle row: distance gate to the prior
     gate_min_px: float = 4.0
     gate_deg: float = 6.0
@@ -58,6 +67,8 @@ class LinesConfig:
             raise ValueError(f"max_from_vertical_deg must be in (0, 90], got {self.max_from_vertical_deg}")
         if self.rho_px <= 0 or self.theta_deg <= 0:
             raise ValueError("rho_px and theta_deg must be > 0")
+        if self.angle_rule not in ("geometry", "paper"):
+            raise ValueError(f"angle_rule must be 'geometry' or 'paper', got {self.angle_rule!r}")
 
 
 @dataclass(frozen=True)
@@ -158,6 +169,12 @@ def _polygon_sides(roi: Roi) -> tuple[Line, Line]:
     return line_from_points(p[0], p[3]), line_from_points(p[1], p[2])
 
 
+def is_box(polygon: np.ndarray) -> bool:
+    """The polygon is an axis-aligned box: its sides are vertical, so they are no sideline prior."""
+    p = np.asarray(polygon, dtype=np.float64)
+    return bool(abs(p[0, 0] - p[3, 0]) < 1e-6 and abs(p[1, 0] - p[2, 0]) < 1e-6)
+
+
 def find_sidelines(
     edges: np.ndarray,
     crop: Crop,
@@ -165,6 +182,7 @@ def find_sidelines(
     cfg: LinesConfig,
     prior_left: Line | None = None,
     prior_right: Line | None = None,
+    expect: Expectation | None = None,
 ) -> SidelineMeasurement:
     """Measure both sidelines in a RoI edge map.
 
@@ -173,12 +191,95 @@ def find_sidelines(
         crop: the crop the edges come from (origin and scale back to the frame).
         roi: the RoI (full-frame polygon) giving the centre line and the fallback priors.
         prior_left, prior_right: expected sidelines (e.g. the Kalman prediction); the polygon's
-            sides are used where None.
+            sides are used where None (unless the polygon is an axis-aligned box).
+        expect: what telemetry and the runway data say (horizon, height, width), for the
+            geometry rule; the priors are filled in here.
     """
+    if cfg.angle_rule == "geometry":
+        return _find_by_geometry(edges, crop, roi, cfg, prior_left, prior_right, expect or Expectation())
+    return _find_paper(edges, crop, roi, cfg, prior_left, prior_right)
+
+
+def _threshold(edges: np.ndarray, crop: Crop, cfg: LinesConfig) -> int:
     poly_c = crop.polygon
     expected_len = visible_length((poly_c[0] + poly_c[1]) / 2, (poly_c[2] + poly_c[3]) / 2,
                                   edges.shape[1], edges.shape[0])
-    thr = max(cfg.min_votes, int(cfg.votes_frac * expected_len))
+    return max(cfg.min_votes, int(cfg.votes_frac * expected_len))
+
+
+def _refine_all(merged: dict[int, Line | None], edges: np.ndarray, crop: Crop, cfg: LinesConfig,
+                near: np.ndarray, far: np.ndarray) -> None:
+    if cfg.refine_band_px <= 0:
+        return
+    for k, m in merged.items():
+        if m is None:
+            continue
+        # outward along the normal: the side of the line the RoI centre is not on
+        out = 0.0
+        if cfg.refine_outermost:
+            centre = (near + far) / 2
+            out = -float(np.sign(m.distance(centre)))
+        merged[k] = refine_line(edges, crop, m, cfg.refine_band_px, cfg.refine_min_points, out)
+
+
+def _find_by_geometry(edges: np.ndarray, crop: Crop, roi: Roi, cfg: LinesConfig, prior_left: Line | None,
+                      prior_right: Line | None, expect: Expectation) -> SidelineMeasurement:
+    """Candidates gated by the expected geometry, the pair chosen by :func:`vision.selection.choose_pair`,
+    the lines within ``merge_*`` of each chosen one merged, then refined."""
+    thr = _threshold(edges, crop, cfg)
+    near, far = roi.centre_line
+    v_ref = float((near[1] + far[1]) / 2)
+    from_prediction = prior_left is not None or prior_right is not None
+    if not is_box(roi.polygon):
+        pl, pr = _polygon_sides(roi)
+        prior_left, prior_right = prior_left or pl, prior_right or pr
+    prior = {-1: prior_left, 1: prior_right}
+    width_px = None
+    vp = None
+    if prior_left is not None and prior_right is not None:
+        width_px = prior_right.u_at(v_ref) - prior_left.u_at(v_ref)
+        width_px = width_px if math.isfinite(width_px) and width_px > 0 else None
+        vp = intersect(prior_left, prior_right)
+        if vp is not None and not vp[1] < v_ref:
+            vp = None  # parallel or diverging priors say nothing of the vanishing point
+    ex = replace(expect, prior_left=prior_left, prior_right=prior_right, from_prediction=from_prediction,
+                 vanishing_point=vp, width_px=width_px)
+    kept: list[HoughLine] = []
+    cands: dict[int, list[tuple[Line, float]]] = {-1: [], 1: []}
+    for rho, theta, votes in hough_lines(edges, thr, cfg):
+        line = line_to_frame(Line.canonical(rho, theta), crop.origin, crop.scale)
+        s = side_of(line, near, far, v_ref)
+        if gate_candidate(line, prior[s], v_ref, width_px, cfg.select) is not None:
+            continue
+        cands[s].append((line, float(votes)))
+        kept.append(HoughLine(line, votes, 0))
+    v_near = float((roi.polygon[0, 1] + roi.polygon[1, 1]) / 2)
+    v_far = float((roi.polygon[2, 1] + roi.polygon[3, 1]) / 2)
+    choice = choose_pair(cands[-1], cands[1], crop, v_ref, v_near, v_far, ex, cfg.select)
+    chosen = {-1: choice.left, 1: choice.right}
+    merged: dict[int, Line | None] = {-1: None, 1: None}
+    w = width_px or 0.0
+    if choice.left is not None and choice.right is not None:
+        w = choice.right.u_at(v_ref) - choice.left.u_at(v_ref)
+    tol_px = max(cfg.merge_px, cfg.merge_frac * w)
+    labelled = []
+    for hl in kept:
+        s = side_of(hl.line, near, far, v_ref)
+        c = chosen[s]
+        ok = (c is not None and abs(hl.line.u_at(v_ref) - c.u_at(v_ref)) <= tol_px
+              and abs(hl.line.theta - c.theta) <= math.radians(cfg.merge_deg))
+        labelled.append(HoughLine(hl.line, hl.votes, s if ok else 0))
+    for s in (-1, 1):
+        group = [(hl.line, float(hl.votes)) for hl in labelled if hl.side == s]
+        merged[s] = merge_lines(group, v_ref) if group else chosen[s]
+    _refine_all(merged, edges, crop, cfg, near, far)
+    return SidelineMeasurement(merged[-1], merged[1], tuple(labelled), v_ref)
+
+
+def _find_paper(edges: np.ndarray, crop: Crop, roi: Roi, cfg: LinesConfig, prior_left: Line | None,
+                prior_right: Line | None) -> SidelineMeasurement:
+    """The paper's rule: near-vertical lines, each side's lines near its prior merged, refined."""
+    thr = _threshold(edges, crop, cfg)
     near, far = roi.centre_line
     v_ref = float((near[1] + far[1]) / 2)
     pl, pr = _polygon_sides(roi)
@@ -201,14 +302,5 @@ def find_sidelines(
         if ok:
             sides[s].append((line, float(votes)))
     merged = {k: merge_lines(v, v_ref) for k, v in sides.items()}
-    if cfg.refine_band_px > 0:
-        for k, m in merged.items():
-            if m is None:
-                continue
-            # outward along the normal: the side of the line the RoI centre is not on
-            out = 0.0
-            if cfg.refine_outermost:
-                centre = (near + far) / 2
-                out = -float(np.sign(m.distance(centre)))
-            merged[k] = refine_line(edges, crop, m, cfg.refine_band_px, cfg.refine_min_points, out)
+    _refine_all(merged, edges, crop, cfg, near, far)
     return SidelineMeasurement(merged[-1], merged[1], tuple(kept), v_ref)

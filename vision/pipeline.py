@@ -60,9 +60,10 @@ from vision.geometry import (
     polygon_bbox,
 )
 from vision.kalman import KalmanConfig, SidelineKalman
-from vision.lines import LinesConfig, find_sidelines, hough_lines, side_of
+from vision.lines import LinesConfig, find_sidelines, hough_lines, is_box, side_of
 from vision.references import ReferenceBank
 from vision.roi import RoiConfig, RoiDetector
+from vision.selection import Expectation, horizon_line
 from vision.tracker import RoiTracker, TrackerConfig
 from vision.types import Detection, FrameError, Intrinsics, Line, Roi, Sideline, Status, Telemetry
 
@@ -158,11 +159,6 @@ def roi_from_polygon(polygon: np.ndarray, width: int, height: int) -> Roi:
     return Roi(p, bbox)
 
 
-def _is_box(p: np.ndarray) -> bool:
-    """The polygon is an axis-aligned box: its sides are vertical, so they are no sideline prior."""
-    return bool(abs(p[0, 0] - p[3, 0]) < 1e-6 and abs(p[1, 0] - p[2, 0]) < 1e-6)
-
-
 class VisionPipeline:
     """Runway detection, tracking and sideline estimation on a stream of frames.
 
@@ -247,9 +243,11 @@ class VisionPipeline:
         meas = None
         if crop is not None and edge_map is not None:
             prior = pred
-            if supplied and _is_box(roi.polygon) and (pred[0] is None or pred[1] is None):
+            paper = self.config.lines.angle_rule == "paper"
+            if paper and supplied and is_box(roi.polygon) and (pred[0] is None or pred[1] is None):
                 prior = self._seed_priors(edge_map, crop, roi, pred)
-            meas = find_sidelines(edge_map, crop, roi, self.config.lines, prior[0], prior[1])
+            meas = find_sidelines(edge_map, crop, roi, self.config.lines, prior[0], prior[1],
+                                  None if paper else self._expectation(telemetry))
         timings["lines"] = (time.perf_counter() - t) * 1e3
         t = time.perf_counter()
         acc = self.kalman.update(meas.left if meas else None, meas.right if meas else None)
@@ -296,6 +294,16 @@ class VisionPipeline:
         x0, y0 = min(x, box[0]), min(y, box[1])
         x1, y1 = max(x + w, box[0] + box[2]), max(y + h, box[1] + box[3])
         return Roi(p, (x0, y0, x1 - x0, y1 - y0), roi.reference, roi.inliers, roi.homography), hull
+
+    def _expectation(self, tel: Telemetry | None) -> Expectation:
+        """What telemetry and the runway data tell the pair selection: the horizon (attitude and
+        the camera mount) and, with the height, the metric width test."""
+        cfg = self.config
+        if tel is None:
+            return Expectation(runway_width_m=cfg.runway_width_m)
+        up = camera_up_vector(tel.roll_deg, tel.pitch_deg, cfg.mount_pitch_deg)
+        return Expectation(horizon=horizon_line(self.intrinsics.K, up), K=self.intrinsics.K, up_cam=up,
+                           height_m=tel.height_above_runway_m, runway_width_m=cfg.runway_width_m)
 
     def _trusted(self) -> tuple[bool, bool]:
         """Which sides were measured within the last ``trust_frames`` frames."""

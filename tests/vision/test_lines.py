@@ -44,8 +44,11 @@ def test_sidelines_within_three_px_and_one_degree_of_truth(pose) -> None:
         assert abs(math.degrees(meas.theta - truth.theta)) < 1.0
     # association: every line given a side lies on that side of the centre line
     near, far = roi.centre_line
+    tol = math.radians(LinesConfig().select.angle_tol_deg)
     for hl in m.lines:
-        assert abs(hl.line.theta) <= math.radians(45)  # the near-vertical rule
+        # the geometric gate: every kept line within the tolerance of its side's prior (the polygon's side)
+        prior = f.left if side_of(hl.line, near, far, m.v_ref) < 0 else f.right
+        assert abs(hl.line.theta - prior.theta) <= tol + 1e-9
         if hl.side:
             assert side_of(hl.line, near, far, m.v_ref) == hl.side
     assert sum(hl.side == -1 for hl in m.lines) >= 1 and sum(hl.side == 1 for hl in m.lines) >= 1

@@ -49,6 +49,27 @@ class Approach:
 
 
 @dataclass(frozen=True)
+class Look:
+    """What the runway and its surroundings look like (the defaults: the standard scene).
+
+    ``centreline``: "dashed" (ICAO dashes), "solid" or "none", ``centreline_width_m`` wide.
+    ``shoulder_m``: a paved shoulder this wide outside each sideline, of grey ``shoulder_shade``.
+    ``pad_m``/``pad_length_m``: a turn pad widening the pavement on the right from the threshold.
+    ``runway_shade``: asphalt grey; ``grass_gain``: multiplies the grass colour.
+    """
+
+    side_stripes: bool = True
+    centreline: str = "dashed"
+    centreline_width_m: float = 0.9
+    shoulder_m: float = 0.0
+    shoulder_shade: float = 0.55
+    pad_m: float = 0.0
+    pad_length_m: float = 0.0
+    runway_shade: float = 0.33
+    grass_gain: float = 1.0
+
+
+@dataclass(frozen=True)
 class SynthFrame:
     image: np.ndarray  # (H, W, 3) uint8 BGR
     intrinsics: Intrinsics
@@ -114,14 +135,20 @@ def _sample(tex: np.ndarray, x_m: np.ndarray, y_m: np.ndarray) -> np.ndarray:
     return cv2.remap(tex, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP).reshape(-1)[:n]
 
 
-def markings(a: Approach, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+def markings(a: Approach, x: np.ndarray, y: np.ndarray, look: Look = Look()) -> np.ndarray:
     """Boolean: white paint at ground points (x, y) on the runway."""
     ax = np.abs(x)
     half = a.width_m / 2
     thr = (y > 6) & (y < 36) & (ax > 1.5) & (ax < half - 1.5) & (((ax - 1.5) % 3.6) < 1.8)
-    centre = (ax < 0.45) & (y > 60) & (y < a.length_m - 60) & (((y - 60) % 50) < 30)
-    side = ax > half - 0.9  # ICAO: side stripes 0.9 m wide, outer edge on the runway edge
-    return thr | centre | side
+    centre = (ax < look.centreline_width_m / 2) & (y > 60) & (y < a.length_m - 60)
+    if look.centreline == "dashed":
+        centre &= ((y - 60) % 50) < 30
+    elif look.centreline == "none":
+        centre &= False
+    paint = thr | centre
+    if look.side_stripes:
+        paint |= ax > half - 0.9  # ICAO: side stripes 0.9 m wide, outer edge on the runway edge
+    return paint
 
 
 def fields(x: np.ndarray, y: np.ndarray, seed: int) -> np.ndarray:
@@ -149,7 +176,7 @@ def pavements(a: Approach, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np
 
 
 def render(a: Approach, width: int = 640, height: int = 360, hfov_deg: float = 60.0, seed: int = 0,
-           noise: float = 2.0, ss: int = 2) -> SynthFrame:
+           noise: float = 2.0, ss: int = 2, look: Look = Look()) -> SynthFrame:
     """One frame and its truth."""
     intr = Intrinsics.from_fov(width, height, hfov_deg)
     big = intr.scaled(ss)
@@ -180,13 +207,21 @@ def render(a: Approach, width: int = 640, height: int = 360, hfov_deg: float = 6
             if sel.any():
                 tex[sel] += w[sel] * _sample(pyr[k], x[sel], y[sel])
     on_rwy = (np.abs(x) <= a.width_m / 2) & (y >= 0) & (y <= a.length_m)
-    paint = on_rwy & markings(a, x, y)
+    paint = on_rwy & markings(a, x, y, look)
     shade = fields(x, y, seed)
     col = np.stack([0.25 + 0.2 * tex, 0.45 + 0.45 * tex, 0.3 + 0.3 * tex], axis=-1) * shade[:, None]  # BGR
+    if look.grass_gain != 1.0:
+        col *= np.float32(look.grass_gain)
     pave, bld = pavements(a, x, y)
     col[pave] = (0.42 + 0.15 * (tex[pave] - 0.5))[:, None]
     col[bld] = np.array([0.62, 0.6, 0.66], np.float32) + 0.1 * (tex[bld, None] - 0.5)
-    col[on_rwy] = (0.33 + 0.15 * (tex[on_rwy] - 0.5))[:, None]
+    if look.shoulder_m > 0:
+        sh = (np.abs(x) <= a.width_m / 2 + look.shoulder_m) & (y >= 0) & (y <= a.length_m) & ~on_rwy
+        col[sh] = (look.shoulder_shade + 0.1 * (tex[sh] - 0.5))[:, None]
+    if look.pad_m > 0:
+        pad = (x > a.width_m / 2) & (x <= a.width_m / 2 + look.pad_m) & (y >= 0) & (y <= look.pad_length_m)
+        col[pad] = (look.runway_shade + 0.15 * (tex[pad] - 0.5))[:, None]
+    col[on_rwy] = (look.runway_shade + 0.15 * (tex[on_rwy] - 0.5))[:, None]
     col[paint] = (0.85 + 0.05 * tex[paint])[:, None]
     vv = np.broadcast_to(v / big.height, (big.height, big.width))
     img = np.stack([0.85 - 0.2 * vv, 0.75 - 0.1 * vv, 0.65 + 0 * vv], axis=-1).astype(np.float32)  # sky
