@@ -1,6 +1,16 @@
-"""Runway sidelines from an RoI edge map: Hough lines, the near-vertical rule, left/right, merge.
+"""Runway sidelines from an RoI edge map: Hough lines, left/right, the pair, merge, refine.
 
-Steps (conventions in vision/types.py):
+Two rules choose the sidelines among the Hough lines (``LinesConfig.angle_rule``):
+
+* ``"geometry"`` (default): every line within ``select.angle_tol_deg`` of its side's prior (the
+  Kalman prediction, else the RoI polygon's side; none for an axis-aligned box) and not beyond a
+  plausible shoulder is a candidate, and :mod:`vision.selection` picks the left/right pair by the
+  vanishing point, the surface between the lines, the width and the prediction. The lines within
+  ``merge_*`` of each chosen line are merged and the result refined (steps 5 and 6 below).
+* ``"paper"``: the paper's method, steps 1 to 6 below (a box RoI is seeded in vision.pipeline with
+  the strongest near-vertical line per side).
+
+Steps of the paper's rule (conventions in vision/types.py):
 
 1. ``cv2.HoughLinesWithAccumulator`` on the crop's edge map gives (rho, theta, votes) in crop
    pixels; the vote threshold is a fraction of the expected sideline length (the length of the
