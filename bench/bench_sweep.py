@@ -91,7 +91,7 @@ def _kill_and_resume(sweep_file: Path, out: Path, n_runs: int) -> list[Figure]:
 
 def run() -> list[Figure]:
     figures: list[Figure] = []
-    base = ROOT / "scenarios" / "default.yaml"
+    base = ROOT / "scenarios" / "flight-only.yaml"
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         f = tmp / "flight.yaml"

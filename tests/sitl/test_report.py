@@ -34,7 +34,7 @@ CENTRE = ((640.0, 700.0), (640.0, 300.0))
 def sweep_dir(tmp_path_factory: pytest.TempPathFactory, root: Path) -> Path:
     tmp = tmp_path_factory.mktemp("report")
     (tmp / "tiny.yaml").write_text(
-        f"name: tiny\nbase: {root / 'scenarios' / 'default.yaml'}\n"
+        f"name: tiny\nbase: {root / 'scenarios' / 'flight-only.yaml'}\n"
         f"axes:\n  approach.glideslope_deg: {list(GLIDESLOPES)}\n"
     )
     out = tmp / "sweep"
