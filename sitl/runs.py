@@ -194,8 +194,16 @@ def summary_text(r: RunResult, out_dir: Path | None = None) -> str:
     lines = [f"{r.scenario} at {r.runway.airport} {r.runway.designator}"]
     if r.vision is not None:
         d = r.vision.get("decision") or {}
+        cmd = r.vision.get("command") or {}
         if d:
-            lines.append(f"  decision: {str(d.get('action')).upper()} at {d.get('height_m', float('nan')):.1f} m")
+            sent = f" ({cmd['command']} sent, {cmd.get('result') or 'not acknowledged'})" if cmd.get("command") else ""
+            lines.append(f"  decision: {str(d.get('action')).upper()} at {d.get('height_m', float('nan')):.1f} m{sent}")
+            if d.get("found_fraction") is not None:
+                lines.append(f"    - runway found in {d['found_fraction']:.0%} of the decision window, mean confidence "
+                             f"{d.get('mean_confidence') or 0.0:.2f}")
+            if d.get("lateral_offset_m") is not None:
+                lines.append(f"    - lateral offset {d['lateral_offset_m']:+.2f} m, heading error "
+                             f"{d.get('heading_error_deg') or 0.0:+.2f} deg")
             lines.extend(f"    - {why}" for why in d.get("reasons", []))
         else:
             lines.append("  decision: none (the vision module never decided)")

@@ -1,6 +1,6 @@
 name: glideslope-wind
 description: Flight core over glideslope 4-10 deg, crosswind 0-15 kt and turbulence, 3 seeds (72 runs).
-base: ../default.yaml
+base: ../flight-only.yaml
 mode: grid
 axes:
   approach.glideslope_deg: [4, 6, 8, 10]
