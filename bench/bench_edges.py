@@ -52,8 +52,8 @@ def _frame() -> tuple[np.ndarray, str]:
     try:
         from dataclasses import replace
 
-        from sitl.datasets import edges as ED
         from sitl.bridges.renderer import shared_renderer
+        from sitl.datasets import edges as ED
 
         cfg = replace(ED.eval_config(frames_per_class=1), airports=ED.EVAL_AIRPORTS[:1], weather=(("clear", 1),),
                       full_frame_frac=1.0, full_frame_px=1280)

@@ -6,8 +6,8 @@ from __future__ import annotations
 import time
 
 from bench.common import Figure, pin_one_core
-from sitl.sim.flight import FlightModel
 from sitl.sim.closed_loop import fly
+from sitl.sim.flight import FlightModel
 from sitl.sim.runner import execute
 from sitl.world.setup import prepare
 

@@ -7,8 +7,8 @@ operator from a real video.
   ``--far``, small lateral and vertical jitter from the scenario seed), marks the runway polygon
   from the same camera model the renderer uses (near-left, near-right, far-right, far-left:
   threshold to opposite threshold, as ``scenes.truth`` gives its corners), and saves the bank.
-- :func:`add_video_frame` (``runway-sitl references add VIDEO --frame N --roi x1,y1,...,x4,y4 --bank DIR``) adds one frame
-  of a real video with an operator-drawn polygon to a bank (created if it does not exist).
+- :func:`add_video_frame` (``references add VIDEO --frame N --roi x1,y1,...,x4,y4 --bank DIR``) adds
+  one frame of a real video with an operator-drawn polygon to a bank (created if it does not exist).
 - :func:`build_reference_bank` does the rendering for runs, cached in the user's cache directory
   under a hash of everything the images depend on (the code that draws and describes them
   included), so a bank is built once per airport, runway and camera; sweep workers that need the
@@ -43,8 +43,8 @@ from sitl.config import paths
 from sitl.config.scenario import Scenario, Weather
 from sitl.errors import InputError
 from sitl.output.atomic import staged_folder
-from sitl.world.setup import Prepared
 from sitl.world.model import World
+from sitl.world.setup import Prepared
 from vision.references import BankError, ReferenceBank, check_polygon
 
 __all__ = ["ReferenceView", "add_video_frame", "bank_cache_key", "build_bank", "build_reference_bank", "check_views",

@@ -7,10 +7,10 @@ the file, the field path and what is allowed. A loaded scenario is immutable (fr
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, StrictInt, ValidationError, model_validator
 
 from sitl.config import paths
 from sitl.config.overrides import apply_overrides
@@ -21,7 +21,8 @@ SCENARIO_DIR = paths.scenarios_dir()
 
 
 class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True)
+    # No NaN or infinity anywhere: every number of a scenario is finite, and bounded below.
+    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True, allow_inf_nan=False)
 
 
 class RunwayGeometry(_Model):
@@ -31,11 +32,18 @@ class RunwayGeometry(_Model):
     designator: str = "09"
     threshold_lat_deg: float = Field(ge=-90, le=90)
     threshold_lon_deg: float = Field(ge=-180, le=180)
-    elevation_m: float = 0.0
+    elevation_m: float = Field(default=0.0, ge=-500.0, le=9000.0, description="threshold elevation, MSL")
     heading_deg: float = Field(ge=0, lt=360)
     length_m: float = Field(default=1500.0, gt=100, le=6000)
     width_m: float = Field(default=30.0, ge=10, le=100)
-    displaced_threshold_m: float = Field(default=0.0, ge=0)
+    displaced_threshold_m: float = Field(default=0.0, ge=0, le=5000.0)
+
+    @model_validator(mode="after")
+    def _threshold_on_the_runway(self) -> RunwayGeometry:
+        if self.displaced_threshold_m >= self.length_m - 100.0:
+            raise ValueError(f"displaced_threshold_m ({self.displaced_threshold_m:g}) must leave at least 100 m of the "
+                             f"{self.length_m:g} m runway to land on")
+        return self
 
 
 class MapOffset(_Model):
@@ -85,13 +93,14 @@ class Aircraft(_Model):
 class Camera(_Model):
     mount: Literal["nose", "belly"] = "nose"
     pitch_deg: float = Field(default=-8.0, ge=-90.0, le=30.0, description="below the body x axis: negative")
-    offset_m: tuple[float, float, float] = (1.5, 0.0, 0.0)
+    offset_m: tuple[Annotated[float, Field(ge=-20.0, le=20.0)], Annotated[float, Field(ge=-20.0, le=20.0)],
+                    Annotated[float, Field(ge=-20.0, le=20.0)]] = (1.5, 0.0, 0.0)
     width_px: int = Field(default=1280, ge=64, le=4096)
     height_px: int = Field(default=720, ge=48, le=4096)
     hfov_deg: float = Field(default=60.0, gt=5.0, lt=150.0)
     fps: float = Field(default=30.0, gt=0.0, le=120.0)
-    k1: float = 0.0
-    k2: float = 0.0
+    k1: float = Field(default=0.0, ge=-1.0, le=1.0, description="radial distortion (Brown), as OpenCV's k1")
+    k2: float = Field(default=0.0, ge=-1.0, le=1.0)
     noise_sigma: float = Field(default=0.0, ge=0.0, le=50.0)
     motion_blur: bool = False
     enabled: bool = False
@@ -181,9 +190,15 @@ class Limits(_Model):
 class TouchdownBox(_Model):
     """Where touchdown must happen, in the runway frame. None: the touchdown zone, half-width/2."""
 
-    along_min_m: float | None = None
-    along_max_m: float | None = None
-    cross_max_m: float | None = Field(default=None, ge=0.0)
+    along_min_m: float | None = Field(default=None, ge=-1000.0, le=6000.0)
+    along_max_m: float | None = Field(default=None, ge=-1000.0, le=6000.0)
+    cross_max_m: float | None = Field(default=None, ge=0.0, le=500.0)
+
+    @model_validator(mode="after")
+    def _ordered(self) -> TouchdownBox:
+        if self.along_min_m is not None and self.along_max_m is not None and self.along_min_m > self.along_max_m:
+            raise ValueError(f"along_min_m ({self.along_min_m:g}) is past along_max_m ({self.along_max_m:g})")
+        return self
 
 
 class Expect(_Model):
@@ -191,15 +206,15 @@ class Expect(_Model):
         "landed", "go-around", "runway-excursion", "undershoot", "hard-landing", "crash", "timeout", "any"
     ] | None = None
     touchdown: TouchdownBox | None = None
-    max_sink_rate_m_s: float | None = Field(default=None, gt=0.0)
-    max_glideslope_error_deg_rms: float | None = Field(default=None, gt=0.0)
+    max_sink_rate_m_s: float | None = Field(default=None, gt=0.0, le=20.0)
+    max_glideslope_error_deg_rms: float | None = Field(default=None, gt=0.0, le=45.0)
     decision: Literal["land", "abort"] | None = Field(default=None, description="the vision module's decision")
 
 
 class Scenario(_Model):
     name: str = "unnamed"
     description: str = ""
-    seed: int = Field(default=0, ge=0, lt=2**31)
+    seed: StrictInt = Field(default=0, ge=0, lt=2**31)
     airport: str | None = Field(default=None, min_length=3, max_length=8)
     runway: str | None = None
     runway_geometry: RunwayGeometry | None = None

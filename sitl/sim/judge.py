@@ -9,8 +9,8 @@ from typing import Any
 from sitl.sim.outcome import evaluate_criteria, touchdown_zone_m
 from sitl.sim.result import CameraInfo, Criterion, RunResult, RunwayInfo
 from sitl.sim.runner import FlightRecord
-from sitl.world.setup import Prepared
 from sitl.world.model import World
+from sitl.world.setup import Prepared
 
 # Without an ``expect: outcome``, a run still fails when it crashed, landed unsafely, ran out of time or was stopped.
 BAD_OUTCOMES = ("crash", "hard-landing", "runway-excursion", "undershoot", "timeout", "stopped")

@@ -23,15 +23,15 @@ from autopilot_stub.geo import bearing_deg
 from autopilot_stub.guidance import Phase
 from autopilot_stub.mavlink_link import AutopilotLink, allow_unsigned
 from autopilot_stub.state import AircraftState, Controls
-from sitl.errors import InjectedFault
+from sitl.errors import InjectedFault, InputError
 from sitl.sim.companion import ScriptedCompanion
 from sitl.sim.flight import KT, FlightModel
 from sitl.sim.loop import LockstepLoop, LoopConfig, LoopStats, Stop
 from sitl.sim.outcome import Monitor
-from sitl.world.setup import Prepared, autopilot_params
 from sitl.sim.wind import Gust, gust_schedule, wind_ned_m_s
 from sitl.world.missions import flat_terrain
 from sitl.world.model import World
+from sitl.world.setup import Prepared, autopilot_params
 
 FAULT_ENV = "RUNWAY_SITL_FAULT"  # "sim:SECONDS": raise an internal error at that simulated time (tests)
 
@@ -185,7 +185,12 @@ def _mavlink_ends(prep: Prepared, fm: FlightModel, tlog_path: Path | None, live:
         return fm.time_s
 
     if live is not None:
-        vehicle = Endpoint(UdpServer(live.host, live.port), 1, 1, tlog_path=tlog_path, clock=clock)
+        try:
+            server = UdpServer(live.host, live.port)
+        except OSError as exc:  # the port is taken (another autopilot) or the address is not ours
+            raise InputError("--mavlink-port", f"{live.host}:{live.port}",
+                             f"cannot listen there: {exc.strerror or exc}") from None
+        vehicle = Endpoint(server, 1, 1, tlog_path=tlog_path, clock=clock)
         if live.signing_key is not None:
             vehicle.setup_signing(live.signing_key, allow_unsigned)
         return vehicle, None

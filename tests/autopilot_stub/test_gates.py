@@ -8,8 +8,8 @@ import pytest
 from autopilot_stub.autopilot import Autopilot
 from autopilot_stub.guidance import GlidePath, Phase
 from autopilot_stub.state import AircraftState
-from sitl.world.missions import approach_mission
 from sitl.config.scenario import Approach
+from sitl.world.missions import approach_mission
 from sitl.world.model import World, runway_from_ourairports
 
 

@@ -3,8 +3,8 @@ import math
 import pytest
 
 from autopilot_stub import mission as ms
-from sitl.world.missions import approach_mission
 from sitl.config.scenario import Approach, MapOffset
+from sitl.world.missions import approach_mission
 from sitl.world.model import World, runway_from_ourairports
 
 

@@ -15,8 +15,8 @@ from scenes.assets import Asset, AssetError, asset_solid_rows, asset_vertices_en
 from scenes.geometry import approach_pose, project_points
 from scenes.types import Airport, CameraIntrinsics, CameraModel, SurfaceId, Weather
 from sitl.bridges import scenes as bridge
-from sitl.errors import InputError
 from sitl.config.scenario import SCENARIO_DIR, load_scenario, parse_scenario
+from sitl.errors import InputError
 from sitl.world.model import Runway, World
 
 RED = (200, 30, 30)

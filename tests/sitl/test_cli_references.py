@@ -17,10 +17,10 @@ from sitl.bridges.references import (
     build_reference_bank,
     reference_views,
 )
-from sitl.cli import main
 from sitl.bridges.renderer import shared_renderer
-from sitl.world.setup import prepare
 from sitl.bridges.video import Mp4Writer
+from sitl.cli import main
+from sitl.world.setup import prepare
 from vision.pipeline import PipelineConfig, VisionPipeline
 from vision.references import ReferenceBank
 from vision.types import Intrinsics

@@ -16,9 +16,9 @@ from scenes.truth import runway_truth
 from sitl.bridges import scenes as bridge
 from sitl.bridges.references import _polygon_px, build_reference_bank
 from sitl.bridges.renderer import shared_renderer
+from sitl.bridges.video import Mp4Writer
 from sitl.cli import main
 from sitl.world.setup import prepare
-from sitl.bridges.video import Mp4Writer
 from vision.references import ReferenceBank
 
 SIZE = {"camera.width_px": 640, "camera.height_px": 360}

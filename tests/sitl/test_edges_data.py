@@ -14,9 +14,9 @@ import pytest
 
 from scenes.types import CameraIntrinsics, CameraModel, SurfaceId
 from scenes.types import Weather as SceneWeather
-from sitl.datasets import edges as ED
 from sitl.bridges import scenes as bridge
 from sitl.bridges.renderer import shared_renderer
+from sitl.datasets import edges as ED
 from sitl.datasets.lard import DatasetConfig, plan
 from sitl.world.model import World, runway_from_ourairports
 from vision.edges import EdgeConfig, crop_roi

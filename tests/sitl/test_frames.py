@@ -11,9 +11,9 @@ from scenes.geometry import project_points
 from scenes.truth import runway_corners_enu
 from scenes.types import SurfaceId
 from sitl.bridges import scenes as bridge
+from sitl.bridges.frames import TRUTH_COLUMNS, FrameRecorder, frame_seed, truth_dict
 from sitl.bridges.renderer import shared_renderer
 from sitl.errors import InputError
-from sitl.bridges.frames import TRUTH_COLUMNS, FrameRecorder, frame_seed, truth_dict
 from sitl.output.tables import table_from_columns, write_parquet
 from sitl.sim.runner import execute
 from sitl.world.setup import prepare

@@ -12,8 +12,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from sitl.evaluation import metrics as m
 from sitl.bridges.frames import TRUTH_COLUMNS
+from sitl.evaluation import metrics as m
 from vision.types import Detection, Line, Sideline, Status
 
 W, H = 1280, 720

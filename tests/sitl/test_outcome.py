@@ -1,10 +1,10 @@
 """The criteria can fail: judged on hand-made records."""
 
 import pytest
+from sitl.world.model.model import World, runway_from_ourairports
 
 from sitl.config.scenario import Expect, TouchdownBox
 from sitl.sim.outcome import Touchdown, evaluate_criteria
-from sitl.world.model.model import World, runway_from_ourairports
 
 
 def _td(along, cross, sink):
@@ -25,14 +25,14 @@ def test_criteria_pass_and_fail(data_dir):
 
 def test_flying_into_the_ground_is_a_crash(data_dir):
     import pytest
+    from sitl.world.model.missions import approach_mission
 
     from autopilot_stub.autopilot import Autopilot
     from autopilot_stub.state import Controls
+    from sitl.config.scenario import Approach
     from sitl.sim.flight import FlightModel
     from sitl.sim.loop import Stop
-    from sitl.world.model.missions import approach_mission
     from sitl.sim.outcome import Monitor
-    from sitl.config.scenario import Approach
 
     world = World(runway_from_ourairports("EGFD", "17"))
     mission = approach_mission(world, Approach())
@@ -120,11 +120,11 @@ def test_wing_strike_on_takeoff_is_a_crash_with_time_and_cause(data_dir):
     from autopilot_stub.autopilot import Autopilot
     from autopilot_stub.guidance import Phase
     from autopilot_stub.state import Controls
+    from sitl.config.scenario import Approach
     from sitl.sim.flight import FlightModel
     from sitl.sim.loop import Stop
-    from sitl.world.missions import approach_mission
     from sitl.sim.outcome import Monitor
-    from sitl.config.scenario import Approach
+    from sitl.world.missions import approach_mission
 
     world = World(runway_from_ourairports("EGFD", "17"))
     fm = FlightModel()
@@ -147,11 +147,11 @@ def test_wing_strike_on_takeoff_is_a_crash_with_time_and_cause(data_dir):
 @pytest.mark.parametrize(("offset", "expected"), [({"lateral_m": 30.0}, "runway-excursion"),
                                                    ({"longitudinal_m": -250.0}, "undershoot")])
 def test_touching_down_off_the_pavement_is_never_landed(offset, expected, data_dir):
-    from sitl.sim.runner import execute
-from sitl.world.setup import prepare
+    from sitl.sim.closed_loop import fly
+    from sitl.world.setup import prepare
 
     ov = {f"approach.map_offset.{k}": v for k, v in offset.items()}
-    r = execute(prepare("flight-only", ov)).result
+    r = fly(prepare("flight-only", ov)).result.to_dict()
     assert r["outcome"] == expected, r["reason"]
     assert r["touchdown"]["on_runway"] is False
     assert "main gear on the runway" not in r["reason"]

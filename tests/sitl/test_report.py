@@ -15,13 +15,13 @@ import pyarrow.parquet as pq
 import pytest
 import yaml
 
+from sitl.bridges.frames import TRUTH_COLUMNS
+from sitl.cli import main
+from sitl.cli import main as sitl_main
+from sitl.config.scenario import load_scenario
+from sitl.errors import InputError
 from sitl.evaluation import metrics as mx
 from sitl.evaluation import report as rp
-from sitl.cli import main as sitl_main
-from sitl.cli import main
-from sitl.errors import InputError
-from sitl.bridges.frames import TRUTH_COLUMNS
-from sitl.config.scenario import load_scenario
 from vision.types import Detection, Line, Sideline, Status
 
 GLIDESLOPES = (4, 6, 8)

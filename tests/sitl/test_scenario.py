@@ -1,8 +1,8 @@
 import pydantic
 import pytest
 
-from sitl.errors import InputError
 from sitl.config.scenario import SCENARIO_DIR, load_scenario, parse_scenario, shipped_scenarios
+from sitl.errors import InputError
 
 
 def _write(tmp_path, text):

@@ -10,10 +10,10 @@ import pytest
 from autopilot_stub.geo import EnuFrame
 from scenes.geometry import project_points
 from scenes.types import CameraPose
-from sitl.world import runway_data as data
 from sitl.bridges import scenes as bridge
 from sitl.bridges.camera import MOUNT_OFFSETS_M, Mount, camera_pose_enu
 from sitl.config.scenario import Camera, Weather
+from sitl.world import runway_data as data
 from sitl.world.model import World, runway_from_ourairports
 
 

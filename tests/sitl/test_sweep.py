@@ -3,15 +3,14 @@
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import pyarrow.parquet as pq
 import pytest
 
 from sitl.config.sweepfile import load_sweep
-from sitl.evaluation import sweep as sw
 from sitl.errors import InputError
+from sitl.evaluation import sweep as sw
 
 
 def _sweep_file(tmp_path: Path, root: Path, axes: str, name: str = "t") -> Path:

@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from sitl.sim.flight import FlightModel
 from sitl.sim.closed_loop import fly
+from sitl.sim.flight import FlightModel
 from sitl.world.setup import prepare
 
 T_STATIC_N = 2 * 450.0  # two motors, sea level

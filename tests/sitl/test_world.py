@@ -3,8 +3,8 @@ import math
 import numpy as np
 import pytest
 
-from sitl.world import runway_data as data
 from sitl.errors import InputError
+from sitl.world import runway_data as data
 from sitl.world.model import World, runway_from_approach, runway_from_ourairports
 
 

@@ -17,12 +17,12 @@ from autopilot_stub.guidance import Phase
 from autopilot_stub.mavlink_link import AutopilotLink, allow_unsigned
 from autopilot_stub.state import Controls
 from sitl.bridges import scenes as bridge
-from sitl.cli import main as onboard_main
 from sitl.bridges.references import build_reference_bank
 from sitl.bridges.renderer import shared_renderer
+from sitl.bridges.video import Mp4Writer
+from sitl.cli import main as onboard_main
 from sitl.sim.flight import FlightModel
 from sitl.world.setup import autopilot_params, prepare
-from sitl.bridges.video import Mp4Writer
 from vision.decision import Action, DecisionConfig
 from vision.onboard import OnboardComputer, UdpTransport, parse_mavlink_url
 from vision.pipeline import PipelineConfig, VisionPipeline

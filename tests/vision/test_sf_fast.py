@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 from skimage import data
 
-from sitl.datasets import edges as ED
 from sitl.bridges.renderer import shared_renderer
+from sitl.datasets import edges as ED
 from vision.edges import DEFAULT_SF_MODEL
 from vision.sf import fast, synthetic
 from vision.sf import features as F

@@ -15,8 +15,8 @@ import pytest
 from scipy import ndimage
 
 from scenes.types import SurfaceId
-from sitl.datasets import edges as ED
 from sitl.bridges.renderer import shared_renderer
+from sitl.datasets import edges as ED
 from vision.edges import DEFAULT_SF_MODEL, EdgeConfig, EdgeDetector
 from vision.sf import fast, inference
 from vision.sf.model import load_model, validate_model
