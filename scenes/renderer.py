@@ -63,6 +63,20 @@ class RendererUnavailable(RuntimeError):
     """No EGL / OpenGL 3.3 context could be created."""
 
 
+def _checked_inputs(airport: Airport, pose: CameraPose, intrinsics: CameraIntrinsics, weather: Weather | None,
+                    model: CameraModel | None) -> tuple[Weather, CameraModel]:
+    """TypeError naming the argument that is not what ``draw`` takes; the weather and model, defaulted."""
+    for name, value, kind in (("airport", airport, Airport), ("pose", pose, CameraPose),
+                              ("intrinsics", intrinsics, CameraIntrinsics)):
+        if not isinstance(value, kind):
+            raise TypeError(f"{name} must be a {kind.__name__}, got {type(value).__name__}")
+    weather = Weather() if weather is None else weather
+    model = CameraModel() if model is None else model
+    if not isinstance(weather, Weather) or not isinstance(model, CameraModel):
+        raise TypeError("weather must be a Weather and model a CameraModel")
+    return weather, model
+
+
 def create_context() -> moderngl.Context:
     """A headless OpenGL ≥ 3.3 context through EGL, or a clear error saying what to install."""
     try:
@@ -377,76 +391,14 @@ class Renderer:
         for name, v in (("u_paint", 0), ("u_wetness", lit.wetness), ("u_snow_cover", lit.snow_cover),
                         ("u_taps", int(model.anisotropy))):
             _set(pv, name, v)
-
-        def ground() -> None:
-            gpu.fields.use(0)
-            _set(self._ground, "u_fields", 0)
-            _set(self._ground, "u_fields_extent", FIELDS_EXTENT_M)
-            _set(self._ground, "u_snow_cover", lit.snow_cover)
-            gpu.ground.render()
-
-        def pavements() -> None:
-            for name, v in (("u_paint_map", (0.0, 1.0, 1.0, 0.0)), ("u_wear", 0.0), ("u_grass_edge_m", 0.0)):
-                _set(pv, name, v)
-            for vao, q in gpu.pavements:
-                _set(pv, "u_albedo", q.albedo)
-                _set(pv, "u_id", int(q.surface_id))
-                _set(pv, "u_paint_id", int(q.surface_id))
-                vao.render()
-
-        def runway(r: _Runway) -> None:
-            r.paint.use(0)
-            _set(pv, "u_paint_map", r.paint_map)
-            _set(pv, "u_albedo", r.albedo)
-            _set(pv, "u_wear", _WEAR[r.surface])
-            _set(pv, "u_paint_albedo", 0.72 - 0.2 * _WEAR[r.surface])
-            _set(pv, "u_grass_edge_m", 2.5 if r.surface == "grass-edge" else 0.0)
-            _set(pv, "u_id", int(r.surface_id))
-            _set(pv, "u_paint_id", int(r.paint_id))
-            r.vao.render()
-
         if not occlude and hidden is None:
             # painter's order, depth test 'always': ground, pavements, other runways, the landing runway
-            ground()
-            pavements()
+            self._draw_ground(gpu, lit)
+            self._draw_pavements(gpu)
             for r in gpu.runways:
-                runway(r)
+                self._draw_runway(r)
         else:
-            # The same pixels, shaded only where they are seen. The depth test '<' without depth
-            # writes passes everywhere but at the occluders' depth 0, so the layers keep their
-            # painter's order among themselves. Colour is masked rather than a depth-only
-            # framebuffer bound: switching framebuffers makes llvmpipe flush the frame so far.
-            colour_on = fbo.color_mask
-            colour_off = (False,) * 4 if len(fbo.color_attachments) == 1 else ((False,) * 4,) * len(
-                fbo.color_attachments)
-            for p in (self._flat_depth, self._flat_occlude):
-                _mat(p, "u_mvp", mvp)
-
-            def state(colour: bool, depth_write: bool, func: str) -> None:
-                fbo.color_mask = colour_on if colour else colour_off
-                fbo.depth_mask = depth_write
-                fbo.use()  # (re)binding applies the masks; the same framebuffer: no flush
-                ctx.depth_func = func
-
-            if hidden is not None:
-                state(False, True, "1")
-                _set(self._nose_occlude, "u_size", (float(intr.width), float(intr.height)))
-                hidden.render()
-            state(True, False, "<")
-            if occlude:
-                runway(gpu.runways[-1])  # on top of the other flat layers: drawn first, they skip it
-                state(False, True, "1")
-                gpu.runway_occluder.render()
-                state(True, False, "<")
-            ground()
-            pavements()
-            for r in gpu.runways[:-1] if occlude else gpu.runways:
-                runway(r)
-            # the depth the painter's order writes (the same vertices give the same depth)
-            state(False, True, "1")
-            for vao in (gpu.ground_depth, *gpu.pavements_depth, *gpu.runways_depth):
-                vao.render()
-            state(True, True, "1")
+            self._draw_flat_layers_seen(gpu, fbo, mvp, intr, lit, occlude, hidden)
         if gpu.solids is not None:
             ctx.depth_func = "<"
             gpu.solids.render()
@@ -454,16 +406,90 @@ class Renderer:
         self._dome.render()
         self._draw_sun(lit, exposure)
         if lit.lights_on and gpu.lights is not None:
-            ctx.depth_func = "<"
-            fbo.depth_mask = False
-            ctx.enable(moderngl.BLEND | moderngl.PROGRAM_POINT_SIZE)
-            ctx.blend_func = moderngl.ONE, moderngl.ONE
-            _set(self._light, "u_fy", float(intr.fy))
-            _set(self._light, "u_gain", lit.light_gain)
-            _set(self._light, "u_glow_px", intr.fy / 60.0)  # about 1° at most
-            gpu.lights.render(moderngl.POINTS)
-            ctx.disable(moderngl.BLEND)
-            fbo.depth_mask = True
+            self._draw_lights(gpu, fbo, intr, lit)
+
+    def _draw_ground(self, gpu: _AirportGPU, lit: Lighting) -> None:
+        gpu.fields.use(0)
+        _set(self._ground, "u_fields", 0)
+        _set(self._ground, "u_fields_extent", FIELDS_EXTENT_M)
+        _set(self._ground, "u_snow_cover", lit.snow_cover)
+        gpu.ground.render()
+
+    def _draw_pavements(self, gpu: _AirportGPU) -> None:
+        pv = self._pave
+        for name, v in (("u_paint_map", (0.0, 1.0, 1.0, 0.0)), ("u_wear", 0.0), ("u_grass_edge_m", 0.0)):
+            _set(pv, name, v)
+        for vao, q in gpu.pavements:
+            _set(pv, "u_albedo", q.albedo)
+            _set(pv, "u_id", int(q.surface_id))
+            _set(pv, "u_paint_id", int(q.surface_id))
+            vao.render()
+
+    def _draw_runway(self, r: _Runway) -> None:
+        pv = self._pave
+        r.paint.use(0)
+        _set(pv, "u_paint_map", r.paint_map)
+        _set(pv, "u_albedo", r.albedo)
+        _set(pv, "u_wear", _WEAR[r.surface])
+        _set(pv, "u_paint_albedo", 0.72 - 0.2 * _WEAR[r.surface])
+        _set(pv, "u_grass_edge_m", 2.5 if r.surface == "grass-edge" else 0.0)
+        _set(pv, "u_id", int(r.surface_id))
+        _set(pv, "u_paint_id", int(r.paint_id))
+        r.vao.render()
+
+    def _draw_flat_layers_seen(self, gpu: _AirportGPU, fbo: moderngl.Framebuffer, mvp: np.ndarray,
+                               intr: CameraIntrinsics, lit: Lighting, occlude: bool,
+                               hidden: moderngl.VertexArray | None) -> None:
+        """The flat layers' pixels as the painter's order gives them, shaded only where they are
+        seen. The depth test '<' without depth writes passes everywhere but at the occluders' depth
+        0, so the layers keep their painter's order among themselves. Colour is masked rather than
+        a depth-only framebuffer bound: switching framebuffers makes llvmpipe flush the frame so far."""
+        ctx = self.ctx
+        colour_on = fbo.color_mask
+        colour_off = (False,) * 4 if len(fbo.color_attachments) == 1 else ((False,) * 4,) * len(
+            fbo.color_attachments)
+        for p in (self._flat_depth, self._flat_occlude):
+            _mat(p, "u_mvp", mvp)
+
+        def state(colour: bool, depth_write: bool, func: str) -> None:
+            fbo.color_mask = colour_on if colour else colour_off
+            fbo.depth_mask = depth_write
+            fbo.use()  # (re)binding applies the masks; the same framebuffer: no flush
+            ctx.depth_func = func
+
+        if hidden is not None:
+            state(False, True, "1")
+            _set(self._nose_occlude, "u_size", (float(intr.width), float(intr.height)))
+            hidden.render()
+        state(True, False, "<")
+        if occlude:
+            self._draw_runway(gpu.runways[-1])  # on top of the other flat layers: drawn first, they skip it
+            state(False, True, "1")
+            gpu.runway_occluder.render()
+            state(True, False, "<")
+        self._draw_ground(gpu, lit)
+        self._draw_pavements(gpu)
+        for r in gpu.runways[:-1] if occlude else gpu.runways:
+            self._draw_runway(r)
+        # the depth the painter's order writes (the same vertices give the same depth)
+        state(False, True, "1")
+        for vao in (gpu.ground_depth, *gpu.pavements_depth, *gpu.runways_depth):
+            vao.render()
+        state(True, True, "1")
+
+    def _draw_lights(self, gpu: _AirportGPU, fbo: moderngl.Framebuffer, intr: CameraIntrinsics, lit: Lighting) -> None:
+        """The lamps as additive point sprites over everything, behind what is nearer."""
+        ctx = self.ctx
+        ctx.depth_func = "<"
+        fbo.depth_mask = False
+        ctx.enable(moderngl.BLEND | moderngl.PROGRAM_POINT_SIZE)
+        ctx.blend_func = moderngl.ONE, moderngl.ONE
+        _set(self._light, "u_fy", float(intr.fy))
+        _set(self._light, "u_gain", lit.light_gain)
+        _set(self._light, "u_glow_px", intr.fy / 60.0)  # about 1° at most
+        gpu.lights.render(moderngl.POINTS)
+        ctx.disable(moderngl.BLEND)
+        fbo.depth_mask = True
 
     def _draw_sun(self, lit: Lighting, exposure: float) -> None:
         """The sun's disc and aureole, additively over the sky (the depth test hides it behind
@@ -575,17 +601,7 @@ class Renderer:
         noise); the airport's and the weather's own seeds drive what persists. The same
         arguments give the same bytes.
         """
-        for name, value, kind in (
-            ("airport", airport, Airport),
-            ("pose", pose, CameraPose),
-            ("intrinsics", intrinsics, CameraIntrinsics),
-        ):
-            if not isinstance(value, kind):
-                raise TypeError(f"{name} must be a {kind.__name__}, got {type(value).__name__}")
-        weather = Weather() if weather is None else weather
-        model = CameraModel() if model is None else model
-        if not isinstance(weather, Weather) or not isinstance(model, CameraModel):
-            raise TypeError("weather must be a Weather and model a CameraModel")
+        weather, model = _checked_inputs(airport, pose, intrinsics, weather, model)
         # Several renderers (each its own EGL context) can live in one process: make ours current
         # before touching GL, or the draw lands in whichever context was made current last.
         self.ctx.__enter__()
@@ -606,17 +622,27 @@ class Renderer:
         self._draw_scene(gpu, t.scene_full if want_idd else t.scene_colour, mvp, pose, intr, lit, model, exposure,
                          self.occlusion, hidden)
         if samples:
-            self.ctx.copy_framebuffer(t.final_colour, t.scene_colour)  # colour MSAA resolve
-            if want_idd:
-                self.ctx.disable(moderngl.DEPTH_TEST | moderngl.BLEND)
-                t.final_idd.use()
-                t.scene_textures[1].use(1)
-                t.scene_textures[2].use(2)
-                _set(self._resolve, "u_ids", 1)
-                _set(self._resolve, "u_depth", 2)
-                _set(self._resolve, "u_samples", samples)
-                self._screen(self._resolve)
+            self._resolve_msaa(t, samples, want_idd)
         self._overlays(t, w, h, lit, weather, pose, intr, exposure, seed)
+        frame = self._read_back(t, ids, depth, samples, lit, weather, exposure)
+        return camera_model.apply_image_model(frame, intrinsics, canvas, model, seed, inplace=True)
+
+    def _resolve_msaa(self, t: _Targets, samples: int, want_idd: bool) -> None:
+        """Colour by a framebuffer copy; ids and depth by our resolve shader (nearest sample)."""
+        self.ctx.copy_framebuffer(t.final_colour, t.scene_colour)
+        if want_idd:
+            self.ctx.disable(moderngl.DEPTH_TEST | moderngl.BLEND)
+            t.final_idd.use()
+            t.scene_textures[1].use(1)
+            t.scene_textures[2].use(2)
+            _set(self._resolve, "u_ids", 1)
+            _set(self._resolve, "u_depth", 2)
+            _set(self._resolve, "u_samples", samples)
+            self._screen(self._resolve)
+
+    def _read_back(self, t: _Targets, ids: bool, depth: bool, samples: int, lit: Lighting, weather: Weather,
+                   exposure: float) -> Frame:
+        """The frame's colour (and ids, depth) read from the GPU, before the camera's image model."""
         t.final_colour.read_into(t.rgb_buf, components=3, attachment=0)
         frame_ids = frame_depth = None
         if ids:
@@ -625,24 +651,10 @@ class Renderer:
         if depth:
             t.final_idd.read_into(t.depth_buf, components=1, attachment=1, dtype="f4")
             frame_depth = t.depth_buf.copy()
-        grey = (
-            0.06
-            if weather.is_dark
-            else float(
-                np.clip(
-                    0.35 + 0.5 * exposure * float(lit.sky_rgb.mean() + lit.sun_rgb.mean() * max(lit.sun_dir[2], 0)),
-                    0.1,
-                    0.95,
-                )
-            )
-        )
-        frame = Frame(
-            t.rgb_buf.copy(),
-            frame_ids,
-            frame_depth,
-            {"samples": samples, "lights_on": lit.lights_on, "exposure": exposure, "airframe_grey": grey},
-        )
-        return camera_model.apply_image_model(frame, intrinsics, canvas, model, seed, inplace=True)
+        grey = 0.06 if weather.is_dark else float(np.clip(
+            0.35 + 0.5 * exposure * float(lit.sky_rgb.mean() + lit.sun_rgb.mean() * max(lit.sun_dir[2], 0)), 0.1, 0.95))
+        return Frame(t.rgb_buf.copy(), frame_ids, frame_depth,
+                     {"samples": samples, "lights_on": lit.lights_on, "exposure": exposure, "airframe_grey": grey})
 
     def close(self) -> None:
         self.ctx.release()

@@ -1,10 +1,10 @@
 """The criteria can fail: judged on hand-made records."""
 
 import pytest
-from sitl.world.model.model import World, runway_from_ourairports
 
 from sitl.config.scenario import Expect, TouchdownBox
 from sitl.sim.outcome import Touchdown, evaluate_criteria
+from sitl.world.model import World, runway_from_ourairports
 
 
 def _td(along, cross, sink):
