@@ -20,9 +20,6 @@ from __future__ import annotations
 import csv
 import io
 import math
-import os
-import shutil
-import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -39,6 +36,7 @@ from scenes.types import Weather as SceneWeather
 from sitl.bridges import scenes as bridge
 from sitl.config.scenario import Scenario
 from sitl.errors import InputError
+from sitl.output.atomic import staged_folder
 from sitl.world.model import World
 
 LARD_COLUMNS: tuple[str, ...] = (
@@ -329,14 +327,11 @@ def generate(
     speed = scenario.approach.approach_speed_m_s
     aim = scenario.approach.aim_point_m
 
-    own = renderer is None
-    if renderer is None:  # one EGL context a process (sitl.bridges.renderer.shared_renderer)
+    if renderer is None:  # one EGL context a process, shared (and so never closed here)
         from sitl.bridges.renderer import shared_renderer
 
         renderer = shared_renderer()
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(dir=out_dir.parent, prefix=f".staging-{out_dir.name}-"))
-    try:
+    with staged_folder(out_dir) as staging:  # a reader sees the old folder or the whole new one
         (staging / "images").mkdir()
         rows = []
         for im in images:
@@ -357,20 +352,4 @@ def generate(
             rows.append(row)
         csv_name = f"{out_dir.name}.csv"
         (staging / csv_name).write_text(lard_csv(rows), encoding="utf-8")
-        _move_into_place(staging, out_dir)
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
-        if own:
-            renderer.close()
     return DatasetResult(out_dir, out_dir / csv_name, len(images))
-
-
-def _move_into_place(staging: Path, out_dir: Path) -> None:
-    """Swap the staged folder in with renames: a reader sees the old folder or the new one."""
-    old = None
-    if out_dir.exists():
-        old = out_dir.with_name(f".old-{out_dir.name}-{os.getpid()}")
-        os.replace(out_dir, old)
-    os.replace(staging, out_dir)
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)

@@ -27,9 +27,7 @@ import html
 import io
 import json
 import math
-import os
 import re
-import tempfile
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -42,6 +40,7 @@ from matplotlib.patches import Rectangle
 
 from sitl.errors import InputError
 from sitl.evaluation import metrics as mx
+from sitl.output.atomic import atomic_write
 
 RESULT_FILE = "result.json"
 DETECTION_FILES = ("detections.parquet", "detections.csv")
@@ -632,18 +631,6 @@ def render_markdown(runs: list[Run], source: str, tol: mx.Tolerance) -> str:
     return "\n".join(out)
 
 
-def _atomic_write(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
 
 def metrics_json(runs: list[Run]) -> dict[str, Any]:
     return {"runs": [{"run_id": r.run_id, "overrides": r.overrides, "settings": r.settings, "flight": r.flight,
@@ -657,9 +644,9 @@ def build_report(results: str | Path, out_dir: str | Path, tol: mx.Tolerance = D
     page = render_html(runs, kind, str(results), tol)
     from sitl.output.tables import dumps_json  # the rig's JSON: no NaN
 
-    _atomic_write(out / "metrics.json", dumps_json(_json_safe(metrics_json(runs))))
-    _atomic_write(out / "tables.md", render_markdown(runs, str(results), tol))
-    _atomic_write(out / "report.html", page)
+    atomic_write(out / "metrics.json", dumps_json(_json_safe(metrics_json(runs))))
+    atomic_write(out / "tables.md", render_markdown(runs, str(results), tol))
+    atomic_write(out / "report.html", page)
     return out / "report.html"
 
 

@@ -41,6 +41,9 @@ from vision.tracker import TrackerConfig
 from vision.types import Roi
 
 
+MAX_FRAME_PIXELS = 4096 * 4096  # a camera frame, not a satellite image: bigger is refused, not ground through
+
+
 @dataclass(frozen=True)
 class VisionReplayOptions:
     """What ``runway-sitl vision`` takes (the CLI's flags, one field each)."""
@@ -158,6 +161,9 @@ def run_vision(args: VisionReplayOptions) -> dict:
                 raise InputError("--references", args.references, str(exc)) from None
         first, it, seen = _first_frame(src)
         h, w = first.shape[:2]
+        if w * h > MAX_FRAME_PIXELS:
+            raise InputError(args.input, "", f"frames are {w}x{h}; at most {MAX_FRAME_PIXELS / 1e6:.0f} megapixels "
+                             "are processed (scale the video down first, e.g. to 1920x1080)")
         if folder_size is not None and folder_size != (w, h):
             raise InputError(args.input, "", f"images are {folder_size[0]}x{folder_size[1]}, first decoded {w}x{h}")
         if bank is not None and not args.any_bank_size:

@@ -74,7 +74,9 @@ STEP = st.tuples(st.just("step"), st.one_of(st.integers(1, 3), st.just(60)))  # 
 
 
 def _finite(values) -> bool:
-    return all(v is None or isinstance(v, bool) or math.isfinite(v) for v in values)
+    """Every number finite, nested tuples (the gate heights, say) included; text is not a number."""
+    return all(_finite(v) if isinstance(v, tuple | list) else
+               (v is None or isinstance(v, bool | str) or math.isfinite(v)) for v in values)
 
 
 def check_invariants(rig: LinkRig, sent_commands: Counter, accepted_upload: bool) -> None:

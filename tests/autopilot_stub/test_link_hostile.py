@@ -19,7 +19,8 @@ NAN, INF = math.nan, math.inf
 def _finite_state(rig: LinkRig) -> None:
     """No counted handler error, and nothing non-finite in the params, link settings or controls."""
     assert rig.vehicle.counters.handler_errors == 0, rig.link.handler_errors
-    assert all(math.isfinite(v) for v in astuple(rig.ap.params) if v is not None)
+    flat = [x for v in astuple(rig.ap.params) for x in (v if isinstance(v, tuple) else (v,))]
+    assert all(math.isfinite(v) for v in flat if v is not None and not isinstance(v, str))
     assert math.isfinite(rig.link.settings.lost_link_timeout_s) and rig.link.settings.lost_link_action in (0, 1)
     assert all(math.isfinite(v) for v in astuple(rig.last_controls))
     assert all(math.isfinite(r) for r in rig.link.rates.values())
@@ -229,7 +230,7 @@ def test_upload_counts_out_of_range(count, result):
     (2, {"param4": INF}, M.MAV_MISSION_INVALID_PARAM4),
     (2, {"frame": 12}, M.MAV_MISSION_UNSUPPORTED_FRAME),
     (2, {"frame": ms.FRAME_MISSION}, M.MAV_MISSION_UNSUPPORTED_FRAME),  # a NAV item without a position
-    (2, {"command": M.MAV_CMD_NAV_RETURN_TO_LAUNCH}, M.MAV_MISSION_UNSUPPORTED),
+    (2, {"command": M.MAV_CMD_DO_SET_SERVO}, M.MAV_MISSION_UNSUPPORTED),  # not flown by this stub
     (2, {"command": 60000}, M.MAV_MISSION_UNSUPPORTED),
 ])
 def test_upload_with_an_unusable_item(index, change, result):
