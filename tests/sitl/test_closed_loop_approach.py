@@ -104,3 +104,10 @@ def test_same_seed_same_result_different_seed_different_turbulence(data_dir):
     c = fly_prepared(prepare("flight-only", ov | {"seed": 4}))
     assert a.result == b.result and a.record.trajectory == b.record.trajectory
     assert a.record.trajectory["wind_east_m_s"] != c.record.trajectory["wind_east_m_s"]
+
+
+@pytest.mark.parametrize("wind", [{}, {"wind.crosswind_kt": 10.0, "wind.turbulence": "light"}])
+def test_a_conventional_3_deg_approach_lands_in_the_touchdown_zone(wind, data_dir):
+    r = fly(**{"approach.glideslope_deg": 3.0, **wind})  # EGFD 17 is 46 m wide
+    assert r["outcome"] == "landed" and r["passed"], r["reason"]
+    assert r["touchdown"]["in_touchdown_zone"] and r["glideslope"]["glideslope_deg"] == pytest.approx(3.0)
