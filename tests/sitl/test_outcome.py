@@ -25,7 +25,6 @@ def test_criteria_pass_and_fail(data_dir):
 
 def test_flying_into_the_ground_is_a_crash(data_dir):
     import pytest
-    from sitl.world.model.missions import approach_mission
 
     from autopilot_stub.autopilot import Autopilot
     from autopilot_stub.state import Controls
@@ -33,6 +32,7 @@ def test_flying_into_the_ground_is_a_crash(data_dir):
     from sitl.sim.flight import FlightModel
     from sitl.sim.loop import Stop
     from sitl.sim.outcome import Monitor
+    from sitl.world.missions import approach_mission
 
     world = World(runway_from_ourairports("EGFD", "17"))
     mission = approach_mission(world, Approach())
