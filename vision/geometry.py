@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from vision.lens import normalised, project_normalised
 from vision.types import Intrinsics, Line
 
 __all__ = [
@@ -154,14 +155,20 @@ def _normalised_line(line: Line, intr: Intrinsics) -> np.ndarray:
     if seg is None:  # outside the image: any two points will do for a pinhole
         p0 = line.normal * line.r
         seg = np.array([p0, p0 + 100 * line.direction])
-    pts = cv2.undistortPoints(seg.reshape(-1, 1, 2).astype(np.float64), intr.K, intr.dist).reshape(-1, 2)
+    if intr.model == "fisheye":
+        pts = normalised(seg, intr).reshape(-1, 2)
+    else:
+        pts = cv2.undistortPoints(seg.reshape(-1, 1, 2).astype(np.float64), intr.K, intr.dist).reshape(-1, 2)
     n = np.cross(np.append(pts[0], 1.0), np.append(pts[1], 1.0))
     return n / np.linalg.norm(n)
 
 
 def _project(x_cam: np.ndarray, intr: Intrinsics) -> np.ndarray:
     """``(2,)`` pixel of a camera-frame point or direction in front of the camera (z > 0)."""
-    pts, _ = cv2.projectPoints(np.asarray(x_cam, np.float64).reshape(1, 3), np.zeros(3), np.zeros(3), intr.K, intr.dist)
+    x = np.asarray(x_cam, np.float64).reshape(3)
+    if intr.model == "fisheye":
+        return project_normalised(x[:2] / x[2], intr).reshape(2)
+    pts, _ = cv2.projectPoints(x.reshape(1, 3), np.zeros(3), np.zeros(3), intr.K, intr.dist)
     return pts.reshape(2)
 
 

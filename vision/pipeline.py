@@ -60,6 +60,7 @@ from vision.geometry import (
     polygon_bbox,
 )
 from vision.kalman import KalmanConfig, SidelineKalman
+from vision.lens import distort_points, undistort_points
 from vision.lines import LinesConfig, find_sidelines, hough_lines, is_box, side_of
 from vision.references import ReferenceBank
 from vision.roi import RoiConfig, RoiDetector
@@ -92,6 +93,11 @@ class PipelineConfig:
         the default approach, after the decision), it runs on every this many frames only, the
         others reporting "not found" at once; 1 (the default) re-detects on every frame. Each failed
         re-detection costs a full feature detection and matching (~40 ms at 1280x720 on one core).
+    undistort_edges: with a distorted lens (``Intrinsics.distorted``), the RoI's edge pixels are
+        undistorted before the lines are fitted and the lines reported in the undistorted image
+        (:meth:`VisionPipeline._undistorted_edges`); False fits straight lines to the distorted image
+        (a chord of each curved sideline), the lines then in the camera's pixels. No effect on a
+        pinhole lens.
     """
 
     roi: RoiConfig = field(default_factory=RoiConfig)
@@ -109,6 +115,7 @@ class PipelineConfig:
     mask_from_prior: bool = True
     track_through_failures: int = 3
     lost_redetect_every: int = 1
+    undistort_edges: bool = True
 
     def __post_init__(self) -> None:
         if self.scale_source not in ("auto", "height", "width"):
@@ -173,6 +180,14 @@ class VisionPipeline:
                  intrinsics: Intrinsics) -> None:
         self.config = config or PipelineConfig()
         self.intrinsics = intrinsics
+        # a distorted lens: lines are fitted (and reported) in the undistorted image, whose
+        # intrinsics are the same K with no distortion; a pinhole lens takes none of these paths
+        self._undistort = intrinsics.distorted and self.config.undistort_edges
+        self._line_intr = intrinsics.rectified() if self._undistort else intrinsics
+        self._line_box = (_box_of(*_outline_bounds(np.array([[0.0, 0.0], [intrinsics.width - 1.0, 0.0],
+                                                             [intrinsics.width - 1.0, intrinsics.height - 1.0],
+                                                             [0.0, intrinsics.height - 1.0]]), intrinsics))
+                          if self._undistort else (0, 0, intrinsics.width, intrinsics.height))
         self.detector = RoiDetector(references, self.config.roi) if references is not None else None
         self.tracker = RoiTracker(self.config.tracker)
         self.edges = EdgeDetector(self.config.edges)
@@ -233,20 +248,24 @@ class VisionPipeline:
         self._roi = roi
 
         t = time.perf_counter()
-        region, mask = self._crop_region(roi, pred)
-        crop = crop_roi(img, region, self.config.edges)
-        edge_map = None
-        if crop is not None:
-            edge_map = self.edges.detect(crop.image, (mask - np.array(crop.origin)) * crop.scale)
+        line_roi = roi  # the RoI in the pixels the lines are fitted in
+        if self._undistort:
+            crop, edge_map, line_roi = self._undistorted_edges(img, roi, pred)
+        else:
+            region, mask = self._crop_region(roi, pred)
+            crop = crop_roi(img, region, self.config.edges)
+            edge_map = None
+            if crop is not None:
+                edge_map = self.edges.detect(crop.image, (mask - np.array(crop.origin)) * crop.scale)
         timings["edges"] = (time.perf_counter() - t) * 1e3
         t = time.perf_counter()
         meas = None
         if crop is not None and edge_map is not None:
             prior = pred
             paper = self.config.lines.angle_rule == "paper"
-            if paper and supplied and is_box(roi.polygon) and (pred[0] is None or pred[1] is None):
-                prior = self._seed_priors(edge_map, crop, roi, pred)
-            meas = find_sidelines(edge_map, crop, roi, self.config.lines, prior[0], prior[1],
+            if paper and supplied and is_box(line_roi.polygon) and (pred[0] is None or pred[1] is None):
+                prior = self._seed_priors(edge_map, crop, line_roi, pred)
+            meas = find_sidelines(edge_map, crop, line_roi, self.config.lines, prior[0], prior[1],
                                   None if paper else self._expectation(telemetry))
         timings["lines"] = (time.perf_counter() - t) * 1e3
         t = time.perf_counter()
@@ -261,12 +280,58 @@ class VisionPipeline:
             note = note or "RoI found but no sideline measured"
         else:
             self._misses = 0
-        return self._finish(index, status, roi, pred, meas, note, timings, t_start, telemetry)
+        return self._finish(index, status, roi, pred, meas, note, timings, t_start, telemetry,
+                            line_roi.bbox if self._undistort else None)
 
-    def _crop_region(self, roi: Roi, pred: tuple[Line | None, Line | None]) -> tuple[Roi, np.ndarray]:
+    def _undistorted_edges(self, img: np.ndarray, roi: Roi, pred: tuple[Line | None, Line | None]
+                           ) -> tuple[Crop | None, np.ndarray | None, Roi]:
+        """Edges of a distorted lens's frame as an edge map of the *undistorted* image (module
+        :mod:`vision.lens`): the RoI is undistorted, the mask (RoI and predicted sidelines) built
+        there and distorted back to cut and mask the camera's own crop, whose edge pixels only are
+        undistorted and drawn into an edge map on the undistorted RoI. Returns the crop of the
+        undistorted image (for the photometric terms of the pair selection: resampled through a coarse
+        map), its edge map, and the undistorted RoI."""
+        intr = self.intrinsics
+        W, H = intr.width, intr.height
+        poly_u = undistort_points(roi.polygon, intr)
+        if is_box(roi.polygon):  # a box says nothing of the sides: keep it a box, around the curved one
+            lo, hi = _outline_bounds(roi.polygon, intr)
+            poly_u = np.array([[lo[0], hi[1]], [hi[0], hi[1]], [hi[0], lo[1]], [lo[0], lo[1]]])
+        lo, hi = poly_u.min(axis=0), poly_u.max(axis=0)
+        roi_u = Roi(poly_u, _box_of(lo, hi), roi.reference, roi.inliers, roi.homography)
+        _, hull_u = self._crop_region(roi_u, pred, clip=False)
+        # the mask's outline, distorted back: dense enough to follow the curve its edges become
+        mask_raw = distort_points(_densify(hull_u, 12), intr)
+        mask_raw = cv2.convexHull(mask_raw.astype(np.float32)).reshape(-1, 2).astype(np.float64)
+        box = polygon_bbox(np.vstack([mask_raw, roi.polygon]), W, H)
+        if box is None:
+            return None, None, roi_u
+        crop = crop_roi(img, Roi(roi.polygon, box), self.config.edges)
+        if crop is None:
+            return None, None, roi_u
+        edges = self.edges.detect(crop.image, (mask_raw - np.array(crop.origin)) * crop.scale)
+        # the undistorted crop: the undistorted hull's box with the same margin, no larger than ~the raw crop
+        hlo, hhi = hull_u.min(axis=0), hull_u.max(axis=0)
+        m = self.config.edges.margin_frac * (hhi - hlo) + self.config.edges.mask_margin_px / crop.scale
+        ulo, uhi = hlo - m, hhi + m
+        s = min(crop.scale, 1.25 * max(crop.image.shape[:2]) / float(max(uhi - ulo)))
+        w_u, h_u = int(math.ceil((uhi[0] - ulo[0]) * s)) + 1, int(math.ceil((uhi[1] - ulo[1]) * s)) + 1
+        origin = (float(ulo[0]), float(ulo[1]))
+        vs, us = np.nonzero(edges)
+        raw = np.stack([us / crop.scale + crop.origin[0], vs / crop.scale + crop.origin[1]], axis=1)
+        cu = np.rint((undistort_points(raw, intr) - ulo) * s).astype(np.intp)
+        ok = (cu[:, 0] >= 0) & (cu[:, 0] < w_u) & (cu[:, 1] >= 0) & (cu[:, 1] < h_u)
+        edge_u = np.zeros((h_u, w_u), np.uint8)
+        edge_u[cu[ok, 1], cu[ok, 0]] = 255
+        image_u = _resample(crop, intr, origin, s, (w_u, h_u))
+        return Crop(image_u, origin, s, (poly_u - ulo) * s), edge_u, roi_u
+
+    def _crop_region(self, roi: Roi, pred: tuple[Line | None, Line | None],
+                     clip: bool = True) -> tuple[Roi, np.ndarray]:
         """The RoI to crop (its box grown to the mask's) and the ``(N, 2)`` convex mask polygon
         (frame px): the RoI polygon and, with ``mask_from_prior``, each predicted sideline between
-        the polygon's near and far edges (where those crossings lie near the RoI)."""
+        the polygon's near and far edges (where those crossings lie near the RoI). ``clip`` False:
+        the undistorted image, which extends beyond the frame (only the hull is of use then)."""
         p = roi.polygon
         if not self.config.mask_from_prior or (pred[0] is None and pred[1] is None):
             return roi, p
@@ -288,6 +353,8 @@ class VisionPipeline:
         if len(pts) == 1:
             return roi, p
         hull = cv2.convexHull(np.vstack(pts).astype(np.float32)).reshape(-1, 2).astype(np.float64)
+        if not clip:
+            return roi, hull
         box = polygon_bbox(hull, self.intrinsics.width, self.intrinsics.height)
         if box is None:
             return roi, p
@@ -393,10 +460,14 @@ class VisionPipeline:
 
     def _finish(self, index: int, status: Status, roi: Roi | None, pred: tuple[Line | None, Line | None],
                 meas: object, note: str, timings: dict[str, float], t_start: float,
-                telemetry: Telemetry | None) -> Detection:
+                telemetry: Telemetry | None, line_box: tuple[int, int, int, int] | None = None) -> Detection:
+        """``line_box``: the RoI box in the lines' pixels (the undistorted RoI's, for a distorted lens)."""
         t = time.perf_counter()
         left, right = self.kalman.left, self.kalman.right
         box = roi.bbox if roi is not None else (0, 0, self.intrinsics.width, self.intrinsics.height)
+        if self._undistort:
+            box = line_box or (self._line_box if roi is None else _box_of(*_outline_bounds(roi.polygon,
+                                                                                          self.intrinsics)))
 
         def side(line: Line | None) -> Sideline | None:
             return None if line is None else Sideline(line, clip_line_to_box(line, box))
@@ -412,7 +483,7 @@ class VisionPipeline:
         centre = None
         if left is not None and right is not None:
             v_ref = box[1] + box[3] / 2
-            c = image_centreline(left, right, v_ref, est, self.intrinsics)
+            c = image_centreline(left, right, v_ref, est, self._line_intr)
             centre = side(c)
         timings["geometry"] = (time.perf_counter() - t) * 1e3
         timings["total"] = (time.perf_counter() - t_start) * 1e3
@@ -435,6 +506,7 @@ class VisionPipeline:
             vanishing_point=None if est is None else est.vanishing_point,
             bad_frames=self.bad_frames,
             note=note,
+            undistorted=self._undistort,
             timings_ms=timings,
         )
 
@@ -455,10 +527,61 @@ class VisionPipeline:
             if h is None or cfg.runway_width_m is None:
                 return None
             side, line = (1, right) if left is None else (-1, left)
-            est = estimate_runway_one_side(line, side, self.intrinsics, up, h, cfg.runway_width_m, forward_cam=fwd)
+            est = estimate_runway_one_side(line, side, self._line_intr, up, h, cfg.runway_width_m, forward_cam=fwd)
         else:
-            est = estimate_runway(left, right, self.intrinsics, up, height_m=h, runway_width_m=cfg.runway_width_m,
+            est = estimate_runway(left, right, self._line_intr, up, height_m=h, runway_width_m=cfg.runway_width_m,
                                   forward_cam=fwd)
         if est is None or not (math.isfinite(est.lateral_offset_m) and math.isfinite(est.heading_error_deg)):
             return None
         return est
+
+
+def _box_of(lo: np.ndarray, hi: np.ndarray) -> tuple[int, int, int, int]:
+    """The integer ``(x, y, w, h)`` box around ``[lo, hi]`` (unclipped: undistorted pixels may lie off
+    the frame)."""
+    x0, y0 = int(math.floor(lo[0])), int(math.floor(lo[1]))
+    return x0, y0, max(1, int(math.ceil(hi[0])) - x0 + 1), max(1, int(math.ceil(hi[1])) - y0 + 1)
+
+
+def _densify(poly: np.ndarray, per_edge: int) -> np.ndarray:
+    """``(N * per_edge, 2)`` points along the closed polygon's edges (its corners included)."""
+    p = np.asarray(poly, dtype=np.float64)
+    q = np.roll(p, -1, axis=0)
+    t = np.arange(per_edge)[None, :, None] / per_edge
+    return (p[:, None, :] + t * (q - p)[:, None, :]).reshape(-1, 2)
+
+
+def _outline_bounds(poly: np.ndarray, intr: Intrinsics) -> tuple[np.ndarray, np.ndarray]:
+    """``(lo, hi)`` bounds of the undistorted image of a polygon drawn in the camera's pixels (its
+    edges are curves there)."""
+    pts = undistort_points(_densify(poly, 16), intr)
+    return pts.min(axis=0), pts.max(axis=0)
+
+
+def _interp_matrix(n: int, step: int) -> tuple[np.ndarray, np.ndarray]:
+    """Node positions ``0, step, 2 step, ...`` covering ``[0, n - 1]`` and the ``(n, nodes)`` matrix
+    interpolating node values linearly to every position ``0 .. n - 1``."""
+    k = max(1, math.ceil((n - 1) / step))
+    nodes = np.arange(k + 1, dtype=np.float64) * step
+    x = np.arange(n, dtype=np.float64) / step
+    i = np.minimum(np.floor(x).astype(np.intp), k - 1)
+    f = x - i
+    A = np.zeros((n, k + 1))
+    A[np.arange(n), i] = 1 - f
+    A[np.arange(n), i + 1] = f
+    return nodes, A
+
+
+def _resample(crop: Crop, intr: Intrinsics, origin: tuple[float, float], s: float,
+              size: tuple[int, int]) -> np.ndarray:
+    """The undistorted image on the crop grid ``(c / s + origin)``, resampled from the camera's crop.
+    The lens map is smooth, so it is computed on a grid every 8 px and interpolated bilinearly."""
+    w, h = size
+    gx, ax = _interp_matrix(w, 8)
+    gy, ay = _interp_matrix(h, 8)
+    uu, vv = np.meshgrid(gx, gy)
+    und = np.stack([uu / s + origin[0], vv / s + origin[1]], axis=-1)
+    raw = (distort_points(und, intr) - np.array(crop.origin)) * crop.scale
+    mx = (ay @ raw[..., 0] @ ax.T).astype(np.float32)
+    my = (ay @ raw[..., 1] @ ax.T).astype(np.float32)
+    return cv2.remap(crop.image, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)

@@ -13,6 +13,11 @@ Conventions used throughout ``vision/``:
 * Runway polygons are ``(4, 2)`` float64 in the order near-left, near-right, far-right, far-left
   (as seen from the approach): the near edge is the landing threshold.
 * Camera axes are OpenCV's: x right, y down, z forward.
+* With a distorted lens (``Intrinsics.distorted``) the pipeline fits its lines in the *undistorted*
+  image (the pinhole image with the same K, :mod:`vision.lens`), where a sideline is straight:
+  a :class:`Detection` with ``undistorted`` True has its lines (and their segments) in those
+  pixels, its RoI in the camera's own pixels. :func:`vision.overlay.draw_overlay` draws such lines
+  back as curves.
 """
 
 from __future__ import annotations
@@ -24,6 +29,7 @@ from enum import StrEnum
 import numpy as np
 
 __all__ = [
+    "LENS_MODELS",
     "Detection",
     "FrameError",
     "HoughLine",
@@ -91,20 +97,28 @@ class Line:
         return math.degrees(self.theta)
 
 
+LENS_MODELS = ("pinhole", "brown", "fisheye")
+
+
 @dataclass(frozen=True)
 class Intrinsics:
     """Camera intrinsics as the onboard computer knows them.
 
     Attributes:
         K: ``(3, 3)`` float64 camera matrix.
-        dist: ``(N,)`` OpenCV distortion coefficients (N in 4, 5, 8, 12, 14), zeros if none.
+        dist: ``(N,)`` distortion coefficients of ``model``: none or zeros for ``"pinhole"``;
+            OpenCV's ``k1, k2, p1, p2[, k3[, ...]]`` (N in 4, 5, 8, 12, 14) for ``"brown"``;
+            ``k1..k4`` (N = 4) for ``"fisheye"`` (Kannala-Brandt, OpenCV's ``cv2.fisheye``).
         width, height: image size in pixels the intrinsics belong to; frames must match it.
+        model: the lens model (see :mod:`vision.lens`); None infers ``"pinhole"`` from all-zero
+            coefficients and ``"brown"`` otherwise (what this class meant before it had a model).
     """
 
     K: np.ndarray
-    dist: np.ndarray
+    dist: np.ndarray | None
     width: int
     height: int
+    model: str | None = None
 
     def __post_init__(self) -> None:
         K = np.asarray(self.K, dtype=np.float64)
@@ -112,15 +126,47 @@ class Intrinsics:
             raise ValueError(f"K must be a finite (3, 3) matrix, got shape {K.shape}")
         if K[0, 0] <= 0 or K[1, 1] <= 0 or abs(K[2, 2] - 1.0) > 1e-9 or np.any(K[2, :2] != 0):
             raise ValueError(f"K must be [[fx, s, cx], [0, fy, cy], [0, 0, 1]] with fx, fy > 0, got {K.tolist()}")
-        dist = np.zeros(5) if self.dist is None else np.asarray(self.dist, dtype=np.float64).reshape(-1)
-        if dist.size not in (4, 5, 8, 12, 14) or not np.all(np.isfinite(dist)):
-            raise ValueError(f"dist must have 4, 5, 8, 12 or 14 finite coefficients, got {dist.size}")
+        model = self.model
+        if model is not None and model not in LENS_MODELS:
+            raise ValueError(f"lens model must be one of {', '.join(LENS_MODELS)}, got {model!r}")
+        if self.dist is None:
+            dist = np.zeros(4 if model == "fisheye" else 5)
+        else:
+            dist = np.asarray(self.dist, dtype=np.float64).reshape(-1)
+        if not np.all(np.isfinite(dist)):
+            raise ValueError(f"distortion coefficients must be finite, got {dist.tolist()}")
+        if model is None:
+            model = "brown" if np.any(dist != 0) else "pinhole"
+        if model == "fisheye" and dist.size != 4:
+            raise ValueError(f"the fisheye model takes 4 coefficients (k1, k2, k3, k4), got {dist.size}")
+        if model == "brown" and dist.size not in (4, 5, 8, 12, 14):
+            raise ValueError("the brown model takes 4, 5, 8, 12 or 14 coefficients (k1, k2, p1, p2[, k3, ...]), "
+                             f"got {dist.size}")
+        if model == "pinhole":
+            if np.any(dist != 0):
+                raise ValueError(f"the pinhole model has no distortion, got coefficients {dist.tolist()}")
+            dist = np.zeros(5)
         if int(self.width) < 8 or int(self.height) < 8:
             raise ValueError(f"image size must be at least 8x8, got {self.width}x{self.height}")
         object.__setattr__(self, "K", K)
         object.__setattr__(self, "dist", dist)
+        object.__setattr__(self, "model", model)
         object.__setattr__(self, "width", int(self.width))
         object.__setattr__(self, "height", int(self.height))
+
+    @classmethod
+    def pinhole(cls, K: np.ndarray, width: int, height: int) -> Intrinsics:
+        return cls(K, None, width, height, "pinhole")
+
+    @classmethod
+    def brown(cls, K: np.ndarray, coeffs: tuple[float, ...] | np.ndarray, width: int, height: int) -> Intrinsics:
+        """OpenCV's model: ``coeffs`` = ``(k1, k2, p1, p2[, k3[, k4, k5, k6, ...]])``."""
+        return cls(K, np.asarray(coeffs, dtype=np.float64), width, height, "brown")
+
+    @classmethod
+    def fisheye(cls, K: np.ndarray, coeffs: tuple[float, ...] | np.ndarray, width: int, height: int) -> Intrinsics:
+        """Kannala-Brandt as ``cv2.fisheye``: ``coeffs`` = ``(k1, k2, k3, k4)``."""
+        return cls(K, np.asarray(coeffs, dtype=np.float64), width, height, "fisheye")
 
     @classmethod
     def from_fov(cls, width: int = 1280, height: int = 720, hfov_deg: float = 60.0) -> Intrinsics:
@@ -133,14 +179,21 @@ class Intrinsics:
 
     @property
     def distorted(self) -> bool:
-        return bool(np.any(self.dist != 0))
+        """The lens bends lines: fisheye (all-zero coefficients are the equidistant fisheye, not a
+        pinhole), or brown with a non-zero coefficient."""
+        return self.model == "fisheye" or (self.model == "brown" and bool(np.any(self.dist != 0)))
+
+    def rectified(self) -> Intrinsics:
+        """The undistorted image's intrinsics: the same K and size, pinhole."""
+        return Intrinsics(self.K, None, self.width, self.height, "pinhole")
 
     def scaled(self, s: float) -> Intrinsics:
-        """Intrinsics of the image resized by ``s`` (pixel centres kept at integers)."""
+        """Intrinsics of the image resized by ``s`` (pixel centres kept at integers); the distortion
+        coefficients act on normalised coordinates and carry over."""
         K = self.K.copy()
         K[:2, :2] *= s
         K[:2, 2] = (K[:2, 2] + 0.5) * s - 0.5
-        return Intrinsics(K, self.dist, round(self.width * s), round(self.height * s))
+        return Intrinsics(K, self.dist, round(self.width * s), round(self.height * s), self.model)
 
 
 @dataclass(frozen=True)
@@ -264,6 +317,7 @@ class Detection:
     vanishing_point: tuple[float, float] | None = None
     bad_frames: int = 0
     note: str = ""
+    undistorted: bool = False  # lines in undistorted-image pixels (see the module docstring)
     timings_ms: dict[str, float] = field(default_factory=dict)
 
     @property

@@ -50,6 +50,9 @@ def pipeline_config(prep: Prepared) -> PipelineConfig:
         edges=EdgeConfig(method=v.edges, sf_trees=v.sf_trees),
         mount_pitch_deg=-sc.camera.pitch_deg,
         runway_width_m=prep.world.runway.width_m,
+        # the rig scores lines against truth drawn in the distorted frame (scenes.truth), so it keeps
+        # fitting straight lines to the distorted image until the scoring undistorts its truth
+        undistort_edges=False,
     )
     return cfg
 
@@ -124,7 +127,7 @@ class VisionSeat:
         """The paper's Figure 4 on the frame: into the overlay video, and kept as stills for the report."""
         from vision.overlay import draw_overlay
 
-        shown = draw_overlay(bgr, det)
+        shown = draw_overlay(bgr, det, intrinsics=self.pipeline.intrinsics)
         rgb = np.ascontiguousarray(shown[..., ::-1])
         if "first" not in self.stills:
             self.stills["first"] = rgb

@@ -209,7 +209,7 @@ def _process(args: VisionReplayOptions, out: Path, pipe: VisionPipeline, frames:
             rows.append(detection_row(det, index, index / fps))
             if video is not None:
                 shown = frame if isinstance(frame, np.ndarray) and frame.shape[:2] == blank.shape[:2] else blank
-                video.write(draw_overlay(shown, det), index / fps)
+                video.write(draw_overlay(shown, det, intrinsics=pipe.intrinsics), index / fps)
     except BaseException:
         status = "interrupted"
         if video is not None:
