@@ -40,7 +40,6 @@ from vision.references import BankError, ReferenceBank
 from vision.tracker import TrackerConfig
 from vision.types import Roi
 
-
 MAX_FRAME_PIXELS = 4096 * 4096  # a camera frame, not a satellite image: bigger is refused, not ground through
 
 
