@@ -40,7 +40,6 @@ from vision.references import BankError, ReferenceBank
 from vision.tracker import TrackerConfig
 from vision.types import Roi
 
-
 MAX_FRAME_PIXELS = 4096 * 4096  # a camera frame, not a satellite image: bigger is refused, not ground through
 
 
@@ -209,7 +208,7 @@ def _process(args: VisionReplayOptions, out: Path, pipe: VisionPipeline, frames:
             rows.append(detection_row(det, index, index / fps))
             if video is not None:
                 shown = frame if isinstance(frame, np.ndarray) and frame.shape[:2] == blank.shape[:2] else blank
-                video.write(draw_overlay(shown, det), index / fps)
+                video.write(draw_overlay(shown, det, intrinsics=pipe.intrinsics), index / fps)
     except BaseException:
         status = "interrupted"
         if video is not None:
