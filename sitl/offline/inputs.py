@@ -19,9 +19,18 @@ from vision.types import Intrinsics, Roi
 
 
 def load_intrinsics(path: str | None, width: int, height: int, hfov_deg: float | None = None) -> Intrinsics:
-    """Intrinsics from a JSON/YAML file (``K`` 3x3, ``dist`` list, optional ``width``/``height``;
-    ``camera: {K, dist_coeffs}`` as ``render``'s truth JSON has it works too), else from the
-    horizontal field of view with the principal point at the centre. Size must match the frames."""
+    """Intrinsics from a JSON/YAML file, else from the horizontal field of view with the principal
+    point at the centre. Size must match the frames. The file::
+
+        K: [[fx, 0, cx], [0, fy, cy], [0, 0, 1]]
+        model: fisheye          # pinhole | brown (OpenCV k1 k2 p1 p2 [k3 ...]) | fisheye (Kannala-Brandt k1..k4)
+        dist: [k1, k2, k3, k4]  # also D or dist_coeffs
+        width: 320
+        height: 240
+
+    Without ``model``, all-zero (or no) coefficients mean pinhole and others Brown-Conrady, as
+    OpenCV's calibration writes them; ``camera: {K, dist_coeffs}`` as ``render``'s truth JSON has it
+    works too."""
     if path is None:
         try:
             return Intrinsics.from_fov(width, height, 60.0 if hfov_deg is None else hfov_deg)
@@ -36,14 +45,20 @@ def load_intrinsics(path: str | None, width: int, height: int, hfov_deg: float |
     if not isinstance(doc, dict) or "K" not in doc:
         raise InputError(path, "K", "missing: expected K (3x3 camera matrix) and dist (distortion coefficients)")
     dist = doc.get("dist", doc.get("dist_coeffs", doc.get("D")))
+    model = doc.get("model")
+    if model is not None and model not in ("pinhole", "brown", "fisheye"):
+        raise InputError(path, "model", f"expected pinhole, brown or fisheye, got {model!r}")
     w = doc.get("width", doc.get("width_px")) or width
     h = doc.get("height", doc.get("height_px")) or height
     try:
         K = np.asarray(doc["K"], dtype=np.float64)
-        d = np.zeros(5) if dist is None else np.asarray(dist, dtype=np.float64).reshape(-1)
-        if d.size < 4:
-            d = np.concatenate([d, np.zeros(5 - d.size)])
-        intr = Intrinsics(K, d, int(w), int(h))
+        if model == "fisheye":
+            d = np.zeros(4) if dist is None else np.asarray(dist, dtype=np.float64).reshape(-1)
+        else:
+            d = np.zeros(5) if dist is None else np.asarray(dist, dtype=np.float64).reshape(-1)
+            if d.size < 4:
+                d = np.concatenate([d, np.zeros(5 - d.size)])
+        intr = Intrinsics(K, d, int(w), int(h), model)
     except (ValueError, TypeError) as exc:
         raise InputError(path, "K/dist", str(exc)) from None
     if (intr.width, intr.height) != (width, height):
