@@ -114,7 +114,8 @@ def check_mission(rows: list[tuple[str, ...]], tmp: Path) -> None:
                                                 it.alt_m))
 
 
-@settings(max_examples=200, derandomize=True, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=200, derandomize=True, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(st.lists(ROW, min_size=0, max_size=6))
 def test_mission_reader_fuzz(tmp_path: Path, rows: list[tuple[str, ...]]) -> None:
     check_mission(rows, tmp_path)
@@ -126,7 +127,8 @@ PLAUSIBLE = st.tuples(st.integers(0, 20).map(str), st.sampled_from(["0", "1"]), 
                       st.floats(-200, 200).map(repr), st.floats(-1000, 10000).map(repr), st.just("1"))
 
 
-@settings(max_examples=200, derandomize=True, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=200, derandomize=True, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(st.lists(PLAUSIBLE, min_size=1, max_size=8))
 def test_mission_reader_fuzz_plausible_items(tmp_path: Path, rows: list[tuple[str, ...]]) -> None:
     check_mission(rows, tmp_path)
