@@ -96,6 +96,8 @@ ITEM_PARAMS: dict[int, dict[int, Bound]] = {
     ms.NAV_LOITER_UNLIM: {2: _RADIUS},
     ms.NAV_LOITER_TURNS: {0: Bound(0.0, 1000.0), 2: _RADIUS},
     ms.NAV_LOITER_TIME: {0: Bound(0.0, 86_400.0), 2: _RADIUS},
+    ms.NAV_LOITER_TO_ALT: {0: Bound(0, 1, integer=True), 1: _RADIUS},
+    ms.NAV_RETURN_TO_LAUNCH: {},
     ms.NAV_LAND: {0: Bound(0.0, 10_000.0), 1: Bound(0, 2, integer=True)},
     ms.NAV_TAKEOFF: {0: Bound(-90.0, 90.0)},
     ms.DO_JUMP: {0: Bound(0, MAX_MISSION_ITEMS, integer=True), 1: Bound(-1, 10_000, integer=True)},
@@ -116,7 +118,9 @@ def check_item(item: ms.MissionItem) -> tuple[ms.MissionItem | None, int, str]:
     frames = _POSITION_FRAMES if positioned else ms.SUPPORTED_FRAMES
     if item.frame not in frames:
         return None, M.MAV_MISSION_UNSUPPORTED_FRAME, f"unsupported frame {item.frame}"
-    used = {} if home else ITEM_PARAMS[item.command]
+    # A supported command without an entry here has no parameter the stub reads: NaNs are zeroed, the rest
+    # must be finite (a command added to the mission module is never a KeyError here).
+    used = {} if home else ITEM_PARAMS.get(item.command, {})
     values = [item.param1, item.param2, item.param3, item.param4]
     for i in range(4):
         v = float(values[i])

@@ -14,7 +14,7 @@ from collections import Counter
 from dataclasses import astuple
 
 import pytest
-from hypothesis import HealthCheck, event, given, settings
+from hypothesis import HealthCheck, event, example, given, settings
 from hypothesis import strategies as st
 from link_rig import MISSION, LinkRig, M
 
@@ -202,3 +202,16 @@ def test_decoder_survives_any_bytes(data):
     b.send(data[: len(data) // 2])
     msgs = ep.poll()
     assert len(msgs) <= ep.max_messages_per_poll and ep.counters.received == len(msgs)
+
+
+
+@example(upload=(4, ((0, 16, 0.0, 0.0, 0.0, 0.0, 52.814462, -4.130031, 6.1),
+                     (3, 22, 8.0, 0.0, 0.0, 0.0, 52.814462, -4.130031, 40.0),
+                     (3, 16, 0.0, 0.0, 0.0, 0.0, 52.800311, -4.125835, 100.0),
+                     (3, 20, 0.0, 0.0, 0.0, 0.0, 52.798769, -4.114833, 150.0)), False))
+@settings(max_examples=1, database=None)
+@given(UPLOADS)
+def test_an_upload_with_rtl_is_answered(upload) -> None:
+    """Found by the long fuzz run: a command the mission module flies (RTL) that the link's table
+    of parameters did not know ended the upload without a MISSION_ACK."""
+    run_upload(upload)
