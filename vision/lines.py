@@ -30,6 +30,9 @@ Steps of the paper's rule (conventions in vision/types.py):
 6. The merged line is refined by a robust (Huber) least-squares fit to the edge pixels within
    ``refine_band_px`` of it: Hough's angle is quantised and its peak smeared, a fit to the
    pixels is several times more precise.
+7. With ``subpixel`` (off by default for now), each line is refitted once more, to the grey-level gradient across
+   it (:mod:`vision.subpixel`): the edge map is whole pixels, and on a small runway (15-20 px wide
+   at 320x240) that quantisation alone costs degrees of angle.
 """
 
 from __future__ import annotations
@@ -43,6 +46,7 @@ import numpy as np
 from vision.edges import Crop
 from vision.geometry import intersect, line_from_points, line_to_frame
 from vision.selection import Expectation, SelectionConfig, choose_pair, gate_candidate
+from vision.subpixel import across_gradient, refit_line
 from vision.types import HoughLine, Line, Roi
 
 __all__ = ["LinesConfig", "SidelineMeasurement", "find_sidelines", "hough_lines", "merge_lines",
@@ -71,12 +75,20 @@ class LinesConfig:
     refine_band_px: float = 2.0  # crop px either side of the merged line; 0 disables the fit
     refine_min_points: int = 12
     refine_outermost: bool = False  # fit only the outermost edge pixel per row (see refine_line)
+    # step 7: each line refitted to the grey-level gradient within subpixel_band_px (crop px) of it,
+    # weighted by the gradient across it (vision.subpixel); False: the edge-pixel fit of step 6 stands
+    subpixel: bool = False  # off by default: see vision.subpixel (not yet under 1 deg on the synthetic small runway)
+    subpixel_band_px: float = 2.0
+    subpixel_iterations: int = 3
 
     def __post_init__(self) -> None:
         if not 0 < self.max_from_vertical_deg <= 90:
             raise ValueError(f"max_from_vertical_deg must be in (0, 90], got {self.max_from_vertical_deg}")
         if self.rho_px <= 0 or self.theta_deg <= 0:
             raise ValueError("rho_px and theta_deg must be > 0")
+        if self.subpixel_band_px <= 0 or self.subpixel_iterations < 1:
+            raise ValueError(f"subpixel_band_px must be > 0 and subpixel_iterations >= 1, got "
+                             f"{self.subpixel_band_px} and {self.subpixel_iterations}")
         if self.angle_rule not in ("geometry", "paper"):
             raise ValueError(f"angle_rule must be 'geometry' or 'paper', got {self.angle_rule!r}")
 
@@ -232,6 +244,36 @@ def _refine_all(merged: dict[int, Line | None], edges: np.ndarray, crop: Crop, c
         merged[k] = refine_line(edges, crop, m, cfg.refine_band_px, cfg.refine_min_points, out)
 
 
+def _subpixel_all(merged: dict[int, Line | None], crop: Crop, cfg: LinesConfig) -> None:
+    """Step 7 on both lines, on the crop rows between the polygon's near and far edges where the
+    two lines (when both are known) are far enough apart that one's band cannot hold the other."""
+    if not cfg.subpixel or all(m is None for m in merged.values()):
+        return
+    poly = crop.polygon
+    v_lo = float(min(poly[2, 1], poly[3, 1]))
+    v_hi = float(max(poly[0, 1], poly[1, 1]))
+    left, right = merged[-1], merged[1]
+    if left is not None and right is not None:
+        # crop rows where the gap is wide enough: the gap is linear in v, so solve for its threshold
+        def gap(v: float) -> float:
+            vf = v / crop.scale + crop.origin[1]
+            return (right.u_at(vf) - left.u_at(vf)) * crop.scale
+
+        need = 2.0 * cfg.subpixel_band_px + 2.0
+        g_lo, g_hi = gap(v_lo), gap(v_hi)
+        if math.isfinite(g_lo) and math.isfinite(g_hi) and abs(g_hi - g_lo) > 1e-9:
+            v_need = v_lo + (need - g_lo) * (v_hi - v_lo) / (g_hi - g_lo)
+            if g_hi > g_lo:
+                v_lo = max(v_lo, v_need)
+            else:
+                v_hi = min(v_hi, v_need)
+    grad = across_gradient(crop.image)
+    for k, m in merged.items():
+        if m is not None:
+            merged[k] = refit_line(grad, crop, m, cfg.subpixel_band_px, v_lo, v_hi, float(k),
+                                   cfg.subpixel_iterations, cfg.refine_min_points)
+
+
 def _find_by_geometry(edges: np.ndarray, crop: Crop, roi: Roi, cfg: LinesConfig, prior_left: Line | None,
                       prior_right: Line | None, expect: Expectation) -> SidelineMeasurement:
     """Candidates gated by the expected geometry, the pair chosen by :func:`vision.selection.choose_pair`,
@@ -283,6 +325,7 @@ def _find_by_geometry(edges: np.ndarray, crop: Crop, roi: Roi, cfg: LinesConfig,
         group = [(hl.line, float(hl.votes)) for hl in labelled if hl.side == s]
         merged[s] = merge_lines(group, v_ref) if group else chosen[s]
     _refine_all(merged, edges, crop, cfg, near, far)
+    _subpixel_all(merged, crop, cfg)
     return SidelineMeasurement(merged[-1], merged[1], tuple(labelled), v_ref)
 
 
@@ -313,4 +356,5 @@ def _find_paper(edges: np.ndarray, crop: Crop, roi: Roi, cfg: LinesConfig, prior
             sides[s].append((line, float(votes)))
     merged = {k: merge_lines(v, v_ref) for k, v in sides.items()}
     _refine_all(merged, edges, crop, cfg, near, far)
+    _subpixel_all(merged, crop, cfg)
     return SidelineMeasurement(merged[-1], merged[1], tuple(kept), v_ref)
