@@ -30,7 +30,7 @@ Steps of the paper's rule (conventions in vision/types.py):
 6. The merged line is refined by a robust (Huber) least-squares fit to the edge pixels within
    ``refine_band_px`` of it: Hough's angle is quantised and its peak smeared, a fit to the
    pixels is several times more precise.
-7. With ``subpixel`` (off by default for now), each line is refitted once more, to the grey-level gradient across
+7. With ``subpixel`` (off by default), each line is refitted once more, to the grey-level gradient across
    it (:mod:`vision.subpixel`): the edge map is whole pixels, and on a small runway (15-20 px wide
    at 320x240) that quantisation alone costs degrees of angle.
 """
@@ -77,8 +77,8 @@ class LinesConfig:
     refine_outermost: bool = False  # fit only the outermost edge pixel per row (see refine_line)
     # step 7: each line refitted to the grey-level gradient within subpixel_band_px (crop px) of it,
     # weighted by the gradient across it (vision.subpixel); False: the edge-pixel fit of step 6 stands
-    subpixel: bool = False  # off by default: see vision.subpixel (not yet under 1 deg on the synthetic small runway)
-    subpixel_band_px: float = 2.0
+    subpixel: bool = False  # off by default: biased by sub-pixel side stripes (see vision.subpixel)
+    subpixel_band_px: float = 3.0
     subpixel_iterations: int = 3
 
     def __post_init__(self) -> None:

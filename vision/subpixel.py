@@ -12,6 +12,16 @@ grass texture around the edge weighs nothing) and fits the line by weighted tota
 (the weighted centroid and the principal axis of the weighted scatter). The band then follows the
 new line and the fit is repeated a few times: the first band is centred on the Hough line, which
 may be a pixel off the edge, so the first fit is pulled towards the band's middle.
+
+Per row only the outermost step counts (see :func:`_outer_steps`), and the rows are fitted by
+weighted least squares with a Tukey reweighting, so the threshold's piano keys (1.5 m inside the
+edge) do not tilt the line.
+
+Limit (measured, tests/vision/test_subpixel.py and the report of issue 15): when the runway's
+white side stripe (0.9 m) is under about a pixel wide, its two steps (grass to paint, paint to
+asphalt) blur into one whose centroid lies inside the pavement edge by a fraction of a pixel that
+grows towards the camera; the refit then tilts the line by 1-2 deg, no better than the edge-pixel
+fit. That is why ``LinesConfig.subpixel`` is off by default.
 """
 
 from __future__ import annotations
@@ -71,7 +81,8 @@ def _outer_steps(gn: np.ndarray, u: np.ndarray, ok: np.ndarray, floor: float,
 
 
 def refit_line(grad: tuple[np.ndarray, np.ndarray], crop: Crop, line: Line, band_px: float,
-               v_lo: float, v_hi: float, outward: float, iterations: int = 3, min_points: int = 12) -> Line:
+               v_lo: float, v_hi: float, outward: float, iterations: int = 3, min_points: int = 12,
+               reject_px: float = 1.5) -> Line:
     """``line`` (frame px) refitted to the gradient of the crop (``grad`` from :func:`across_gradient`)
     within ``band_px`` (crop px) of it, on crop rows ``v_lo..v_hi``; ``line`` itself when fewer than
     ``min_points`` rows carry weight. ``outward``: +1 if the outside of the runway is towards +u
@@ -103,15 +114,18 @@ def refit_line(grad: tuple[np.ndarray, np.ndarray], crop: Crop, line: Line, band
             return line
         uc = uc[good]
         vv, ww = vs[good], row_w[good]
-        # weighted least squares of u = a + b v, Huber-reweighted so a row held by paint or a
-        # taxiway joining the runway does not tilt the line
+        # weighted least squares of u = a + b v, then Tukey-reweighted (rows more than ``reject_px``
+        # off get no weight) so rows held by paint (the threshold's piano keys start 1.5 m inside
+        # the edge) or a taxiway joining the runway do not tilt the line
         rw = np.ones_like(ww)
-        for _ in range(5):
+        for _ in range(6):
             wt = ww * rw
             A = np.stack([np.ones_like(vv), vv], axis=1) * np.sqrt(wt)[:, None]
             sol, *_ = np.linalg.lstsq(A, uc * np.sqrt(wt), rcond=None)
             res = np.abs(uc - sol[0] - sol[1] * vv)
-            rw = np.where(res <= 0.5, 1.0, 0.5 / np.maximum(res, 1e-9))
+            rw = np.clip(1.0 - (res / reject_px) ** 2, 0.0, None) ** 2
+            if int((rw > 0).sum()) < min_points:
+                return line
         if abs(np.arctan(sol[1]) - np.arctan(b)) > np.radians(10.0):
             return line  # the band held something else than one edge: keep the measurement we had
         a, b = float(sol[0]), float(sol[1])
