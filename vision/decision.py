@@ -12,6 +12,23 @@ frame, so a pipeline that stopped seeing frames cannot land on what it saw long 
 the offsets (and headings) in the window must agree, their median absolute deviation from the
 median within ``max_offset_mad_m`` (``max_heading_mad_deg``); a filter coasting away from the
 runway shows as a drifting estimate even when its median still looks acceptable.
+
+Which runway is tracked (with a :class:`vision.layout.RunwayLayout` whose neighbours are given, and
+GNSS). The module measures ``o``, its lateral offset from the runway it sees (+ right of that
+runway's centreline); GNSS against the intended runway's surveyed threshold gives ``t``, the
+aircraft's offset from the *intended* centreline (telemetry ``gnss_lateral_offset_m``). The
+centreline of the runway seen then lies at ``p = t - o`` right of the intended one. Of the intended
+runway (at 0) and the layout's parallel neighbours (at their ``lateral_offset_m`` = d), the runway
+seen is the one nearest ``p`` (median over the window's frames with both values): when that is a
+neighbour, i.e. ``|p - d| < |p|`` (``p`` beyond half the spacing towards it), the decision aborts,
+"wrong runway". Why this rule: a map error ``e`` in the autopilot moves the aircraft by ``e`` off
+the intended centreline (GNSS sees it: ``t = e``), while ``o`` is the offset from whatever runway is
+ahead. With ``e`` equal to a parallel spacing d the neighbour is straight ahead: ``o ~ 0``, ``p ~ d``,
+wrong runway, although the offset and heading look perfect. With ``e = 30 m`` at a single runway,
+``t ~ 30``, ``o ~ 30``, ``p ~ 0``: the right runway, too far off (the lateral offset criterion). Half
+the spacing (over 100 m for parallel runways) leaves room for GNSS and vision errors of metres.
+Neighbours more than ``parallel_tol_deg`` off the landing direction are not candidates: seen
+ahead, their heading fails the heading criterion. Without GNSS or a threshold the check is not made.
 """
 
 from __future__ import annotations
@@ -23,6 +40,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import StrEnum
 
+from vision.layout import RunwayLayout, tracked_runway
 from vision.types import Detection, Telemetry
 
 __all__ = ["Action", "Decision", "DecisionConfig", "DecisionMaker", "decide"]
@@ -45,6 +63,7 @@ class DecisionConfig:
     max_window_s: float | None = 3.0  # window detections older than this before the decision are dropped
     max_offset_mad_m: float | None = 2.0  # median absolute deviation of the window's offsets
     max_heading_mad_deg: float | None = 2.0
+    parallel_tol_deg: float = 10.0  # layout neighbours within this of the landing direction are parallel
 
     def __post_init__(self) -> None:
         if self.window_frames < 1:
@@ -107,13 +126,20 @@ def _versus(value: float, limit: float, digits: int, percent: bool = False) -> t
 
 def decide(history: Sequence[Detection], config: DecisionConfig, height_m: float | None = None,
            times_s: Sequence[float | None] | None = None, now_s: float | None = None,
-           crabs_deg: Sequence[float | None] | None = None) -> Decision:
+           crabs_deg: Sequence[float | None] | None = None, gnss_offsets_m: Sequence[float | None] | None = None,
+           layout: RunwayLayout | None = None) -> Decision:
     """Decide from the last ``config.window_frames`` detections of ``history`` (oldest first).
 
     ``times_s``: the time of each detection of ``history`` (None where unknown) and ``now_s`` the
     time of the decision; with both, detections older than ``config.max_window_s`` are left out.
+    ``gnss_offsets_m``: per detection, the aircraft's GNSS offset from the intended centreline (None
+    where unknown); with ``layout``, the runway tracked is checked (module docstring).
     """
     win = list(history)[-config.window_frames:]
+    gnss_of = {}
+    if gnss_offsets_m is not None:
+        for d, g in zip(win, list(gnss_offsets_m)[-config.window_frames:], strict=False):
+            gnss_of[id(d)] = g
     # In a crosswind the aircraft crabs: what must be aligned with the runway is the ground track,
     # so the heading error is judged less the crab angle (heading minus track, from GNSS).
     crab_of = {}
@@ -139,6 +165,9 @@ def decide(history: Sequence[Detection], config: DecisionConfig, height_m: float
     off = statistics.median(offs) if offs else None
     head = statistics.median(heads) if heads else None
     reasons = []
+    wrong = _wrong_runway(win, gnss_of, layout, config)
+    if wrong:
+        reasons.append(wrong)
     if stale:
         reasons.append(f"{stale} of the window's frames older than {config.max_window_s:g} s")
     elif n < config.window_frames:
@@ -170,13 +199,32 @@ def decide(history: Sequence[Detection], config: DecisionConfig, height_m: float
                     off, head)
 
 
+def _wrong_runway(win: Sequence[Detection], gnss_of: dict[int, float | None], layout: RunwayLayout | None,
+                  config: DecisionConfig) -> str | None:
+    """The "wrong runway" reason when the runway tracked is a parallel neighbour (module docstring)."""
+    if layout is None or not layout.neighbours:
+        return None
+    seen = [g - d.lateral_offset_m for d in win
+            if _found(d) and d.lateral_offset_m is not None and (g := gnss_of.get(id(d))) is not None]
+    if not seen:
+        return None
+    p = statistics.median(seen)
+    nb = tracked_runway(p, layout, config.parallel_tol_deg)
+    if nb is None:
+        return None
+    return (f"wrong runway: the runway tracked lies {p:+.0f} m from the intended centreline (GNSS less the "
+            f"measured offset), nearer {nb.designator} at {nb.lateral_offset_m:+.0f} m than the intended one")
+
+
 class DecisionMaker:
     """Keeps the recent detections (with the telemetry time each came with) and decides once, when
     the height first reaches the decision height (returns None before, and None after the decision
     has been made)."""
 
-    def __init__(self, config: DecisionConfig | None = None) -> None:
+    def __init__(self, config: DecisionConfig | None = None, layout: RunwayLayout | None = None) -> None:
         self.config = config or DecisionConfig()
+        self.layout = layout
+        self.gnss_offsets_m: deque[float | None] = deque(maxlen=self.config.window_frames)
         self.history: deque[Detection] = deque(maxlen=self.config.window_frames)
         self.times_s: deque[float | None] = deque(maxlen=self.config.window_frames)
         self.crabs_deg: deque[float | None] = deque(maxlen=self.config.window_frames)
@@ -186,10 +234,12 @@ class DecisionMaker:
         self.history.append(detection)
         self.times_s.append(None if telemetry is None else telemetry.time_s)
         self.crabs_deg.append(None if telemetry is None else telemetry.crab_deg)
+        self.gnss_offsets_m.append(None if telemetry is None else telemetry.gnss_lateral_offset_m)
         if self.decision is not None or telemetry is None:
             return None
         h = telemetry.height_above_runway_m
         if h is None or not math.isfinite(h) or h > self.config.decision_height_m:
             return None
-        self.decision = decide(self.history, self.config, h, self.times_s, telemetry.time_s, self.crabs_deg)
+        self.decision = decide(self.history, self.config, h, self.times_s, telemetry.time_s, self.crabs_deg,
+                               self.gnss_offsets_m, self.layout)
         return self.decision

@@ -5,7 +5,8 @@ non-blocking): :class:`UdpTransport` here for live runs (``udpout:HOST:PORT`` as
 pymavlink spell it), or the rig's in-memory pipe in lockstep. Per call of :meth:`update`:
 
 - it decodes what arrived: ATTITUDE (roll, pitch), GLOBAL_POSITION_INT (``relative_alt``: height
-  above home, which the vehicle puts at the runway threshold), EXTENDED_SYS_STATE (landed_state
+  above home, which the vehicle puts at the runway threshold; lat, lon: the GNSS position for the
+  runway check of vision.decision), EXTENDED_SYS_STATE (landed_state
   LANDING: the approach has begun), COMMAND_ACK of its own commands, STATUSTEXT;
 - it sends its HEARTBEAT (MAV_TYPE_ONBOARD_CONTROLLER, component 191) at 1 Hz;
 - it retransmits an unacknowledged command every ``retry_period_s`` (``confirmation`` counts the
@@ -37,6 +38,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from vision.decision import Action, Decision, DecisionConfig, DecisionMaker
+from vision.layout import RunwayLayout
 from vision.pipeline import VisionPipeline
 from vision.types import Detection, Roi, Status, Telemetry
 
@@ -225,6 +227,9 @@ class OnboardComputer:
         lost_video_from: ``"landing"``: no frame within ``video_timeout_s`` of the landing phase's start
             is lost video; ``"first_frame"``: before the first frame there is no video to lose (a
             camera that starts late) until the decision height, where no video at all still aborts.
+        layout: the intended runway's threshold and its neighbours (``RunwayLayout.from_meta`` of the
+            bank's meta): with GNSS (GLOBAL_POSITION_INT lat/lon) the decision checks that the runway
+            tracked is the intended one (vision.decision).
     """
 
     def __init__(
@@ -248,6 +253,7 @@ class OnboardComputer:
         lost_video_from: str = "landing",
         redetect_after_decision_every: int = 10,
         on_statustext: Callable[[int, str], None] | None = None,
+        layout: RunwayLayout | None = None,
     ) -> None:
         if retry_period_s <= 0 or max_sends < 1 or video_timeout_s <= 0 or coast_hz <= 0 or heartbeat_hz <= 0:
             raise ValueError("retry_period_s, video_timeout_s, coast_hz, heartbeat_hz must be > 0 and max_sends >= 1")
@@ -260,7 +266,8 @@ class OnboardComputer:
         self.lost_video_from = lost_video_from
         self.transport = transport
         self.pipeline = pipeline
-        self.decision_maker = DecisionMaker(decision_cfg)
+        self.layout = layout
+        self.decision_maker = DecisionMaker(decision_cfg, layout)
         self.clock = clock
         self.target = (int(target_system), int(target_component))
         self.stream_hz = float(stream_hz)
@@ -280,6 +287,8 @@ class OnboardComputer:
         self.pitch_deg = 0.0
         self.relative_alt_m: float | None = None
         self.crab_deg: float | None = None
+        self.lat_deg: float | None = None
+        self.lon_deg: float | None = None
         self.landed_state: int | None = None
         self.vehicle_seen = False
         self.last_vehicle_s: float | None = None
@@ -314,8 +323,11 @@ class OnboardComputer:
 
     def telemetry(self, now_s: float | None = None) -> Telemetry:
         h = self.relative_alt_m
+        gnss = None
+        if self.layout is not None and self.lat_deg is not None and self.lon_deg is not None:
+            gnss = self.layout.lateral_offset_m(self.lat_deg, self.lon_deg)
         return Telemetry(self.roll_deg, self.pitch_deg, None if h is None else max(0.0, h),
-                         self.clock() if now_s is None else now_s, self.crab_deg)
+                         self.clock() if now_s is None else now_s, self.crab_deg, gnss)
 
     # Signing -------------------------------------------------------------------------------------
 
@@ -403,6 +415,8 @@ class OnboardComputer:
             self.pitch_deg = _clamp_deg(math.degrees(msg.pitch))
         elif kind == "GLOBAL_POSITION_INT":
             self.relative_alt_m = msg.relative_alt / 1000.0
+            if msg.lat != 0 or msg.lon != 0:  # 0, 0: no fix (MAVLink's "unknown")
+                self.lat_deg, self.lon_deg = msg.lat / 1e7, msg.lon / 1e7
             # Crab angle from GNSS: heading against the ground track (only meaningful when moving).
             if math.hypot(msg.vx, msg.vy) > 500 and msg.hdg != 65535:
                 track = math.degrees(math.atan2(msg.vy, msg.vx))

@@ -150,7 +150,8 @@ class Telemetry:
     Attitude is the aircraft's (body FRD against local level): roll positive right wing down,
     pitch positive nose up (MAVLink ATTITUDE, converted from rad). ``height_above_runway_m``
     is above the runway surface (radar altimeter or baro minus the runway elevation); None if
-    unknown. The camera mount is part of the vision config, not of telemetry.
+    unknown. ``gnss_lateral_offset_m`` is the GNSS position's offset from the intended runway's
+    centreline (vision.layout). The camera mount is part of the vision config, not of telemetry.
     """
 
     roll_deg: float = 0.0
@@ -158,12 +159,18 @@ class Telemetry:
     height_above_runway_m: float | None = None
     time_s: float | None = None
     crab_deg: float | None = None  # heading minus ground track (+ nose right of the track), from GNSS
+    # GNSS position against the intended runway's surveyed threshold (vision.layout): the aircraft's
+    # offset (m, + right) from the intended centreline; None when either is unknown
+    gnss_lateral_offset_m: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("roll_deg", "pitch_deg"):
             v = getattr(self, name)
             if not math.isfinite(v) or abs(v) > 180:
                 raise ValueError(f"{name} must be finite and within +-180, got {v}")
+        g = self.gnss_lateral_offset_m
+        if g is not None and not math.isfinite(g):
+            raise ValueError(f"gnss_lateral_offset_m must be None or finite, got {g}")
         h = self.height_above_runway_m
         if h is not None and (not math.isfinite(h) or h < 0):
             raise ValueError(f"height_above_runway_m must be None or finite and >= 0, got {h}")
