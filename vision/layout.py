@@ -21,7 +21,8 @@ from dataclasses import dataclass
 
 __all__ = ["Neighbour", "RunwayLayout", "tracked_runway"]
 
-EARTH_RADIUS_M = 6_371_008.8
+WGS84_A_M = 6_378_137.0
+WGS84_E2 = 6.69437999014e-3
 
 
 @dataclass(frozen=True)
@@ -47,14 +48,17 @@ class RunwayLayout:
 
     def lateral_offset_m(self, lat_deg: float, lon_deg: float) -> float | None:
         """The point's offset (m, + right looking along the landing direction) from the intended
-        centreline; None without the threshold. Local flat earth about the threshold: at 20 km the
-        error is under a metre, far below the half spacing of parallel runways the check needs."""
+        centreline; None without the threshold. Local tangent plane about the threshold with the
+        WGS84 radii of curvature there: within 20 km of it the error is well under a metre, far
+        below the half spacing of parallel runways the check needs."""
         if not self.has_threshold:
             return None
         lat0 = math.radians(float(self.threshold_lat_deg))  # type: ignore[arg-type]
-        north = math.radians(lat_deg - float(self.threshold_lat_deg)) * EARTH_RADIUS_M  # type: ignore[arg-type]
+        w = 1.0 - WGS84_E2 * math.sin(lat0) ** 2
+        meridian_m, normal_m = WGS84_A_M * (1.0 - WGS84_E2) / w ** 1.5, WGS84_A_M / math.sqrt(w)
+        north = math.radians(lat_deg - float(self.threshold_lat_deg)) * meridian_m  # type: ignore[arg-type]
         dlon = (lon_deg - float(self.threshold_lon_deg) + 180.0) % 360.0 - 180.0  # type: ignore[arg-type]
-        east = math.radians(dlon) * EARTH_RADIUS_M * math.cos(lat0)
+        east = math.radians(dlon) * normal_m * math.cos(lat0)
         h = math.radians(float(self.heading_deg))  # type: ignore[arg-type]
         return east * math.cos(h) - north * math.sin(h)  # the right-hand unit vector is (cos h, -sin h) in (E, N)
 

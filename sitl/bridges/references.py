@@ -48,7 +48,7 @@ from sitl.world.setup import Prepared
 from vision.references import BankError, ReferenceBank, check_polygon
 
 __all__ = ["ReferenceView", "add_video_frame", "bank_cache_key", "build_bank", "build_reference_bank", "check_views",
-           "reference_views", "render_references"]
+           "layout_meta", "reference_views", "render_references"]
 
 CACHE_VERSION = 2  # bump when the bank format changes (code changes are hashed in by code_version)
 DEFAULT_NEAR_M, DEFAULT_FAR_M = 400.0, 2500.0
@@ -242,7 +242,7 @@ def _render_bank(world: World, scenario: Scenario, count: int, detector: str, ne
     meta = {"airport": rw.airport, "runway": rw.designator, "source": "rendered", "scenario": scenario.name,
             "width_px": scenario.camera.width_px, "height_px": scenario.camera.height_px,
             "hfov_deg": scenario.camera.hfov_deg, "cache_key": key, "build_id": uuid.uuid4().hex,
-            "views": [[v.along_m, v.cross_m, v.height_m] for v in views]}
+            "views": [[v.along_m, v.cross_m, v.height_m] for v in views], **layout_meta(world)}
     names = [f"ref{i:02d}_{-v.along_m:.0f}m" for i, v in enumerate(views)]
     try:
         bank = ReferenceBank.build(images, polygons, detector=detector, names=names, meta=meta,
@@ -250,6 +250,25 @@ def _render_bank(world: World, scenario: Scenario, count: int, detector: str, ne
     except BankError as exc:
         raise InputError(scenario.name, "references", str(exc)) from None
     return bank, dict(zip(names, images, strict=True))
+
+
+def layout_meta(world: World) -> dict[str, object]:
+    """The bank meta's ``threshold`` (the landing threshold, surveyed) and ``layout`` (the airport's
+    other runways in the landing runway's frame: right of its centreline and along it, their landing
+    direction against its own), as vision.layout reads them."""
+    rw = world.runway
+    h = math.radians(rw.heading_deg)
+    layout = []
+    for other in bridge.other_runways(world):
+        east, north = other.threshold_enu_m[0], other.threshold_enu_m[1]
+        layout.append({
+            "designator": other.designator,
+            "lateral_offset_m": round(east * math.cos(h) - north * math.sin(h), 2),
+            "along_offset_m": round(east * math.sin(h) + north * math.cos(h), 2),
+            "heading_deg_relative": round((other.heading_deg - rw.heading_deg + 180.0) % 360.0 - 180.0, 3),
+        })
+    return {"threshold": {"lat_deg": rw.threshold_lat_deg, "lon_deg": rw.threshold_lon_deg,
+                          "heading_deg": rw.heading_deg}, "layout": layout}
 
 
 def work_scale_for(width_px: int) -> float:

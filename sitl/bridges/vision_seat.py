@@ -21,9 +21,11 @@ from scenes.types import Frame
 from sitl.bridges import scenes as bridge
 from sitl.bridges.frames import FrameRecorder
 from sitl.config import paths
+from sitl.errors import InputError
 from sitl.world.setup import Prepared
 from vision.decision import DecisionConfig
 from vision.edges import EdgeConfig
+from vision.layout import RunwayLayout
 from vision.onboard import OnboardComputer
 from vision.pipeline import PipelineConfig, VisionPipeline, roi_from_polygon
 from vision.roi import RoiConfig
@@ -92,10 +94,15 @@ class VisionSeat:
             prep, count=sc.vision.references, detector=sc.vision.detector, cache_dir=CACHE_DIR,
             renderer=recorder.renderer)
         self.pipeline = VisionPipeline(pipeline_config(prep), self.bank, vision_intrinsics(prep))
+        try:  # the runway's threshold and neighbours, for the decision's wrong-runway check
+            layout = RunwayLayout.from_meta(self.bank.meta, "reference bank meta")
+        except ValueError as exc:
+            raise InputError(sc.name, "references", str(exc)) from None
         # The camera starts at vision.start_distance_m: before its first frame there is no video to lose.
         self.onboard = OnboardComputer(transport, self.pipeline, decision_config(prep), clock=clock,
                                        lost_video_from="first_frame",
-                                       redetect_after_decision_every=sc.vision.redetect_after_decision_every)
+                                       redetect_after_decision_every=sc.vision.redetect_after_decision_every,
+                                       layout=layout)
         self.recorder = recorder
         self.roi_from_truth = sc.vision.roi_source == "truth"
         self.truths: list[RunwayTruth] = []

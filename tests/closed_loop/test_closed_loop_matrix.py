@@ -12,7 +12,7 @@ from sitl.sim.closed_loop import fly
 from sitl.world.setup import prepare
 
 SCENARIOS = ["cl-clear-6deg", "cl-dense-fog", "cl-map-offset-30m", "cl-nose-4deg", "cl-belly-4deg",
-             "cl-crosswind-15kt"]
+             "cl-crosswind-15kt", "cl-parallel-map-error"]
 CI_SETTINGS = {"camera.width_px": 480, "camera.height_px": 270, "approach.start_distance_m": 1000.0,
                "vision.start_distance_m": 1000.0}
 
@@ -32,6 +32,11 @@ def _check(name: str, flown, min_found: float) -> None:
             assert truth["unoccluded_fraction"][i] > 0.5 and not truth["occluded"][i]
         else:
             assert r["outcome"] == "go-around" and decision["action"] == "abort"
+    if name == "cl-parallel-map-error":
+        # The module sees 16C straight ahead (offset and heading within limits): only the runway
+        # check can abort, and it must say so.
+        reasons = r["vision"]["decision"]["reasons"]
+        assert any("wrong runway" in x and "16C" in x for x in reasons), reasons
     if name == "cl-clear-6deg":
         # Sidelines found from the first detection to the decision (below ~21 m they pass 45 deg
         # from vertical and the paper's rule stops measuring them, after the decision).

@@ -80,6 +80,23 @@ def test_a_second_frame_places_other_runways_the_same_way(data_dir):
     assert {r.designator for r in airport.other_runways} == {"16C", "16R"}
 
 
+def test_the_bank_meta_carries_the_layout_the_decision_reads(data_dir):
+    from sitl.bridges.references import layout_meta
+    from vision.layout import RunwayLayout
+
+    world = World(runway_from_ourairports("KSEA", "16L"))
+    lay = RunwayLayout.from_meta(layout_meta(world), "KSEA 16L")
+    nb = {n.designator: n for n in lay.neighbours}
+    assert set(nb) == {"16C", "16R"}
+    assert nb["16C"].lateral_offset_m == pytest.approx(226.0, abs=2.0)  # landing south: west is right
+    assert nb["16R"].lateral_offset_m > nb["16C"].lateral_offset_m + 400
+    assert abs(nb["16C"].along_offset_m) < 5 and abs(nb["16C"].heading_deg_relative) < 0.1
+    # GNSS at 16C's threshold is its lateral offset from 16L's centreline
+    c = next(r for r in bridge.other_runways(world) if r.designator == "16C")
+    lat, lon, _ = world.enu.to_geodetic(np.asarray(c.threshold_enu_m))
+    assert lay.lateral_offset_m(lat, lon) == pytest.approx(nb["16C"].lateral_offset_m, abs=0.5)
+
+
 def test_closed_runways_are_left_out_and_surfaces_restyled(data_dir):
     world = World(runway_from_ourairports("EGHF", "05"))
     assert bridge.airport_for(world, 0).other_runways == ()  # 10/28 and 16/34 are closed

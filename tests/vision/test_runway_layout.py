@@ -62,10 +62,12 @@ def test_non_parallel_neighbours_are_not_candidates() -> None:
 
 def test_gnss_lateral_offset_from_the_threshold() -> None:
     lay = RunwayLayout(47.46, -122.30, 180.0)  # landing south: right is west
-    west_100m = -122.30 - math.degrees(100.0 / (6_371_008.8 * math.cos(math.radians(47.46))))
+    # WGS84 at 47.46 N: one degree of longitude is 75.44 km (prime vertical radius 6,388.9 km)
+    n = 6_378_137.0 / math.sqrt(1 - 6.69437999014e-3 * math.sin(math.radians(47.46)) ** 2)
+    west_100m = -122.30 - math.degrees(100.0 / (n * math.cos(math.radians(47.46))))
     assert lay.lateral_offset_m(47.45, west_100m) == pytest.approx(100.0, abs=0.01)
-    north = RunwayLayout(0.0, 10.0, 0.0)  # landing north: right is east
-    assert north.lateral_offset_m(0.01, 10.0 + math.degrees(50.0 / 6_371_008.8)) == pytest.approx(50.0, abs=0.01)
+    north = RunwayLayout(0.0, 10.0, 0.0)  # landing north: right is east (equator: 6,378.137 km)
+    assert north.lateral_offset_m(0.01, 10.0 + math.degrees(50.0 / 6_378_137.0)) == pytest.approx(50.0, abs=0.01)
     assert RunwayLayout().lateral_offset_m(0.0, 0.0) is None
 
 
