@@ -12,6 +12,7 @@ import math
 from dataclasses import dataclass, replace
 
 from autopilot_stub.autopilot import AutopilotParams
+from autopilot_stub.link_checks import Bound
 
 LOST_LINK_CONTINUE = 0  # keep landing on GNSS
 LOST_LINK_GO_AROUND = 1
@@ -67,11 +68,8 @@ def check_value(spec: ParamSpec, value: float) -> str | None:
         return f"{spec.name}: not a number ({value!r})"
     if not math.isfinite(v):
         return f"{spec.name}: {v} is not a finite number"
-    if not spec.lo <= v <= spec.hi:
-        return f"{spec.name}: {v:g} outside {spec.lo:g}..{spec.hi:g}"
-    if spec.integer and v != round(v):
-        return f"{spec.name}: {v:g} is not an integer"
-    return None
+    why = Bound(spec.lo, spec.hi, spec.integer).problem(v)
+    return None if why is None else f"{spec.name}: {why}"
 
 
 def set_value(spec: ParamSpec, value: float, params: AutopilotParams, link: LinkSettings) -> AutopilotParams:

@@ -33,12 +33,12 @@ def run(scenario: str | Path | Prepared, out_dir: str | Path | None = None, over
         *, camera_video: bool = False, overlay: bool = True, report: bool = True, csv: bool = False) -> RunResult:
     """Fly a scenario (a file, a shipped name, or a :func:`prepare`-d one) and write its run folder
     to ``out_dir`` (default ``runs/<scenario name>``). Returns its result."""
-    from sitl.config.names import safe_name
+    from sitl.config.names import default_run_dir
 
     prep = scenario if isinstance(scenario, Prepared) else prepare(scenario, overrides)
     if isinstance(scenario, Prepared) and overrides:
         raise ValueError("give overrides to prepare(), not with a prepared scenario")
-    out = Path(out_dir) if out_dir is not None else Path("runs") / safe_name(prep.scenario.name)
+    out = Path(out_dir) if out_dir is not None else default_run_dir(prep.scenario.name)
     opts = RunOptions(camera_video=camera_video, overlay=overlay, report=report, csv=csv, handle_signals=False)
     return run_to_folder(prep, out, opts)
 
@@ -58,12 +58,12 @@ def run_sweep(sweep: str | Path, out_dir: str | Path | None = None, workers: int
     """Run a sweep file (or a shipped sweep's name) into ``out_dir`` (default
     ``runs/sweeps/<name>``); finished runs there are kept. Returns the summary (runs, passed,
     failed_criteria, errors, internal_errors, outcomes, wall_s)."""
-    from sitl.config.names import safe_name
+    from sitl.config.names import default_sweep_dir
     from sitl.config.sweepfile import load_sweep
     from sitl.evaluation.sweep import run_sweep as _run_sweep
 
     s = load_sweep(sweep)
-    out = Path(out_dir) if out_dir is not None else Path("runs") / "sweeps" / safe_name(s.name)
+    out = Path(out_dir) if out_dir is not None else default_sweep_dir(s.name)
     return _run_sweep(s, out, workers=workers, executor=executor, scheduler=scheduler)
 
 

@@ -40,6 +40,7 @@ from scenes.renderer import Renderer
 from scenes.truth import runway_corners_enu
 from sitl.bridges import scenes as bridge
 from sitl.config import paths
+from sitl.config.defaults import BANK_FAR_M, BANK_NEAR_M, DETECTORS
 from sitl.config.scenario import Scenario, Weather
 from sitl.errors import InputError
 from sitl.output.atomic import staged_folder
@@ -51,8 +52,7 @@ __all__ = ["ReferenceView", "add_video_frame", "bank_cache_key", "build_bank", "
            "layout_meta", "reference_views", "render_references"]
 
 CACHE_VERSION = 2  # bump when the bank format changes (code changes are hashed in by code_version)
-DEFAULT_NEAR_M, DEFAULT_FAR_M = 400.0, 2500.0
-DETECTORS = ("surf", "sift", "orb")
+DEFAULT_NEAR_M, DEFAULT_FAR_M = BANK_NEAR_M, BANK_FAR_M
 
 
 @dataclass(frozen=True)

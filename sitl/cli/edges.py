@@ -3,13 +3,11 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
+from sitl.config.defaults import EDGES_FULL as FULL
+from sitl.config.defaults import EDGES_RESULTS as DEFAULT_RESULTS
+from sitl.config.defaults import MAX_MODEL_BYTES
 from sitl.errors import EXIT_OK
-
-DEFAULT_RESULTS = Path("runs") / "edges"
-FULL = {"scale": 6, "trees": 8, "samples": 80_000, "min_child": 10}  # as sitl.offline.edge_model.FULL
-MAX_MODEL_BYTES = 8_000_000
 
 
 def cmd_train_edges(args: argparse.Namespace) -> int:

@@ -5,8 +5,7 @@ from __future__ import annotations
 import argparse
 
 from sitl.cli.common import add_quiet, options_from
-
-EDGES = ("canny", "sf")
+from sitl.config.defaults import EDGE_DETECTORS
 
 
 def cmd_onboard(args: argparse.Namespace) -> int:
@@ -30,7 +29,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     o.add_argument("--intrinsics", metavar="FILE", help="JSON/YAML with K, dist (and width/height)")
     o.add_argument("--hfov", type=float, default=None, metavar="DEG", help="horizontal field of view (default 60)")
     o.add_argument("--size", default=None, metavar="WxH", help="image size (default 1280x720)")
-    o.add_argument("--edges", choices=EDGES, default="canny")
+    o.add_argument("--edges", choices=EDGE_DETECTORS, default="canny")
     o.add_argument("--sf-trees", type=int, default=2, dest="sf_trees", metavar="N",
                    help="Structured Forests trees evaluated per location (default 2)")
     o.add_argument("--sf-model", metavar="FILE", dest="sf_model")

@@ -6,10 +6,8 @@ import argparse
 from pathlib import Path
 
 from sitl.cli.common import add_quiet, add_set
+from sitl.config.defaults import BANK_FAR_M, BANK_NEAR_M, DETECTORS
 from sitl.errors import EXIT_OK
-
-DETECTORS = ("surf", "sift", "orb")
-DEFAULT_NEAR_M, DEFAULT_FAR_M = 400.0, 2500.0  # as sitl.bridges.references (not imported: start-up time)
 
 
 def cmd_build(args: argparse.Namespace) -> int:
@@ -55,8 +53,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--count", type=int, default=12, metavar="N", help="number of references (default 12)")
     b.add_argument("--out", required=True, metavar="DIR", help="bank folder to write")
     b.add_argument("--detector", default="surf", choices=DETECTORS, help="feature detector (default surf)")
-    b.add_argument("--near", type=float, default=DEFAULT_NEAR_M, metavar="M", help="nearest distance (m)")
-    b.add_argument("--far", type=float, default=DEFAULT_FAR_M, metavar="M", help="farthest distance (m)")
+    b.add_argument("--near", type=float, default=BANK_NEAR_M, metavar="M", help="nearest distance (m)")
+    b.add_argument("--far", type=float, default=BANK_FAR_M, metavar="M", help="farthest distance (m)")
     add_set(b)
     b.add_argument("--overwrite", action="store_true", help="replace a non-empty folder that is not a bank")
     add_quiet(b)

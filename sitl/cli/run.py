@@ -41,9 +41,9 @@ def _speedup(value: float) -> float:
 
 
 def _out_dir(args: argparse.Namespace, name: str, live: bool) -> Path:
-    from sitl.config.names import safe_name
+    from sitl.config.names import default_run_dir
 
-    return Path(args.out) if args.out else Path("runs") / (safe_name(name) + ("-live" if live else ""))
+    return Path(args.out) if args.out else default_run_dir(name, live)
 
 
 def cmd_run(args: argparse.Namespace) -> int:

@@ -6,10 +6,8 @@ import argparse
 from pathlib import Path
 
 from sitl.cli.common import add_quiet, add_set, options_from
+from sitl.config.defaults import CONE_NAMES, DATASET_FORMATS
 from sitl.errors import EXIT_OK, InputError
-
-CONES = ("lard", "glideslope")
-FORMATS = ("lard",)
 
 
 def cmd_render(args: argparse.Namespace) -> int:
@@ -79,11 +77,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         "write DIR/images/*.png plus DIR/DIR.csv with LARD's columns (';'-separated).",
     )
     d.add_argument("scenario", help="scenario YAML file, or the name of a shipped one")
-    d.add_argument("--format", default="lard", choices=FORMATS, help="label format (lard)")
+    d.add_argument("--format", default="lard", choices=DATASET_FORMATS, help="label format (lard)")
     d.add_argument("--count", type=int, required=True, metavar="N", help="number of images")
     d.add_argument("--out", required=True, metavar="DIR", help="output folder (must be new or empty)")
     d.add_argument("--seed", type=int, default=None, metavar="S", help="sampling seed (default: the scenario's)")
-    d.add_argument("--cone", default="lard", choices=CONES,
+    d.add_argument("--cone", default="lard", choices=CONE_NAMES,
                    help="approach cone: lard (2.2-3.8 deg) or glideslope (4-10 deg)")
     d.add_argument("--weather", default="scenario", metavar="A,B",
                    help="weather classes drawn from, e.g. clear,fog,rain,snow,dusk,night (default: the scenario's)")

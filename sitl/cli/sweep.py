@@ -12,7 +12,7 @@ from sitl.errors import EXIT_CRITERIA_FAILED, EXIT_INPUT, EXIT_INTERNAL, EXIT_OK
 def cmd_sweep(args: argparse.Namespace) -> int:
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-    from sitl.config.names import safe_name
+    from sitl.config.names import default_sweep_dir
     from sitl.config.sweepfile import load_sweep
     from sitl.evaluation.sweep import run_sweep
 
@@ -21,7 +21,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if args.executor == "dask" and not args.scheduler:
         raise InputError("--scheduler", "", "the dask executor needs --scheduler ADDRESS (e.g. tcp://host:8786)")
     sweep = load_sweep(args.sweep)  # every run validated before the first starts
-    out_dir = Path(args.out) if args.out else Path("runs") / "sweeps" / safe_name(sweep.name)
+    out_dir = Path(args.out) if args.out else default_sweep_dir(sweep.name)
     columns = [TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
                TextColumn("failed {task.fields[failed]} running {task.fields[running]}"),
                TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn()]

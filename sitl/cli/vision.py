@@ -5,9 +5,8 @@ from __future__ import annotations
 import argparse
 
 from sitl.cli.common import add_quiet, options_from
+from sitl.config.defaults import EDGE_DETECTORS
 from sitl.errors import EXIT_OK
-
-EDGES = ("canny", "sf")
 
 
 def cmd_vision(args: argparse.Namespace) -> int:
@@ -32,7 +31,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     v.add_argument("input", help="video file, or folder of images (sorted by name, frame2 before frame10)")
     v.add_argument("--references", metavar="DIR", help="reference bank folder (see 'references build')")
     v.add_argument("--out", required=True, metavar="DIR", help="output folder")
-    v.add_argument("--edges", choices=EDGES, default="canny", help="edge detector (default canny)")
+    v.add_argument("--edges", choices=EDGE_DETECTORS, default="canny", help="edge detector (default canny)")
     v.add_argument("--sf-trees", type=int, default=2, dest="sf_trees", metavar="N",
                    help="Structured Forests trees evaluated per location (default 2)")
     v.add_argument("--sf-model", metavar="FILE", help="Structured Forests model (default: the shipped one)")

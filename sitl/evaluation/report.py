@@ -290,14 +290,15 @@ def condition_labels(runs: list[Run]) -> dict[str, str]:
 # Plots ----------------------------------------------------------------------------------------
 
 
-def _png(fig: Figure) -> str:
+def png_base64(fig: Figure) -> str:
+    """A matplotlib figure as base64 PNG, for pages that embed their plots."""
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=100, bbox_inches="tight")
     return base64.b64encode(buf.getvalue()).decode("ascii")
 
 
 def _img(fig: Figure, alt: str) -> str:
-    return f'<img alt="{html.escape(alt)}" src="data:image/png;base64,{_png(fig)}">'
+    return f'<img alt="{html.escape(alt)}" src="data:image/png;base64,{png_base64(fig)}">'
 
 
 _BOX = re.compile(r"([-\d.]+)\.\.([-\d.]+) m along, \|cross\| <= ([\d.]+) m")
@@ -375,7 +376,7 @@ def accuracy_by_class_plot(runs: list[Run]) -> tuple[str, list[list[Any]]]:
             acc.append(p["accuracy_pct"] if p["accuracy_pct"] is not None else np.nan)
             f1.append(p["f1"] if p["f1"] is not None else np.nan)
             if p["runs"]:
-                rows.append([c, d, p["runs"], p["predictions"], _fmt(p["accuracy_pct"]), _fmt(p["f1"], 3)])
+                rows.append([c, d, p["runs"], p["predictions"], fmt_value(p["accuracy_pct"]), fmt_value(p["f1"], 3)])
         x = np.arange(len(classes)) + j * width
         axes[0].bar(x, acc, width, label=d)
         axes[1].bar(x, f1, width, label=d)
@@ -404,7 +405,8 @@ def accuracy_glideslope_plot(runs: list[Run]) -> tuple[str, list[list[Any]]] | N
                        label=f"{mount} camera: accuracy")[0]
         ax.plot(xs, [np.nan if p["detection_rate"] is None else 100 * p["detection_rate"] for p in ps], "s--",
                 c=line.get_color(), label=f"{mount} camera: frames with a detection")
-        rows += [[mount, x, len(by[x]), _fmt(p["accuracy_pct"]), _fmt(p["f1"], 3), _fmt(p["detection_rate"], 3)]
+        rows += [[mount, x, len(by[x]), fmt_value(p["accuracy_pct"]), fmt_value(p["f1"], 3),
+                  fmt_value(p["detection_rate"], 3)]
                  for x, p in zip(xs, ps, strict=True)]
     ax.set_xlabel("glideslope (deg)")
     ax.set_ylabel("%")
@@ -442,7 +444,7 @@ def references_plot(runs: list[Run]) -> tuple[str, list[list[Any]]] | None:
     fig.legend(loc="lower right", fontsize=8)
     ax.set_title("Processing time and accuracy against the number of reference images")
     f1 = [pooled(by[x])["f1"] for x in xs]
-    rows = [[x, len(by[x]), _fmt(t), _fmt(d), _fmt(a), _fmt(f, 3)]
+    rows = [[x, len(by[x]), fmt_value(t), fmt_value(d), fmt_value(a), fmt_value(f, 3)]
             for x, t, d, a, f in zip(xs, ms, det_ms, acc, f1, strict=True)]
     return _img(fig, "time and accuracy against references"), [["references", "runs", "median total ms",
                                                                 "median re-detection ms", "accuracy %", "F1"], *rows]
@@ -458,7 +460,7 @@ def timing_plot(runs: list[Run]) -> tuple[str, list[list[Any]]] | None:
     ax.boxplot([data[s] for s in stages], tick_labels=stages, showfliers=False)
     ax.set_ylabel("ms per frame that ran the stage")
     ax.set_title("Per-stage processing time (all runs)")
-    rows = [[s, data[s].size, _fmt(float(np.median(data[s])), 2), _fmt(float(np.percentile(data[s], 95)), 2)]
+    rows = [[s, data[s].size, fmt_value(float(np.median(data[s])), 2), fmt_value(float(np.percentile(data[s], 95)), 2)]
             for s in stages]
     return _img(fig, "per-stage timing"), [["stage", "frames", "median ms", "p95 ms"], *rows]
 
@@ -466,7 +468,8 @@ def timing_plot(runs: list[Run]) -> tuple[str, list[list[Any]]] | None:
 # HTML -----------------------------------------------------------------------------------------
 
 
-def _fmt(v: Any, digits: int = 1) -> str:
+def fmt_value(v: Any, digits: int = 1) -> str:
+    """A value as a table shows it: '–' for missing or non-finite, yes/no, fixed digits."""
     if v is None or (isinstance(v, float) and not math.isfinite(v)):
         return "–"
     if isinstance(v, bool):
@@ -478,7 +481,8 @@ def _fmt(v: Any, digits: int = 1) -> str:
 
 def _table(rows: list[list[Any]], css: str = "") -> str:
     head = "".join(f"<th>{html.escape(str(h))}</th>" for h in rows[0])
-    body = "".join("<tr>" + "".join(f"<td>{html.escape(_fmt(c) if not isinstance(c, str) else c)}</td>" for c in row)
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(fmt_value(c) if not isinstance(c, str) else c)}</td>"
+                                    for c in row)
                    + "</tr>" for row in rows[1:])
     return f'<table class="{css}"><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>'
 
@@ -494,8 +498,9 @@ def runs_table(runs: list[Run], labels: dict[str, str]) -> list[list[Any]]:
                      s["n_references"], f["outcome"] or "–", f["decision"] or "–",
                      f["vision_decision"] or "–", f["passed"],
                      ", ".join(f["failed_criteria"]) or (f["error"] or "–"), f["touchdown_along_m"],
-                     _fmt(f["touchdown_cross_m"], 2), _fmt(f["sink_rate_m_s"], 2), v.get("accuracy_pct"),
-                     _fmt(v.get("f1"), 3), _fmt(v.get("detection_rate"), 3), v.get("false_detections"), r.wall_s])
+                     fmt_value(f["touchdown_cross_m"], 2), fmt_value(f["sink_rate_m_s"], 2), v.get("accuracy_pct"),
+                     fmt_value(v.get("f1"), 3), fmt_value(v.get("detection_rate"), 3), v.get("false_detections"),
+                     r.wall_s])
     return rows
 
 
@@ -510,12 +515,12 @@ def vision_table(runs: list[Run]) -> list[list[Any]]:
             continue
         sd = v["sides"]
         rows.append([r.run_id, v["frames"], v["frames_runway_visible"], v["predictions"], v["correct"],
-                     f"{_fmt(sd['left']['angle_err_deg']['median'], 2)} / "
-                     f"{_fmt(sd['right']['angle_err_deg']['median'], 2)}",
-                     f"{_fmt(sd['left']['endpoint_dist_px']['median'])} / "
-                     f"{_fmt(sd['right']['endpoint_dist_px']['median'])}",
-                     _fmt(v["first_detection_time_s"], 2), _fmt(v["time_to_first_detection_s"], 2),
-                     _fmt(v["cross_track_err_m"]["rms"], 2), _fmt(v["heading_err_deg"]["rms"], 2),
+                     f"{fmt_value(sd['left']['angle_err_deg']['median'], 2)} / "
+                     f"{fmt_value(sd['right']['angle_err_deg']['median'], 2)}",
+                     f"{fmt_value(sd['left']['endpoint_dist_px']['median'])} / "
+                     f"{fmt_value(sd['right']['endpoint_dist_px']['median'])}",
+                     fmt_value(v["first_detection_time_s"], 2), fmt_value(v["time_to_first_detection_s"], 2),
+                     fmt_value(v["cross_track_err_m"]["rms"], 2), fmt_value(v["heading_err_deg"]["rms"], 2),
                      v["unscored_detections"]])
     return rows
 
@@ -591,7 +596,7 @@ def render_html(runs: list[Run], kind: str, source: str, tol: mx.Tolerance) -> s
 
 
 def _md_table(rows: list[list[Any]]) -> str:
-    cell = lambda c: (_fmt(c) if not isinstance(c, str) else c).replace("|", "\\|")  # noqa: E731
+    cell = lambda c: (fmt_value(c) if not isinstance(c, str) else c).replace("|", "\\|")  # noqa: E731
     lines = ["| " + " | ".join(cell(c) for c in rows[0]) + " |", "|" + "---|" * len(rows[0])]
     lines += ["| " + " | ".join(cell(c) for c in row) + " |" for row in rows[1:]]
     return "\n".join(lines) + "\n"
@@ -620,7 +625,7 @@ def render_markdown(runs: list[Run], source: str, tol: mx.Tolerance) -> str:
             for d, rs in group(scored, lambda r: r.settings["edge_detector"] or "unknown").items():
                 p = pooled(rs)
                 rows.append(["all", d, p["runs"], sum(r.vision["frames"] for r in rs), p["predictions"],
-                             _fmt(p["accuracy_pct"]), _fmt(p["f1"], 3)])
+                             fmt_value(p["accuracy_pct"]), fmt_value(p["f1"], 3)])
         out += ["## Sideline accuracy and F1 per class and edge detector\n", _md_table(rows)]
     for title, made in (("Accuracy against glideslope", accuracy_glideslope_plot(runs)),
                         ("Processing time and accuracy against reference images", references_plot(runs)),

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import base64
 import html
-import io
 import math
 from pathlib import Path
 from typing import Any
@@ -18,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from sitl.evaluation import metrics as mx
+from sitl.evaluation.report import fmt_value, png_base64
 from sitl.sim.result import RunResult
 
 TOLERANCE = mx.Tolerance()
@@ -32,12 +32,6 @@ def _read(folder: Path, name: str) -> dict[str, list] | None:
     return pq.read_table(p).to_pydict()
 
 
-def _png(fig: Any) -> str:  # a matplotlib Figure
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=96, bbox_inches="tight")
-    return base64.b64encode(buf.getvalue()).decode("ascii")
-
-
 def _img(b64: str, alt: str, width: str = "100%") -> str:
     return f'<img alt="{html.escape(alt)}" style="max-width:{width}" src="data:image/png;base64,{b64}">'
 
@@ -50,11 +44,7 @@ def _still(rgb: np.ndarray) -> str:
 
 
 def _fmt(v: Any, digits: int = 2) -> str:
-    if v is None or (isinstance(v, float) and not math.isfinite(v)):
-        return "–"
-    if isinstance(v, float):
-        return f"{v:.{digits}f}"
-    return html.escape(str(v))
+    return html.escape(fmt_value(v, digits))
 
 
 def detections_plot(fm: dict[str, np.ndarray], traj: dict[str, list] | None, decision_t: float | None) -> str:
@@ -85,7 +75,7 @@ def detections_plot(fm: dict[str, np.ndarray], traj: dict[str, list] | None, dec
         if decision_t is not None:
             ax.axvline(decision_t, color="tab:purple", ls="--", lw=1)
     ax2.set_xlabel("simulated time (s)")
-    return _png(fig)
+    return png_base64(fig)
 
 
 def trajectory_plot(traj: dict[str, list], result: RunResult, aim_point_m: float = 0.0) -> str:
@@ -116,7 +106,7 @@ def trajectory_plot(traj: dict[str, list], result: RunResult, aim_point_m: float
         ax2.legend(loc="upper right", fontsize=8)
     ax2.set_ylabel("cross-track (m, right +)")
     ax2.set_xlabel("along-track from the threshold (m)")
-    return _png(fig)
+    return png_base64(fig)
 
 
 def _frame_scores(folder: Path, result: RunResult) -> dict[str, np.ndarray] | None:

@@ -142,16 +142,16 @@ def run_sweep(
         (out_dir / "runs").mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise InputError("--out", str(out_dir), f"cannot be written: {exc.strerror or exc}") from None
-    todo = [r for r in sweep.runs if not _finished(out_dir / "runs" / r.run_id, r.overrides, retry_errors)]
-    prog = Progress(total=len(sweep.runs), skipped=len(sweep.runs) - len(todo))
+    to_run = [r for r in sweep.runs if not _finished(out_dir / "runs" / r.run_id, r.overrides, retry_errors)]
+    prog = Progress(total=len(sweep.runs), skipped=len(sweep.runs) - len(to_run))
     t0 = time.perf_counter()
     if executor == "dask":
-        _run_dask(sweep, todo, out_dir, scheduler, prog, on_progress, overlay)
+        _run_dask(sweep, to_run, out_dir, scheduler, prog, on_progress, overlay)
     else:
-        _run_local(sweep, todo, out_dir, workers, prog, on_progress, overlay)
+        _run_local(sweep, to_run, out_dir, workers, prog, on_progress, overlay)
     summary = write_tables(sweep, out_dir)
     summary["wall_s"] = round(time.perf_counter() - t0, 3)
-    summary["ran"] = len(todo)
+    summary["ran"] = len(to_run)
     summary["skipped"] = prog.skipped
     atomic_write(out_dir / "summary.json", dumps_json(summary))
     return summary
@@ -165,11 +165,11 @@ def _note(prog: Progress, record: dict, on_progress) -> None:
         on_progress(prog)
 
 
-def _run_local(sweep: Sweep, todo: list[RunSpec], out_dir: Path, workers: int, prog: Progress, on_progress,  # noqa: ANN001
+def _run_local(sweep: Sweep, to_run: list[RunSpec], out_dir: Path, workers: int, prog: Progress, on_progress,  # noqa: ANN001
                overlay: bool) -> None:
     """A process pool. When a worker dies, every run in flight is a suspect: suspects then run
     alone, one pool each, so the run that kills its worker is the one recorded as crashed."""
-    pending = list(todo)
+    pending = list(to_run)
     suspects: list[RunSpec] = []
     while pending or suspects:
         alone = bool(suspects)
@@ -220,7 +220,7 @@ def _crashed(r: RunSpec, out_dir: Path, why: str) -> dict:
     return _write_error(out_dir / "runs" / r.run_id, info, "internal", why, None)
 
 
-def _run_dask(sweep: Sweep, todo: list[RunSpec], out_dir: Path, scheduler: str | None, prog: Progress,  # noqa: ANN001
+def _run_dask(sweep: Sweep, to_run: list[RunSpec], out_dir: Path, scheduler: str | None, prog: Progress,  # noqa: ANN001
               on_progress, overlay: bool) -> None:
     try:
         from dask.distributed import Client, as_completed
@@ -231,7 +231,7 @@ def _run_dask(sweep: Sweep, todo: list[RunSpec], out_dir: Path, scheduler: str |
         raise InputError("--scheduler", "", "the dask executor needs --scheduler ADDRESS (e.g. tcp://host:8786)")
     with Client(scheduler) as client:
         futures = {client.submit(run_one, *_run_args(sweep, r, out_dir, overlay), pure=False,
-                                 key=f"run-{sweep.name}-{r.run_id}"): r for r in todo}
+                                 key=f"run-{sweep.name}-{r.run_id}"): r for r in to_run}
         for f in as_completed(futures):
             r = futures[f]
             try:

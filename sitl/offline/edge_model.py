@@ -33,22 +33,20 @@ import cv2
 import numpy as np
 
 from sitl.bridges.renderer import shared_renderer
+from sitl.config.defaults import EDGES_FULL as FULL
+from sitl.config.defaults import EDGES_QUICK as QUICK
+from sitl.config.defaults import EDGES_RESULTS as DEFAULT_RESULTS
+from sitl.config.defaults import MAX_MODEL_BYTES
 from sitl.datasets import edges as ED
 from sitl.errors import InputError
 from sitl.output.atomic import atomic_write
 
-DEFAULT_RESULTS = Path("runs") / "edges"  # under the working directory, as every output
-MAX_MODEL_BYTES = 8_000_000
 SF_THRESHOLDS = np.linspace(0.02, 0.98, 25)
 CANNY_HIGHS = np.array([4, 6, 8, 10, 13, 16, 20, 25, 32, 40, 50, 64, 80, 100, 128, 160, 200, 256, 320, 400], float)
 TIMING_SIZES = ((320, 240), (640, 480), (1280, 720))
 
-# The full training run (the Makefile's train-edges), sized to finish well within 60 min on 2 shared
-# cores; the measured time is in docs/results/edges/README.md and the model's .train.json.
-# Memory: each training process peaks near 2 x 4 x 2 x samples x 1807 B (features and one copy)
-# plus the channel cache of every image (~1.3 MB each): 6.3 GB each at these numbers (measured), ~18 GB in all.
-FULL = {"scale": 6, "trees": 8, "samples": 80_000, "min_child": 10}
-QUICK = {"scale": 1, "trees": 2, "samples": 1_500, "min_child": 8}
+# Memory: each training process peaks near 2 x 4 x 2 x samples x 1807 B (features and one copy) plus the
+# channel cache of every image (~1.3 MB each): 6.3 GB each at the full preset (measured), ~18 GB in all.
 
 
 @dataclass(frozen=True)

@@ -76,6 +76,16 @@ class FlightModel:
         self._settle_steps = int(3.0 * rate_hz)  # 9 motor-lag time constants
 
     # Initial conditions --------------------------------------------------------------------
+    def _place(self, lat_deg: float, lon_deg: float, terrain_elevation_m: float, seed: int):  # -> FGFDMExec
+        """The initial conditions every start shares: seed, position, the terrain under it."""
+        fdm = self.fdm
+        self.terrain_elevation_m = terrain_elevation_m
+        fdm["simulation/randomseed"] = seed
+        fdm["ic/lat-geod-deg"] = lat_deg
+        fdm["ic/long-gc-deg"] = lon_deg
+        fdm["ic/terrain-elevation-ft"] = terrain_elevation_m / FT
+        return fdm
+
     def initialise_airborne(
         self,
         lat_deg: float,
@@ -89,12 +99,7 @@ class FlightModel:
         seed: int,
     ) -> Trim:
         """Place the aircraft in steady flight on the given path and trim it there."""
-        fdm = self.fdm
-        self.terrain_elevation_m = terrain_elevation_m
-        fdm["simulation/randomseed"] = seed
-        fdm["ic/lat-geod-deg"] = lat_deg
-        fdm["ic/long-gc-deg"] = lon_deg
-        fdm["ic/terrain-elevation-ft"] = terrain_elevation_m / FT
+        fdm = self._place(lat_deg, lon_deg, terrain_elevation_m, seed)
         fdm["ic/h-sl-ft"] = alt_msl_m / FT
         fdm["ic/phi-deg"] = 0.0
         fdm["ic/beta-deg"] = 0.0
@@ -108,12 +113,7 @@ class FlightModel:
         self, lat_deg: float, lon_deg: float, terrain_elevation_m: float, heading_deg: float, seed: int
     ) -> None:
         """Place the aircraft at rest on its wheels."""
-        fdm = self.fdm
-        self.terrain_elevation_m = terrain_elevation_m
-        fdm["simulation/randomseed"] = seed
-        fdm["ic/lat-geod-deg"] = lat_deg
-        fdm["ic/long-gc-deg"] = lon_deg
-        fdm["ic/terrain-elevation-ft"] = terrain_elevation_m / FT
+        fdm = self._place(lat_deg, lon_deg, terrain_elevation_m, seed)
         fdm["ic/h-agl-ft"] = 0.70 / FT  # gear legs are 0.7 m below the CG
         fdm["ic/psi-true-deg"] = heading_deg
         fdm["ic/vc-kts"] = 0.0
