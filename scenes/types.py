@@ -43,6 +43,14 @@ class SurfaceId(IntEnum):
     TREE = 7
     OTHER_RUNWAY = 8  # any other runway of the airport, paint included
     AIRFRAME = 9  # the aircraft's own nose, seen by a nose camera
+    # reserved for [G2]/[G1] (runway furniture and the ground under the approach); assigned here
+    # once so that the rooms' changes agree on the numbers
+    SHOULDER = 10  # paved shoulder beside a runway
+    PAD = 11  # blast pad, turn pad, stopway (paved, not for landing)
+    LIGHT = 12  # light fittings and approach-light structures
+    WATER = 13  # sea, bays, lakes
+    TERRAIN = 14  # ground outside the airfield's flat area (hills, ridges)
+    TAXIWAY_PAINT = 15  # paint on taxiways and aprons
 
 
 def _check(condition: bool, message: str) -> None:
@@ -138,6 +146,62 @@ class Airport:
             tuple(self.runway.threshold_enu_m) == (0.0, 0.0, 0.0),
             f"the landing runway's threshold must be the ENU origin, got {self.runway.threshold_enu_m}",
         )
+
+
+@dataclass(frozen=True)
+class TerrainGrid:
+    """The ground under the approach on a regular ENU grid (the hall resamples a user's elevation
+    model or draws a seeded relief into it; scenes/ draws it and sitl/ flies over it).
+
+    ``heights_m[i, j]`` is the ground height, in metres above the landing threshold's elevation, at
+    east = ``east_min_m + j * spacing_m``, north = ``north_min_m + i * spacing_m`` (row 0 is the
+    south edge). ``water`` marks cells that are sea or lake. Outside the grid the height is the
+    nearest edge value.
+    """
+
+    heights_m: np.ndarray  # (rows, cols) float32
+    east_min_m: float
+    north_min_m: float
+    spacing_m: float
+    water: np.ndarray | None = None  # (rows, cols) bool
+
+    def __post_init__(self) -> None:
+        h = np.asarray(self.heights_m)
+        _check(h.ndim == 2 and min(h.shape) >= 2, f"heights_m must be 2-D, at least 2×2, got {h.shape}")
+        _check(bool(np.all(np.isfinite(h))), "heights_m must be finite everywhere")
+        _check(self.spacing_m > 0 and math.isfinite(self.spacing_m), f"spacing_m must be > 0, got {self.spacing_m}")
+        if self.water is not None:
+            _check(np.asarray(self.water).shape == h.shape, "water must have the shape of heights_m")
+
+    def height_at(self, east_m: np.ndarray | float, north_m: np.ndarray | float) -> np.ndarray:
+        """Bilinear ground height at ENU (east, north), clamped to the grid's edge."""
+        h = np.asarray(self.heights_m, dtype=np.float64)
+        rows, cols = h.shape
+        fx = np.clip((np.asarray(east_m, dtype=np.float64) - self.east_min_m) / self.spacing_m, 0, cols - 1)
+        fy = np.clip((np.asarray(north_m, dtype=np.float64) - self.north_min_m) / self.spacing_m, 0, rows - 1)
+        x0 = np.minimum(np.floor(fx).astype(int), cols - 2)
+        y0 = np.minimum(np.floor(fy).astype(int), rows - 2)
+        tx, ty = fx - x0, fy - y0
+        top = h[y0 + 1, x0] * (1 - tx) + h[y0 + 1, x0 + 1] * tx
+        bottom = h[y0, x0] * (1 - tx) + h[y0, x0 + 1] * tx
+        return bottom * (1 - ty) + top * ty
+
+
+@dataclass(frozen=True)
+class Orthophoto:
+    """A user's aerial image resampled to an ENU-aligned grid: ``rgb[0]`` is the north edge
+    (image order), covering east ``east_min_m..east_max_m`` and north ``north_min_m..north_max_m``."""
+
+    rgb: np.ndarray  # (H, W, 3) uint8
+    east_min_m: float
+    north_min_m: float
+    east_max_m: float
+    north_max_m: float
+
+    def __post_init__(self) -> None:
+        a = np.asarray(self.rgb)
+        _check(a.ndim == 3 and a.shape[2] == 3 and a.dtype == np.uint8, f"rgb must be (H, W, 3) uint8, got {a.shape}")
+        _check(self.east_max_m > self.east_min_m and self.north_max_m > self.north_min_m, "the extent is empty")
 
 
 @dataclass(frozen=True)
