@@ -133,6 +133,8 @@ class Airport:
     buildings: bool = True
     trees: bool = True
     assets: tuple[Asset, ...] = ()
+    terrain: TerrainGrid | None = None  # None: flat ground at the threshold's elevation to the horizon
+    imagery: Orthophoto | None = None  # None: procedural ground only
 
     def __post_init__(self) -> None:
         from scenes.assets import Asset  # scenes.assets imports this module
@@ -148,7 +150,7 @@ class Airport:
         )
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # arrays inside: hashed by identity, so an Airport holding one stays a dict key
 class TerrainGrid:
     """The ground under the approach on a regular ENU grid (the hall resamples a user's elevation
     model or draws a seeded relief into it; scenes/ draws it and sitl/ flies over it).
@@ -187,7 +189,7 @@ class TerrainGrid:
         return bottom * (1 - ty) + top * ty
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # as TerrainGrid: identity hash
 class Orthophoto:
     """A user's aerial image resampled to an ENU-aligned grid: ``rgb[0]`` is the north edge
     (image order), covering east ``east_min_m..east_max_m`` and north ``north_min_m..north_max_m``."""
