@@ -11,8 +11,10 @@ under a pinhole camera, 60 degree HFOV) until the renderer's frames are wired in
   ratio-test matching against 12 cached references, homography: ``RoiDetector.detect``. Goal
   <= 120 ms, for surf (ours), sift and orb with ``vision.references.DEFAULT_PARAMS``.
 
-The Structured Forests figure uses a random forest of 4 trees of depth 8 (the trained model has
-not shipped yet); its cost per pixel is that of any forest of that size.
+The Structured Forests figures use the shipped model (``vision.edges.DEFAULT_SF_MODEL``, what a
+scenario runs) and, for comparison with earlier figures, a random forest of 4 trees of depth 8:
+the edge cost per pixel is the same for any forest of a size, but the lines stage depends on how
+clean the edge map is, which only a trained model shows.
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ from bench.common import Figure, median_time, pin_one_core
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "vision"))
 from vision_synth import Approach, reference_frames, render  # noqa: E402
 
-from vision.edges import EdgeConfig  # noqa: E402
+from vision.edges import DEFAULT_SF_MODEL, EdgeConfig  # noqa: E402
 from vision.pipeline import PipelineConfig, VisionPipeline  # noqa: E402
 from vision.references import ReferenceBank  # noqa: E402
 from vision.roi import RoiDetector  # noqa: E402
@@ -99,8 +101,11 @@ def run() -> list[Figure]:
     refs = reference_frames(W, H, 12)
     bank = ReferenceBank.build([f.image for f in refs], [f.polygon for f in refs], detector="surf", work_scale=0.5)
     figs = _tracking(bank, shots, EdgeConfig(method="canny"), "canny")
+    figs += _tracking(bank, shots, EdgeConfig(method="sf", model_path=str(DEFAULT_SF_MODEL)),
+                      "structured forests (shipped model)", rounds=2)
     with tempfile.TemporaryDirectory() as tmp:
         model = save_model(random_model(np.random.default_rng(0), n_trees=4, depth=8), Path(tmp) / "sf.yml")
-        figs += _tracking(bank, shots, EdgeConfig(method="sf", model_path=str(model)), "structured forests", rounds=2)
+        random_edges = EdgeConfig(method="sf", model_path=str(model))
+        figs += _tracking(bank, shots, random_edges, "structured forests (random 4x8)", rounds=2)
     figs += _redetection(shots)
     return figs
