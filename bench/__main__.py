@@ -55,8 +55,19 @@ def main(argv: list[str]) -> int:
             "date": time.strftime("%Y-%m-%d"),
             "figures": [f.as_dict() for f in figures],
         }
+        gl = _gl_renderer()
+        if gl:
+            print(f"  GL device: {gl}")
+            record["machine"]["gl_renderer"] = gl
         (OUT_DIR / f"{name}.json").write_text(json.dumps(record, indent=2) + "\n")
     return 0
+
+
+def _gl_renderer() -> str | None:
+    """The device the process's shared renderer drew on, when a benchmark made one."""
+    mod = sys.modules.get("sitl.bridges.renderer")
+    r = getattr(mod, "_renderer", None) if mod is not None else None
+    return getattr(r, "gl_renderer", None)
 
 
 if __name__ == "__main__":

@@ -31,7 +31,9 @@ CASES = (  # name, size, MSAA samples, ids+depth, goal
 def run() -> list[Figure]:
     figures = []
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    with Renderer() as r:
+    with Renderer(os.environ.get("RUNWAY_SITL_GL_DEVICE") or "auto") as r:
+        print(f"  GL device: {r.gl_renderer}")
+        load_note = f"load average {load:.2f} at start; {r.gl_renderer}"
         pose = approach_pose(RUNWAY, 3000.0, 3.0)
         for name, (w, h), samples, truth, goal in CASES:
             intr = CameraIntrinsics.from_fov(w, h, 60.0)
@@ -43,5 +45,5 @@ def run() -> list[Figure]:
                 repeat=15,
                 warmup=3,
             )
-            figures.append(Figure(name, 1.0 / t, "fps", goal, note=f"load average {load:.2f} at start"))
+            figures.append(Figure(name, 1.0 / t, "fps", goal, note=load_note))
     return figures

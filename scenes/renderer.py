@@ -29,8 +29,8 @@ import moderngl
 import numpy as np
 
 from scenes import camera as camera_model
+from scenes import gl_device, shaders
 from scenes import post_shaders as post
-from scenes import shaders
 from scenes.airport import FlatQuad, build_geometry, runway_albedo, runway_quad
 from scenes.assets import asset_solid_rows, asset_stamp
 from scenes.geometry import camera_from_world, gl_projection
@@ -77,10 +77,14 @@ def _checked_inputs(airport: Airport, pose: CameraPose, intrinsics: CameraIntrin
     return weather, model
 
 
-def create_context() -> moderngl.Context:
-    """A headless OpenGL ≥ 3.3 context through EGL, or a clear error saying what to install."""
+def create_context(device: str | int | None = None) -> moderngl.Context:
+    """A headless OpenGL ≥ 3.3 context through EGL on the device ``device`` chooses
+    (``scenes.gl_device``: "auto" prefers a GPU over llvmpipe, "llvmpipe", or an index), or a
+    clear error saying what to install. A spec naming no device raises ``gl_device.DeviceError``."""
     try:
-        ctx = moderngl.create_standalone_context(backend="egl", require=330)
+        ctx, _ = gl_device.open_device(device, require=330)
+    except gl_device.DeviceError:
+        raise
     except Exception as exc:  # moderngl raises plain Exception subclasses from the loader
         raise RendererUnavailable(
             "scenes: could not create an OpenGL 3.3 context through EGL "
@@ -169,8 +173,9 @@ class Renderer:
     first frame of a new airport or size is slower than the next ones.
     """
 
-    def __init__(self) -> None:
-        self.ctx = create_context()
+    def __init__(self, device: str | int | None = None) -> None:
+        self.ctx = create_context(device)
+        self.gl_renderer = str(self.ctx.info.get("GL_RENDERER", "?"))  # which device draws (result.json)
         c, ctx = shaders.COMMON, self.ctx
         self._ground = ctx.program(vertex_shader=c + shaders.FLAT_VS, fragment_shader=c + shaders.GROUND_FS)
         self._pave = ctx.program(vertex_shader=c + shaders.FLAT_VS, fragment_shader=c + shaders.PAVEMENT_FS)

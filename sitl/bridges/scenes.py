@@ -38,6 +38,7 @@ from sitl.config.scenario import Camera, Scene, Weather
 from sitl.errors import InputError
 from sitl.world import runway_data as data
 from sitl.world.model import DEFAULT_WIDTH_M, World, _surface, scenario_relative
+from sitl.world.terrain import ground_for
 
 SNOW_EDGES_COVER = 0.6  # snow lying on the ground when runway_surface is "snow-edges" and no cover is given
 NOSE_DEFAULT_OFFSET_M = (1.5, 0.0, 0.0)  # the scenario schema's default offset_m
@@ -207,13 +208,18 @@ def airport_for(
     source: str | Path | None = None,
 ) -> Airport:
     """The whole airport of ``world`` for the renderer; ``seed`` places the procedural surroundings,
-    ``scene`` (the scenario's block, paths relative to the scenario file ``source``) adds assets."""
+    ``scene`` (the scenario's block, paths relative to the scenario file ``source``) adds assets, the
+    terrain and the orthophoto (``sitl.world.terrain``: built once per run and cached, so every call
+    gets the same grid objects)."""
+    ground = ground_for(world, scene, source)
     return Airport(
         world.runway.airport,
         landing_runway(world, runway_surface),
         other_runways(world),
         seed=int(seed),
         assets=assets_for(scene, source),
+        terrain=ground.terrain if ground is not None else None,
+        imagery=ground.imagery if ground is not None else None,
     )
 
 

@@ -40,6 +40,26 @@ def add_set(p: argparse.ArgumentParser) -> None:
                    help="override a scenario field, e.g. --set approach.glideslope_deg=8 (repeatable)")
 
 
+GL_DEVICE_ENV = "RUNWAY_SITL_GL_DEVICE"  # as sitl.bridges.renderer (not imported here: start-up time)
+
+
+def add_gl_device(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--gl-device", dest="gl_device", metavar="DEV",
+                   help=f"EGL device to render on: auto (a GPU if present, else llvmpipe), llvmpipe, or an index "
+                   f"(default ${GL_DEVICE_ENV}, else auto)")
+
+
+def _apply_gl_device(args: argparse.Namespace) -> None:
+    """``--gl-device`` goes into the environment, so sweep workers and the onboard process get it too."""
+    value = getattr(args, "gl_device", None)
+    if value is None:
+        return
+    text = str(value).strip().lower()
+    if not (text in ("auto", "llvmpipe") or text.isdigit()):
+        raise InputError("--gl-device", str(value), "expected auto, llvmpipe or a device index (0, 1, ...)")
+    os.environ[GL_DEVICE_ENV] = text
+
+
 def add_quiet(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quiet", action="store_true", help="print nothing on success")
 
@@ -82,6 +102,7 @@ def dispatch(parser: argparse.ArgumentParser, argv: list[str] | None) -> int:
 
             runway_data.set_data_dir(args.data)
             runway_data.data_dir()  # a folder without the table is bad input now, not mid-run
+        _apply_gl_device(args)
         return int(args.func(args))
     except InputError as exc:
         print(f"runway-sitl: error: {exc.one_line()}", file=sys.stderr)

@@ -6,7 +6,7 @@ import argparse
 import math
 from pathlib import Path
 
-from sitl.cli.common import add_quiet, add_set
+from sitl.cli.common import add_gl_device, add_quiet, add_set
 from sitl.errors import EXIT_CRITERIA_FAILED, EXIT_OK, InputError
 
 DEFAULT_SCENARIO = "default"
@@ -128,6 +128,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     run.add_argument("--onboard-nice", type=int, default=10, dest="onboard_nice", metavar="N",
                      help="live mode: niceness of the onboard process, below the simulator's (default 10; 0: equal)")
     add_quiet(run)
+    add_gl_device(run)
     run.set_defaults(func=cmd_run)
 
     ap = sub.add_parser(

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from sitl.cli.common import add_quiet, add_set, options_from
+from sitl.cli.common import add_gl_device, add_quiet, add_set, options_from
 from sitl.config.defaults import CONE_NAMES, DATASET_FORMATS
 from sitl.errors import EXIT_OK, InputError
 
@@ -69,6 +69,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     r.add_argument("--ids", metavar="FILE.png", help="also write the surface-id buffer (raw ids, see the JSON)")
     add_set(r)
     add_quiet(r)
+    add_gl_device(r)
     r.set_defaults(func=cmd_render)
 
     d = sub.add_parser(
@@ -91,4 +92,5 @@ def register(sub: argparse._SubParsersAction) -> None:
     d.add_argument("--overwrite", action="store_true", help="replace an existing output folder")
     add_set(d)
     add_quiet(d)
+    add_gl_device(d)
     d.set_defaults(func=cmd_dataset)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from sitl.cli.common import add_quiet
+from sitl.cli.common import add_gl_device, add_quiet
 from sitl.errors import EXIT_CRITERIA_FAILED, EXIT_INPUT, EXIT_INTERNAL, EXIT_OK, InputError
 
 
@@ -60,4 +60,5 @@ def register(sub: argparse._SubParsersAction) -> None:
     sw.add_argument("--retry-errors", action="store_true", dest="retry_errors",
                     help="on a rerun, run again the runs that ended in an error (default: keep their record)")
     add_quiet(sw)
+    add_gl_device(sw)
     sw.set_defaults(func=cmd_sweep)

@@ -177,10 +177,35 @@ class SceneAsset(_Model):
         return self
 
 
+class Relief(_Model):
+    """A made-up relief (seeded fractal noise) when there is no elevation model; 0: none."""
+
+    amplitude_m: float = Field(default=0.0, ge=0.0, le=3000.0, description="highest point above the threshold")
+    seed: StrictInt = Field(default=0, ge=0, lt=2**31)
+
+
 class Scene(_Model):
-    """What the renderer draws besides the runways and the procedural surroundings."""
+    """What the renderer draws besides the runways and the procedural surroundings, and the ground
+    the aircraft flies over (sitl/world/terrain.py)."""
 
     assets: tuple[SceneAsset, ...] = Field(default=(), max_length=64)
+    elevation: str | None = Field(default=None, min_length=1,
+                                  description="elevation model: 1-band GeoTIFF (m MSL, any CRS), relative to the "
+                                  "scenario file")
+    imagery: str | None = Field(default=None, min_length=1,
+                                description="orthophoto: RGB or RGBA GeoTIFF (any CRS), relative to the scenario file")
+    relief: Relief = Relief()
+    water: Literal["auto", "on", "off"] = Field(
+        default="auto", description="the sea from GSHHG: auto on any terrain grid, on also on flat ground, off never")
+    terrain_radius_m: float = Field(default=12000.0, ge=1000.0, le=40000.0,
+                                    description="the terrain grid reaches this far from the threshold")
+
+    @model_validator(mode="after")
+    def _one_source(self) -> Scene:
+        if self.elevation is not None and self.relief.amplitude_m > 0:
+            raise ValueError("give scene.elevation or scene.relief, not both (the relief is for fields without a "
+                             "survey)")
+        return self
 
 
 class Limits(_Model):
@@ -209,6 +234,8 @@ class Expect(_Model):
     max_sink_rate_m_s: float | None = Field(default=None, gt=0.0, le=20.0)
     max_glideslope_error_deg_rms: float | None = Field(default=None, gt=0.0, le=45.0)
     decision: Literal["land", "abort"] | None = Field(default=None, description="the vision module's decision")
+    min_terrain_clearance_m: float | None = Field(
+        default=None, ge=0.0, le=3000.0, description="lowest height above the terrain off the airfield")
 
 
 class Scenario(_Model):

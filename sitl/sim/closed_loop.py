@@ -95,7 +95,8 @@ def judged(prep: Prepared, flown: Flown, live: dict[str, Any] | None = None) -> 
     camera = None
     if flown.recorder is not None:
         camera = CameraInfo(frames=flown.recorder.count, width_px=sc.camera.width_px,
-                            height_px=sc.camera.height_px, fps=sc.camera.fps)
+                            height_px=sc.camera.height_px, fps=sc.camera.fps,
+                            gl_renderer=getattr(flown.recorder.renderer, "gl_renderer", None))
     vision = flown.seat.summary() if flown.seat is not None else None
     result = build_result(prep, flown.record, vision=vision, camera=camera, live=live)
     return replace(flown, result=result)

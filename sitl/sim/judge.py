@@ -38,6 +38,12 @@ def criteria_for(prep: Prepared, record: FlightRecord, decision: str | None) -> 
     if sc.expect.outcome is None:
         out.insert(0, Criterion(name="safe_ending", passed=outcome not in BAD_OUTCOMES,
                                 expected=f"not {' or '.join(BAD_OUTCOMES)}", actual=outcome))
+    if sc.expect.min_terrain_clearance_m is not None:
+        actual = (record.terrain or {}).get("min_clearance_m")
+        out.append(Criterion(name="terrain_clearance",
+                             passed=actual is not None and actual >= sc.expect.min_terrain_clearance_m,
+                             expected=f">= {sc.expect.min_terrain_clearance_m} m above the terrain off the airfield",
+                             actual=actual if actual is not None else "never off the airfield in flight"))
     if sc.expect.decision is not None:
         actual = decision or "none"
         out.append(Criterion(name="vision_decision", passed=actual == sc.expect.decision,
@@ -60,5 +66,5 @@ def build_result(prep: Prepared, record: FlightRecord, vision: dict[str, Any] | 
         events=[{"time_s": e.time_s, "kind": e.kind, "text": e.text} for e in record.autopilot.events],
         wind=record.wind, mavlink=record.mavlink, criteria=criteria, passed=all(c.passed for c in criteria),
         stopped=record.stop.detail.split(" ", 1)[0] if record.stop.reason == "stopped" else None,
-        camera=camera, vision=vision, live=live, pacing=record.pacing,
+        camera=camera, vision=vision, live=live, pacing=record.pacing, terrain=record.terrain,
     )

@@ -49,6 +49,7 @@ class CameraInfo(_Model):
     width_px: int
     height_px: int
     fps: float
+    gl_renderer: str | None = None  # the OpenGL device that drew the frames (GL_RENDERER)
 
 
 class SweepInfo(_Model):
@@ -92,6 +93,7 @@ class RunResult(_Model):
     vision: dict[str, Any] | None = None
     live: dict[str, Any] | None = None
     pacing: dict[str, Any] | None = None
+    terrain: dict[str, Any] | None = None  # the ground flown over and the clearance kept (runs with terrain)
     sweep: SweepInfo | None = None
 
     @model_validator(mode="after")
@@ -112,7 +114,7 @@ class RunResult(_Model):
     def to_dict(self) -> dict[str, Any]:
         """The ``result.json`` document (optional blocks a run did not have are left out)."""
         doc = self.model_dump(mode="json")
-        for key in ("stopped", "camera", "vision", "live", "pacing", "sweep"):
+        for key in ("stopped", "camera", "vision", "live", "pacing", "terrain", "sweep"):
             if doc.get(key) is None:
                 doc.pop(key, None)
         return doc

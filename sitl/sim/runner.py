@@ -26,6 +26,7 @@ from autopilot_stub.state import AircraftState, Controls
 from sitl.errors import InjectedFault, InputError
 from sitl.sim.companion import ScriptedCompanion
 from sitl.sim.flight import KT, FlightModel
+from sitl.sim.ground import ClearanceWatch, TerrainUnderAircraft
 from sitl.sim.loop import LockstepLoop, LoopConfig, LoopStats, Stop
 from sitl.sim.outcome import Monitor
 from sitl.sim.wind import Gust, gust_schedule, wind_ned_m_s
@@ -70,6 +71,7 @@ class FlightRecord:
     mavlink: dict[str, Any]
     pacing: dict[str, Any] | None = None
     phases: list[dict] = field(default_factory=list)
+    terrain: dict[str, Any] | None = None  # the ground flown over and the clearance kept (runs with terrain)
 
 
 def execute(
@@ -94,8 +96,12 @@ def execute(
     rng = np.random.default_rng(sc.seed)
     jsbsim_seed = int(rng.integers(1, 2**31 - 1))
     fm = FlightModel(sc.aircraft.model)
-    ap = Autopilot(prep.mission, autopilot_params(sc), terrain_msl_m=flat_terrain(world.runway.elevation_m))
-    controls = _place(prep, fm, ap, jsbsim_seed)
+    ground = prep.ground if prep.ground is not None and prep.ground.terrain is not None else None
+    under = TerrainUnderAircraft(world, ground) if ground is not None else None
+    # The autopilot's terrain frames and JSBSim's wheels refer to the same grid.
+    terrain_model = under.elevation_msl_m if under is not None else flat_terrain(world.runway.elevation_m)
+    ap = Autopilot(prep.mission, autopilot_params(sc), terrain_msl_m=terrain_model)
+    controls = _place(prep, fm, ap, jsbsim_seed, terrain_model)
     # The atmosphere after the trim: run_ic() and trimming reset the wind (see specs/jsbsim.md).
     wn, we = wind_ned_m_s(sc, world)
     fm.set_wind(wn, we)
@@ -125,6 +131,10 @@ def execute(
     monitor = Monitor(world, ap)
     recorder = _TrajectoryRecorder(world, fm, ap, max(1, round(50 / sc.record_hz)))
     on_tick = [_GustHook(fm, gusts), mavlink_hook, monitor.on_tick, recorder]
+    watch = None
+    if ground is not None or sc.expect.min_terrain_clearance_m is not None:
+        watch = ClearanceWatch(world, ground, ap)
+        on_tick.append(watch)
     if stop_requested is not None:
         on_tick.append(_StopHook(stop_requested))
     fault = _fault_hook(sc.seed)
@@ -133,7 +143,8 @@ def execute(
     loop = LockstepLoop(
         fm, ap,
         LoopConfig(camera_hz=sc.camera.fps if frame_hooks else None, max_sim_time_s=sc.limits.max_sim_time_s),
-        on_fdm_step=[monitor.on_fdm_step], on_tick=on_tick, on_frame=list(frame_hooks or []),
+        on_fdm_step=([under] if under is not None else []) + [monitor.on_fdm_step], on_tick=on_tick,
+        on_frame=list(frame_hooks or []),
     )
     try:
         stop, stats = loop.run(controls)
@@ -147,11 +158,15 @@ def execute(
     }
     wind = {"north_m_s": round(wn, 4), "east_m_s": round(we, 4), "speed_kt": round(wind_kt, 3),
             "turbulence": sc.wind.turbulence, "gusts": [g.__dict__ for g in gusts if g.time_s <= stats.sim_s]}
+    terrain = None
+    if watch is not None:
+        terrain = (dict(prep.ground.info) if prep.ground is not None else {"flat": True}) | watch.clearance.as_dict()
     return FlightRecord(stop, stats, monitor, ap, recorder.columns, prep.mission, wind, mavlink,
-                        pacer.summary() if pacer is not None else None, _phases(ap, stats.sim_s))
+                        pacer.summary() if pacer is not None else None, _phases(ap, stats.sim_s), terrain)
 
 
-def _place(prep: Prepared, fm: FlightModel, ap: Autopilot, jsbsim_seed: int) -> Controls:
+def _place(prep: Prepared, fm: FlightModel, ap: Autopilot, jsbsim_seed: int,
+           terrain_msl_m: Callable[[float, float], float]) -> Controls:
     """Put the aircraft where the mission starts (on the runway, or trimmed on the leg it starts
     on); the controls to start with."""
     sc, world = prep.scenario, prep.world
@@ -170,8 +185,8 @@ def _place(prep: Prepared, fm: FlightModel, ap: Autopilot, jsbsim_seed: int) -> 
     flap = ap.params.land_flap if landing else 0.0
     gamma = -sc.approach.glideslope_deg if nxt_nav.command == ms.NAV_LAND else 0.0
     alt = start.alt_msl_m(prep.mission.home.alt_m)
-    trim = fm.initialise_airborne(start.lat_deg, start.lon_deg, alt, world.runway.elevation_m, heading, speed, gamma,
-                                  flap, jsbsim_seed)
+    trim = fm.initialise_airborne(start.lat_deg, start.lon_deg, alt, terrain_msl_m(start.lat_deg, start.lon_deg),
+                                  heading, speed, gamma, flap, jsbsim_seed)
     if not trim.converged:
         raise RuntimeError(f"could not trim the aircraft at {speed:.1f} m/s on a {gamma:.1f} deg path")
     return Controls(elevator=trim.elevator, throttle=trim.throttle, speedbrake=trim.speedbrake, flap=flap)

@@ -3,7 +3,7 @@ runway), before anything is flown or written. Raises InputError; writes nothing.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -13,6 +13,7 @@ from sitl.config.scenario import Scenario, load_scenario, resolve_scenario_path
 from sitl.errors import InputError
 from sitl.world import model as wd
 from sitl.world.missions import approach_mission, runway_from_mission
+from sitl.world.terrain import Ground, ground_for
 
 
 @dataclass(frozen=True)
@@ -26,6 +27,7 @@ class Prepared:
     mission_source: str  # "generated" or the file it came from
     start_index: int  # the mission item the autopilot starts on
     on_ground: bool
+    ground: Ground | None = None  # the scene's terrain and imagery (None: flat ground)
 
 
 def prepare(path: str | Path, overrides: dict[str, Any] | None = None) -> Prepared:
@@ -35,7 +37,13 @@ def prepare(path: str | Path, overrides: dict[str, Any] | None = None) -> Prepar
 
 
 def prepare_scenario(scenario: Scenario, source: Path) -> Prepared:
-    """Resolve a validated scenario: its mission (file or generated approach) and its runway."""
+    """Resolve a validated scenario: its mission (file or generated approach), its runway, and the
+    ground its ``scene`` block names (files read now, so a bad one is an input error up front)."""
+    prep = _prepare(scenario, source)
+    return replace(prep, ground=ground_for(prep.world, scenario.scene, source))
+
+
+def _prepare(scenario: Scenario, source: Path) -> Prepared:
     mission_file, mission_path = _mission_file(scenario, source)
     runway = _runway(scenario, source, mission_file, mission_path)
     world = wd.World(runway)

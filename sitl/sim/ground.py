@@ -1,0 +1,104 @@
+"""The flight model on the scene's ground: JSBSim's terrain elevation follows the terrain grid
+under the aircraft, and the lowest height above that terrain is watched for the result.
+
+JSBSim holds one terrain elevation (``position/terrain-elevation-asl-ft``, its default ground
+callback: a sphere at that height); gear contact, ``h-agl`` and the structure contacts are all
+measured from it. Setting it before every step from the grid under the aircraft makes the ground
+JSBSim sees the ground scenes/ draws. Only runs with a terrain grid install the hook, so flat runs
+are unchanged to the byte.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from autopilot_stub.autopilot import Autopilot
+from autopilot_stub.guidance import Phase
+from autopilot_stub.state import AircraftState, Controls
+from sitl.sim.flight import FT, FlightModel
+from sitl.world.model import World
+from sitl.world.terrain import Ground
+
+# While the aircraft is in these phases (or over the airfield) its height above the ground is a
+# landing's or a takeoff's, not a clearance.
+_NOT_CLEARANCE = frozenset({Phase.FLARE, Phase.ROLLOUT, Phase.LANDED, Phase.TAKEOFF})
+
+
+class TerrainUnderAircraft:
+    """FDM hook: before the next step, JSBSim's terrain elevation is the grid's under the aircraft."""
+
+    def __init__(self, world: World, ground: Ground) -> None:
+        self.world, self.ground = world, ground
+
+    def elevation_msl_m(self, lat_deg: float, lon_deg: float) -> float:
+        e, n, _ = self.world.enu.to_enu(lat_deg, lon_deg, self.world.runway.elevation_m)
+        return self.ground.elevation_msl_m(float(e), float(n))
+
+    def __call__(self, fm: FlightModel) -> None:
+        f = fm.fdm
+        elevation = self.elevation_msl_m(f["position/lat-geod-deg"], f["position/long-gc-deg"])
+        f["position/terrain-elevation-asl-ft"] = elevation / FT
+        fm.terrain_elevation_m = elevation
+
+
+@dataclass
+class Clearance:
+    """The lowest height of the wheels above the terrain, off the airfield and outside a takeoff or
+    a landing's last phases: overall and after a go-around."""
+
+    min_m: float | None = None
+    time_s: float | None = None
+    along_m: float | None = None
+    cross_m: float | None = None
+    phase: str | None = None
+    min_after_go_around_m: float | None = None
+    samples: int = 0
+
+    def as_dict(self) -> dict:
+        def r(v: float | None) -> float | None:
+            return None if v is None else round(v, 3)
+
+        return {"min_clearance_m": r(self.min_m), "at_time_s": r(self.time_s), "along_track_m": r(self.along_m),
+                "cross_track_m": r(self.cross_m), "phase": self.phase,
+                "min_clearance_after_go_around_m": r(self.min_after_go_around_m), "samples": self.samples}
+
+
+class ClearanceWatch:
+    """Autopilot-rate hook filling a :class:`Clearance` (the height above ground is JSBSim's, so
+    with :class:`TerrainUnderAircraft` it is above the grid)."""
+
+    def __init__(self, world: World, ground: Ground | None, autopilot: Autopilot) -> None:
+        self.world, self.ground, self.autopilot = world, ground, autopilot
+        self.clearance = Clearance()
+        self._went_around = False
+
+    def __call__(self, s: AircraftState, c: Controls) -> None:
+        phase = self.autopilot.phase
+        if phase is Phase.GO_AROUND:
+            self._went_around = True
+        if s.on_ground or phase in _NOT_CLEARANCE or not math.isfinite(s.height_agl_m):
+            return
+        e, n, _ = self.world.enu.to_enu(s.lat_deg, s.lon_deg, s.alt_msl_m)
+        if self.ground is not None:
+            if not self.ground.off_airfield(float(e), float(n)):
+                return
+        elif self._over_runway(float(e), float(n)):
+            return
+        h = s.height_agl_m
+        cl = self.clearance
+        cl.samples += 1
+        if cl.min_m is None or h < cl.min_m:
+            rwy = self.world.enu_to_runway([e, n, 0.0])
+            cl.min_m, cl.time_s, cl.along_m, cl.cross_m, cl.phase = h, s.time_s, float(rwy[0]), float(rwy[1]), \
+                phase.value
+        if self._went_around and (cl.min_after_go_around_m is None or h < cl.min_after_go_around_m):
+            cl.min_after_go_around_m = h
+
+    def _over_runway(self, e: float, n: float) -> bool:
+        from sitl.world.terrain import AIRFIELD_MARGIN_M, BLEND_M, airfield_distance_m, airfield_rects
+
+        rects = getattr(self, "_rects", None)
+        if rects is None:
+            rects = self._rects = airfield_rects(self.world)
+        return airfield_distance_m(rects, e, n) <= AIRFIELD_MARGIN_M + BLEND_M

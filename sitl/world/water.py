@@ -1,0 +1,35 @@
+"""Where the sea is: an offline land/sea mask from GSHHG's full-resolution shorelines.
+
+The mask is ``roaring-landmask`` (PyPI, MIT; its data, GSHHG full resolution with OpenStreetMap
+coastlines, ships inside the wheel, so nothing is downloaded at run time). It answers "land or
+ocean" per point; lakes count as land (GSHHG level 1 only), so inland water is not drawn.
+
+Why this one and not a 1 km grid (``global-land-mask``, GLOBE 30"): on the final approach at
+1-5 km a camera sees the shore to a few tens of metres, and 1 km cells put it in the wrong place.
+Measured on the runway data (``docs/g1b.md``): the 1 km mask puts the thresholds of TNCM 10 and
+EGNS 26 in the sea and has KSFO 28R's approach over land for its first 500 m over the bay; GSHHG
+full has all of them right. The cost: building the mask takes about 9 s once per process (the
+tree is unpacked from the library), and ~3 us a point.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+
+
+@functools.lru_cache(maxsize=1)
+def _landmask():  # -> roaring_landmask.RoaringLandmask
+    from roaring_landmask import RoaringLandmask
+
+    return RoaringLandmask.new()
+
+
+def sea_mask(lat_deg: np.ndarray, lon_deg: np.ndarray) -> np.ndarray:
+    """True where a WGS84 point is in the sea (same shape as the inputs)."""
+    lat = np.asarray(lat_deg, dtype=np.float64)
+    lon = np.asarray(lon_deg, dtype=np.float64)
+    lon = (lon + 180.0) % 360.0 - 180.0
+    land = _landmask().contains_many(np.ascontiguousarray(lon.ravel()), np.ascontiguousarray(lat.ravel()))
+    return ~np.asarray(land, dtype=bool).reshape(lat.shape)
