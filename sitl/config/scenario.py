@@ -235,7 +235,7 @@ class Expect(_Model):
     max_glideslope_error_deg_rms: float | None = Field(default=None, gt=0.0, le=45.0)
     decision: Literal["land", "abort"] | None = Field(default=None, description="the vision module's decision")
     min_terrain_clearance_m: float | None = Field(
-        default=None, ge=0.0, le=3000.0, description="lowest height above the terrain off the airfield")
+        default=None, ge=0.0, le=3000.0, description="lowest height above the terrain over 1 km from the runways")
 
 
 class Scenario(_Model):

@@ -18,11 +18,13 @@ from autopilot_stub.guidance import Phase
 from autopilot_stub.state import AircraftState, Controls
 from sitl.sim.flight import FT, FlightModel
 from sitl.world.model import World
-from sitl.world.terrain import Ground
+from sitl.world.terrain import Ground, airfield_distance_m, airfield_rects
 
-# While the aircraft is in these phases (or over the airfield) its height above the ground is a
-# landing's or a takeoff's, not a clearance.
+# While the aircraft is in these phases, or within this distance of a runway's pavement, its
+# height above the ground is a landing's or a takeoff's, not a clearance: the last kilometre of a
+# final approach comes down to the runway by design (105 m up at 1 km on a 6 deg path, 52 m on 3).
 _NOT_CLEARANCE = frozenset({Phase.FLARE, Phase.ROLLOUT, Phase.LANDED, Phase.TAKEOFF})
+CLEARANCE_FROM_RUNWAY_M = 1000.0
 
 
 class TerrainUnderAircraft:
@@ -44,8 +46,9 @@ class TerrainUnderAircraft:
 
 @dataclass
 class Clearance:
-    """The lowest height of the wheels above the terrain, off the airfield and outside a takeoff or
-    a landing's last phases: overall and after a go-around."""
+    """The lowest height of the wheels above the terrain, outside a takeoff or a landing's last
+    phases, more than ``CLEARANCE_FROM_RUNWAY_M`` from every runway or anywhere after a go-around:
+    overall and after the go-around."""
 
     min_m: float | None = None
     time_s: float | None = None
@@ -70,6 +73,7 @@ class ClearanceWatch:
 
     def __init__(self, world: World, ground: Ground | None, autopilot: Autopilot) -> None:
         self.world, self.ground, self.autopilot = world, ground, autopilot
+        self.rects = ground.airfield if ground is not None else airfield_rects(world)
         self.clearance = Clearance()
         self._went_around = False
 
@@ -80,10 +84,8 @@ class ClearanceWatch:
         if s.on_ground or phase in _NOT_CLEARANCE or not math.isfinite(s.height_agl_m):
             return
         e, n, _ = self.world.enu.to_enu(s.lat_deg, s.lon_deg, s.alt_msl_m)
-        if self.ground is not None:
-            if not self.ground.off_airfield(float(e), float(n)):
-                return
-        elif self._over_runway(float(e), float(n)):
+        # After a go-around every airborne moment counts: the climb-out over the runway is not by design.
+        if not self._went_around and not counts_for_clearance(self.rects, float(e), float(n)):
             return
         h = s.height_agl_m
         cl = self.clearance
@@ -95,10 +97,7 @@ class ClearanceWatch:
         if self._went_around and (cl.min_after_go_around_m is None or h < cl.min_after_go_around_m):
             cl.min_after_go_around_m = h
 
-    def _over_runway(self, e: float, n: float) -> bool:
-        from sitl.world.terrain import AIRFIELD_MARGIN_M, BLEND_M, airfield_distance_m, airfield_rects
 
-        rects = getattr(self, "_rects", None)
-        if rects is None:
-            rects = self._rects = airfield_rects(self.world)
-        return airfield_distance_m(rects, e, n) <= AIRFIELD_MARGIN_M + BLEND_M
+def counts_for_clearance(rects: tuple, east_m: float, north_m: float) -> bool:
+    """Whether a point is far enough from the runways for its height to count as clearance."""
+    return airfield_distance_m(rects, east_m, north_m) > CLEARANCE_FROM_RUNWAY_M

@@ -42,8 +42,8 @@ def criteria_for(prep: Prepared, record: FlightRecord, decision: str | None) -> 
         actual = (record.terrain or {}).get("min_clearance_m")
         out.append(Criterion(name="terrain_clearance",
                              passed=actual is not None and actual >= sc.expect.min_terrain_clearance_m,
-                             expected=f">= {sc.expect.min_terrain_clearance_m} m above the terrain off the airfield",
-                             actual=actual if actual is not None else "never off the airfield in flight"))
+                             expected=f">= {sc.expect.min_terrain_clearance_m} m above the terrain (over 1 km from the runways, or after a go-around)",
+                             actual=actual if actual is not None else "never over 1 km from the runways in flight"))
     if sc.expect.decision is not None:
         actual = decision or "none"
         out.append(Criterion(name="vision_decision", passed=actual == sc.expect.decision,

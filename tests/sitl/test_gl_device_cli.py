@@ -1,0 +1,30 @@
+"""``--gl-device`` and ``$RUNWAY_SITL_GL_DEVICE``: bad values are input errors (exit 2) naming them."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+from sitl.cli import main
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_a_bad_gl_device_value_is_bad_input(capsys):
+    assert main(["render", "default", "--distance", "500", "--out", "x.png", "--gl-device", "nvidia"]) == 2
+    err = capsys.readouterr().err
+    assert "--gl-device" in err and "nvidia" in err and "auto, llvmpipe or a device index" in err
+
+
+def test_an_index_past_the_devices_is_bad_input(tmp_path):
+    # A fresh process: the renderer is made once per process, from the environment the option sets.
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    env.pop("RUNWAY_SITL_GL_DEVICE", None)
+    proc = subprocess.run([sys.executable, "-m", "sitl.cli", "render", "default", "--distance", "500",
+                           "--out", str(tmp_path / "x.png"), "--gl-device", "9"],
+                          capture_output=True, text=True, env=env, cwd=tmp_path, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    assert "RUNWAY_SITL_GL_DEVICE / --gl-device: 9: GL device index 9 out of range" in proc.stderr
+    assert not (tmp_path / "x.png").exists()
