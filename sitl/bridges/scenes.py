@@ -15,6 +15,9 @@ Decisions made here, once:
 - Mount offset: ``camera.offset_m`` defaults to the nose position (1.5, 0, 0). A belly mount with
   that value is taken as "not set" and gets the belly position from ``MOUNT_OFFSETS_M``. The rule
   depends on the value only, so a scenario dumped to a run folder and re-run gives the same pose.
+- ``scene.elevation`` / ``scene.relief`` / ``scene.water`` / ``scene.imagery`` become
+  ``Airport.terrain`` and ``Airport.imagery`` (``sitl.world.terrain``, one cached object per run).
+  The runways stay at z = 0: the terrain is flattened to the threshold's elevation on the airfield.
 - ``scene.assets`` paths are resolved like ``mission`` (``world.scenario_relative``: absolute, the
   working directory, beside the scenario file, the project root) and loaded here, so a missing or
   unreadable mesh is an input error before the first frame. They stand on the runway frame's

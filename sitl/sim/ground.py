@@ -14,6 +14,7 @@ import math
 from dataclasses import dataclass
 
 from autopilot_stub.autopilot import Autopilot
+from autopilot_stub.geo import WGS84_A, WGS84_E2, enu_rotation, geodetic_to_ecef
 from autopilot_stub.guidance import Phase
 from autopilot_stub.state import AircraftState, Controls
 from sitl.sim.flight import FT, FlightModel
@@ -32,15 +33,38 @@ class TerrainUnderAircraft:
 
     def __init__(self, world: World, ground: Ground) -> None:
         self.world, self.ground = world, ground
+        # The world's ENU frame in plain floats: numpy's per-call overhead on 3-vectors would cost
+        # more than the JSBSim step itself at 120 Hz.
+        enu = world.enu
+        self._origin = [float(v) for v in geodetic_to_ecef(enu.lat0_deg, enu.lon0_deg, enu.alt0_m)]
+        self._rot = [[float(v) for v in row] for row in enu_rotation(enu.lat0_deg, enu.lon0_deg)[:2]]
+        self._alt_m = world.runway.elevation_m
+        self._nodes: tuple | None = None
+
+    def enu_m(self, lat_deg: float, lon_deg: float) -> tuple[float, float]:
+        """(east, north) of a point at the runway's elevation (as ``World.enu.to_enu``, in floats)."""
+        lat, lon = math.radians(lat_deg), math.radians(lon_deg)
+        sin_lat, cos_lat = math.sin(lat), math.cos(lat)
+        n = WGS84_A / math.sqrt(1.0 - WGS84_E2 * sin_lat * sin_lat)
+        r = (n + self._alt_m) * cos_lat
+        o = self._origin
+        dx, dy = r * math.cos(lon) - o[0], r * math.sin(lon) - o[1]
+        dz = (n * (1.0 - WGS84_E2) + self._alt_m) * sin_lat - o[2]
+        re, rn = self._rot
+        return re[0] * dx + re[1] * dy + re[2] * dz, rn[0] * dx + rn[1] * dy + rn[2] * dz
 
     def elevation_msl_m(self, lat_deg: float, lon_deg: float) -> float:
-        e, n, _ = self.world.enu.to_enu(lat_deg, lon_deg, self.world.runway.elevation_m)
-        return self.ground.elevation_msl_m(float(e), float(n))
+        return self.ground.elevation_msl_m(*self.enu_m(lat_deg, lon_deg))
 
     def __call__(self, fm: FlightModel) -> None:
-        f = fm.fdm
-        elevation = self.elevation_msl_m(f["position/lat-geod-deg"], f["position/long-gc-deg"])
-        f["position/terrain-elevation-asl-ft"] = elevation / FT
+        nodes = self._nodes
+        if nodes is None or nodes[0] is not fm:
+            pm = fm.fdm.get_property_manager()  # property nodes: 20x faster than fdm["name"] lookups
+            nodes = self._nodes = (fm, pm.get_node("position/lat-geod-deg"), pm.get_node("position/long-gc-deg"),
+                                   pm.get_node("position/terrain-elevation-asl-ft"))
+        _, lat, lon, terrain = nodes
+        elevation = self.elevation_msl_m(lat.get_double_value(), lon.get_double_value())
+        terrain.set_double_value(elevation / FT)
         fm.terrain_elevation_m = elevation
 
 

@@ -105,8 +105,9 @@ def height_at_point(grid: TerrainGrid, east_m: float, north_m: float) -> float:
     x0 = min(int(fx), cols - 2)
     y0 = min(int(fy), rows - 2)
     tx, ty = fx - x0, fy - y0
-    bottom = float(h[y0, x0]) * (1 - tx) + float(h[y0, x0 + 1]) * tx
-    top = float(h[y0 + 1, x0]) * (1 - tx) + float(h[y0 + 1, x0 + 1]) * tx
+    item = h.item  # a Python float without a numpy scalar in between
+    bottom = item(y0, x0) * (1 - tx) + item(y0, x0 + 1) * tx
+    top = item(y0 + 1, x0) * (1 - tx) + item(y0 + 1, x0 + 1) * tx
     return bottom * (1 - ty) + top * ty
 
 
