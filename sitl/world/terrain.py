@@ -312,9 +312,9 @@ def _terrain(world: World, key: _Key, rects: tuple[Rect, ...]) -> tuple[TerrainG
 
 def geotiff_sea(lat: np.ndarray, lon: np.ndarray) -> np.ndarray:
     """The sea mask at grid points (a seam for the water dataset)."""
-    from sitl.world.water import sea_mask
+    from sitl.world.water import sea_mask_cached
 
-    return sea_mask(lat, lon)
+    return sea_mask_cached(lat, lon)
 
 
 def _native_spacing_m(raster: geotiff.Raster, to_geo: geotiff.EnuToGeodetic) -> float:

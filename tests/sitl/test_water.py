@@ -30,7 +30,8 @@ def test_the_sea_is_where_the_coastline_data_puts_it(data_dir, icao, runway, sea
     assert sea.tolist() == [True, False]
 
 
-def test_water_on_the_grid_but_never_on_the_airfield(data_dir):
+def test_water_on_the_grid_but_never_on_the_airfield(data_dir, tmp_path, monkeypatch):
+    monkeypatch.setenv("RUNWAY_SITL_CACHE", str(tmp_path))
     world = World(runway_from_ourairports("TNCM", "10"))
     g = terrain.ground_for(world, Scene(water="on", terrain_radius_m=2500))
     grid = g.terrain
@@ -45,5 +46,10 @@ def test_water_on_the_grid_but_never_on_the_airfield(data_dir):
     assert far_sea.any()
     assert np.allclose(grid.heights_m[far_sea], -world.runway.elevation_m, atol=0.01)
     assert grid.height_at(0.0, 0.0) == 0.0
+    # The grid's answer is kept in the cache folder, and read back the same.
+    cached = list((tmp_path / "sea").glob("*.npy"))
+    assert len(cached) == 1
+    again = terrain.build_ground(world, terrain._Key(world.runway, None, None, (0.0, 0), "on", 2500.0, "x")).terrain
+    assert again is not grid and np.array_equal(again.water, grid.water)
     # water: off gives no grid at all for a scene asking for nothing else
     assert terrain.ground_for(world, Scene(water="off")) is None
