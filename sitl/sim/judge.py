@@ -40,9 +40,10 @@ def criteria_for(prep: Prepared, record: FlightRecord, decision: str | None) -> 
                                 expected=f"not {' or '.join(BAD_OUTCOMES)}", actual=outcome))
     if sc.expect.min_terrain_clearance_m is not None:
         actual = (record.terrain or {}).get("min_clearance_m")
-        out.append(Criterion(name="terrain_clearance",
-                             passed=actual is not None and actual >= sc.expect.min_terrain_clearance_m,
-                             expected=f">= {sc.expect.min_terrain_clearance_m} m above the terrain (over 1 km from the runways, or after a go-around)",
+        want = sc.expect.min_terrain_clearance_m
+        out.append(Criterion(name="terrain_clearance", passed=actual is not None and actual >= want,
+                             expected=f">= {want} m above the terrain (over 1 km from the runways, or after a "
+                             "go-around)",
                              actual=actual if actual is not None else "never over 1 km from the runways in flight"))
     if sc.expect.decision is not None:
         actual = decision or "none"
