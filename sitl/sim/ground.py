@@ -19,7 +19,7 @@ from autopilot_stub.guidance import Phase
 from autopilot_stub.state import AircraftState, Controls
 from sitl.sim.flight import FT, FlightModel
 from sitl.world.model import World
-from sitl.world.terrain import Ground, airfield_distance_m, airfield_rects
+from sitl.world.terrain import Ground, airfield_rects
 
 # While the aircraft is in these phases, or within this distance of a runway's pavement, its
 # height above the ground is a landing's or a takeoff's, not a clearance: the last kilometre of a
@@ -28,21 +28,18 @@ _NOT_CLEARANCE = frozenset({Phase.FLARE, Phase.ROLLOUT, Phase.LANDED, Phase.TAKE
 CLEARANCE_FROM_RUNWAY_M = 1000.0
 
 
-class TerrainUnderAircraft:
-    """FDM hook: before the next step, JSBSim's terrain elevation is the grid's under the aircraft."""
+class FloatEnu:
+    """The world's ENU frame in plain floats, horizontal part: numpy's per-call overhead on
+    3-vectors would cost more than the JSBSim step itself at 120 Hz."""
 
-    def __init__(self, world: World, ground: Ground) -> None:
-        self.world, self.ground = world, ground
-        # The world's ENU frame in plain floats: numpy's per-call overhead on 3-vectors would cost
-        # more than the JSBSim step itself at 120 Hz.
+    def __init__(self, world: World) -> None:
         enu = world.enu
         self._origin = [float(v) for v in geodetic_to_ecef(enu.lat0_deg, enu.lon0_deg, enu.alt0_m)]
         self._rot = [[float(v) for v in row] for row in enu_rotation(enu.lat0_deg, enu.lon0_deg)[:2]]
         self._alt_m = world.runway.elevation_m
-        self._nodes: tuple | None = None
 
-    def enu_m(self, lat_deg: float, lon_deg: float) -> tuple[float, float]:
-        """(east, north) of a point at the runway's elevation (as ``World.enu.to_enu``, in floats)."""
+    def __call__(self, lat_deg: float, lon_deg: float) -> tuple[float, float]:
+        """(east, north) of a point at the runway's elevation (as ``World.enu.to_enu``)."""
         lat, lon = math.radians(lat_deg), math.radians(lon_deg)
         sin_lat, cos_lat = math.sin(lat), math.cos(lat)
         n = WGS84_A / math.sqrt(1.0 - WGS84_E2 * sin_lat * sin_lat)
@@ -52,6 +49,15 @@ class TerrainUnderAircraft:
         dz = (n * (1.0 - WGS84_E2) + self._alt_m) * sin_lat - o[2]
         re, rn = self._rot
         return re[0] * dx + re[1] * dy + re[2] * dz, rn[0] * dx + rn[1] * dy + rn[2] * dz
+
+
+class TerrainUnderAircraft:
+    """FDM hook: before the next step, JSBSim's terrain elevation is the grid's under the aircraft."""
+
+    def __init__(self, world: World, ground: Ground) -> None:
+        self.world, self.ground = world, ground
+        self.enu_m = FloatEnu(world)
+        self._nodes: tuple | None = None
 
     def elevation_msl_m(self, lat_deg: float, lon_deg: float) -> float:
         return self.ground.elevation_msl_m(*self.enu_m(lat_deg, lon_deg))
@@ -98,6 +104,7 @@ class ClearanceWatch:
     def __init__(self, world: World, ground: Ground | None, autopilot: Autopilot) -> None:
         self.world, self.ground, self.autopilot = world, ground, autopilot
         self.rects = ground.airfield if ground is not None else airfield_rects(world)
+        self.enu_m = FloatEnu(world)
         self.clearance = Clearance()
         self._went_around = False
 
@@ -107,9 +114,9 @@ class ClearanceWatch:
             self._went_around = True
         if s.on_ground or phase in _NOT_CLEARANCE or not math.isfinite(s.height_agl_m):
             return
-        e, n, _ = self.world.enu.to_enu(s.lat_deg, s.lon_deg, s.alt_msl_m)
+        e, n = self.enu_m(s.lat_deg, s.lon_deg)
         # After a go-around every airborne moment counts: the climb-out over the runway is not by design.
-        if not self._went_around and not counts_for_clearance(self.rects, float(e), float(n)):
+        if not self._went_around and not counts_for_clearance(self.rects, e, n):
             return
         h = s.height_agl_m
         cl = self.clearance
@@ -123,5 +130,12 @@ class ClearanceWatch:
 
 
 def counts_for_clearance(rects: tuple, east_m: float, north_m: float) -> bool:
-    """Whether a point is far enough from the runways for its height to count as clearance."""
-    return airfield_distance_m(rects, east_m, north_m) > CLEARANCE_FROM_RUNWAY_M
+    """Whether a point is far enough from the runways for its height to count as clearance
+    (``terrain.airfield_distance_m`` for one point, in plain floats: it runs at 50 Hz)."""
+    for r in rects:
+        de, dn = east_m - r.centre_e, north_m - r.centre_n
+        along = max(abs(de * r.axis_e + dn * r.axis_n) - r.half_length_m, 0.0)
+        cross = max(abs(de * r.axis_n - dn * r.axis_e) - r.half_width_m, 0.0)
+        if along * along + cross * cross <= CLEARANCE_FROM_RUNWAY_M * CLEARANCE_FROM_RUNWAY_M:
+            return False
+    return True
