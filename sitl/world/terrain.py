@@ -90,10 +90,6 @@ class Ground:
             return self.elevation_m
         return self.elevation_m + height_at_point(self.terrain, east_m, north_m)
 
-    def off_airfield(self, east_m: float, north_m: float) -> bool:
-        """True where the ground is no longer the flattened airfield (past the blend)."""
-        return airfield_distance_m(self.airfield, east_m, north_m) > AIRFIELD_MARGIN_M + BLEND_M
-
 
 def height_at_point(grid: TerrainGrid, east_m: float, north_m: float) -> float:
     """``grid.height_at`` for one point in plain Python (the flight model asks 120 times a second,
