@@ -15,6 +15,9 @@ Decisions made here, once:
 - Mount offset: ``camera.offset_m`` defaults to the nose position (1.5, 0, 0). A belly mount with
   that value is taken as "not set" and gets the belly position from ``MOUNT_OFFSETS_M``. The rule
   depends on the value only, so a scenario dumped to a run folder and re-run gives the same pose.
+- ``scene.elevation`` / ``scene.relief`` / ``scene.water`` / ``scene.imagery`` become
+  ``Airport.terrain`` and ``Airport.imagery`` (``sitl.world.terrain``, one cached object per run).
+  The runways stay at z = 0: the terrain is flattened to the threshold's elevation on the airfield.
 - ``scene.assets`` paths are resolved like ``mission`` (``world.scenario_relative``: absolute, the
   working directory, beside the scenario file, the project root) and loaded here, so a missing or
   unreadable mesh is an input error before the first frame. They stand on the runway frame's
@@ -38,6 +41,7 @@ from sitl.config.scenario import Camera, Scene, Weather
 from sitl.errors import InputError
 from sitl.world import runway_data as data
 from sitl.world.model import DEFAULT_WIDTH_M, World, _surface, scenario_relative
+from sitl.world.terrain import ground_for
 
 SNOW_EDGES_COVER = 0.6  # snow lying on the ground when runway_surface is "snow-edges" and no cover is given
 NOSE_DEFAULT_OFFSET_M = (1.5, 0.0, 0.0)  # the scenario schema's default offset_m
@@ -207,13 +211,18 @@ def airport_for(
     source: str | Path | None = None,
 ) -> Airport:
     """The whole airport of ``world`` for the renderer; ``seed`` places the procedural surroundings,
-    ``scene`` (the scenario's block, paths relative to the scenario file ``source``) adds assets."""
+    ``scene`` (the scenario's block, paths relative to the scenario file ``source``) adds assets, the
+    terrain and the orthophoto (``sitl.world.terrain``: built once per run and cached, so every call
+    gets the same grid objects)."""
+    ground = ground_for(world, scene, source)
     return Airport(
         world.runway.airport,
         landing_runway(world, runway_surface),
         other_runways(world),
         seed=int(seed),
         assets=assets_for(scene, source),
+        terrain=ground.terrain if ground is not None else None,
+        imagery=ground.imagery if ground is not None else None,
     )
 
 
