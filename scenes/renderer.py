@@ -30,7 +30,7 @@ import numpy as np
 
 from scenes import camera as camera_model
 from scenes import post_shaders as post
-from scenes import shaders
+from scenes import shaders, terrain
 from scenes.airport import FlatQuad, build_geometry, runway_albedo, runway_quad
 from scenes.assets import asset_solid_rows, asset_stamp
 from scenes.geometry import camera_from_world, gl_projection
@@ -160,6 +160,7 @@ class _AirportGPU:
     pavements_depth: list[moderngl.VertexArray]
     runways_depth: list[moderngl.VertexArray]
     runway_occluder: moderngl.VertexArray
+    terrain: terrain.TerrainGPU | None = None  # the ground when the airport has terrain or imagery
 
 
 class Renderer:
@@ -186,6 +187,7 @@ class Renderer:
         self._flat_depth = ctx.program(vertex_shader=c + shaders.FLAT_VS, fragment_shader=shaders.DEPTH_ONLY_FS)
         self._flat_occlude = ctx.program(vertex_shader=c + shaders.FLAT_VS, fragment_shader=shaders.OCCLUDE_FS)
         self._nose_occlude = ctx.program(vertex_shader=shaders.NOSE_VS, fragment_shader=shaders.DEPTH_ONLY_FS)
+        self._terrain: moderngl.Program | None = None  # compiled for the first airport with terrain
         self._fullscreen = {id(p): ctx.vertex_array(p, []) for p in (self._resolve, self._veil, self._glare)}
         self._flat_buffers: dict[int, tuple[moderngl.Buffer, moderngl.Buffer]] = {}  # id(vao) -> vbo, ibo
         self.occlusion = True  # skip what cannot be seen (the same bytes; False: the plain painter's order)
@@ -313,6 +315,8 @@ class Renderer:
             self._same_buffers(ground, depth), [self._same_buffers(v, depth) for v, _ in pavements],
             [self._same_buffers(r.vao, depth) for r in runways],
             self._same_buffers(runways[-1].vao, self._flat_occlude),
+            terrain.build_terrain_gpu(ctx, self._terrain_program(), airport, g) if terrain.needs_terrain(airport)
+            else None,
         )
         self._flat_buffers.clear()  # the depth-only arrays hold the buffers now
         if cached is not None:
@@ -344,6 +348,13 @@ class Renderer:
             self._hidden[key] = entry
         entry = self._hidden[key]
         return None if entry is None else entry[0]
+
+    def _terrain_program(self) -> moderngl.Program:
+        if self._terrain is None:
+            c = shaders.COMMON
+            self._terrain = self.ctx.program(vertex_shader=c + terrain.TERRAIN_VS,
+                                             fragment_shader=c + terrain.TERRAIN_FS)
+        return self._terrain
 
     # -- drawing ---------------------------------------------------------------------------
     def _common_uniforms(
@@ -391,7 +402,9 @@ class Renderer:
         for name, v in (("u_paint", 0), ("u_wetness", lit.wetness), ("u_snow_cover", lit.snow_cover),
                         ("u_taps", int(model.anisotropy))):
             _set(pv, name, v)
-        if not occlude and hidden is None:
+        if gpu.terrain is not None:
+            self._draw_on_terrain(gpu, fbo, mvp, pose, lit, exposure, intr, hidden)
+        elif not occlude and hidden is None:
             # painter's order, depth test 'always': ground, pavements, other runways, the landing runway
             self._draw_ground(gpu, lit)
             self._draw_pavements(gpu)
@@ -476,6 +489,43 @@ class Renderer:
         for vao in (gpu.ground_depth, *gpu.pavements_depth, *gpu.runways_depth):
             vao.render()
         state(True, True, "1")
+
+    def _draw_on_terrain(self, gpu: _AirportGPU, fbo: moderngl.Framebuffer, mvp: np.ndarray, pose: CameraPose,
+                         lit: Lighting, exposure: float, intr: CameraIntrinsics,
+                         hidden: moderngl.VertexArray | None) -> None:
+        """The terrain as a depth-tested solid, then the flat layers over it in painter's order
+        ('<=' with a polygon offset, no depth writes; see ``scenes.terrain``)."""
+        ctx, t, prog = self.ctx, gpu.terrain, self._terrain_program()
+        if hidden is not None:  # the nose's pixels: depth 0 first, so the terrain skips them
+            ctx.depth_func = "1"
+            _set(self._nose_occlude, "u_size", (float(intr.width), float(intr.height)))
+            fbo.color_mask = (False,) * 4 if len(fbo.color_attachments) == 1 else ((False,) * 4,) * 3
+            fbo.use()
+            hidden.render()
+            fbo.color_mask = (True,) * 4 if len(fbo.color_attachments) == 1 else ((True,) * 4,) * 3
+            fbo.use()
+        self._common_uniforms(prog, mvp, pose, lit, exposure)
+        gpu.fields.use(0)
+        for name, v in (("u_fields", 0), ("u_fields_extent", FIELDS_EXTENT_M), ("u_snow_cover", lit.snow_cover)):
+            _set(prog, name, v)
+        terrain.set_terrain_uniforms(prog, t, _set)
+        ctx.depth_func = "<"
+        t.vao.render()
+        if t.imagery_runways:  # the photo's own runways show: only ids and depth of the flat layers
+            if len(fbo.color_attachments) == 1:
+                return
+            fbo.color_mask = ((False,) * 4, (True,) * 4, (True,) * 4)
+        fbo.depth_mask = False
+        fbo.use()
+        ctx.depth_func = "<="
+        ctx.polygon_offset = terrain.FLAT_OFFSET
+        self._draw_pavements(gpu)
+        for r in gpu.runways:
+            self._draw_runway(r)
+        ctx.polygon_offset = (0.0, 0.0)
+        fbo.depth_mask = True
+        fbo.color_mask = (True,) * 4 if len(fbo.color_attachments) == 1 else ((True,) * 4,) * 3
+        fbo.use()
 
     def _draw_lights(self, gpu: _AirportGPU, fbo: moderngl.Framebuffer, intr: CameraIntrinsics, lit: Lighting) -> None:
         """The lamps as additive point sprites over everything, behind what is nearer."""
@@ -671,6 +721,8 @@ def _release(gpu: _AirportGPU) -> None:
     stay with the context until it is released)."""
     for o in (gpu.ground_depth, *gpu.pavements_depth, *gpu.runways_depth, gpu.runway_occluder):
         o.release()  # their index buffers are the flat layers' own, released below
+    if gpu.terrain is not None:
+        gpu.terrain.release()
     objs = [gpu.fields, gpu.ground, *(v for v, _ in gpu.pavements), gpu.solids, gpu.lights]
     for r in gpu.runways:
         objs += [r.vao, r.paint]

@@ -135,6 +135,7 @@ class Airport:
     assets: tuple[Asset, ...] = ()
     terrain: TerrainGrid | None = None  # None: flat ground at the threshold's elevation to the horizon
     imagery: Orthophoto | None = None  # None: procedural ground only
+    imagery_runways: bool = False  # the imagery shows the runways: draw their ids, not their colour
 
     def __post_init__(self) -> None:
         from scenes.assets import Asset  # scenes.assets imports this module

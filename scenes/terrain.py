@@ -1,0 +1,288 @@
+"""The ground under the approach: a terrain mesh from ``TerrainGrid``, water, and the orthophoto.
+
+Drawn instead of the flat ground quad when an airport carries ``terrain`` or ``imagery`` (without
+either the renderer draws exactly what it drew before). The pieces:
+
+- **Mesh** (``terrain_mesh``): a graded tensor grid in the landing runway's frame. Lines are
+  ``core_step`` apart over the airfield and, across the runway axis, under the whole approach;
+  beyond the core each step grows by a fixed ratio (slower along the approach, faster beyond the
+  grid where the ground is the grid's edge value), out to the ground's half extent. A tensor grid
+  has no T-junctions, so there are no cracks between levels of detail and no skirts.
+- **Flat layers on top**: the terrain is drawn first as a depth-tested solid; the flat layers
+  (taxiways, apron, runways, all at z = 0) follow in painter's order with depth test '<=' and a
+  polygon offset towards the camera, without depth writes. Where the terrain is flat at z = 0 they
+  win by the offset; where a hill or ridge stands in front of them the terrain's depth hides them.
+- **Water** from ``TerrainGrid.water``: the mask is a linearly filtered texture thresholded at
+  0.5 per pixel, so the coastline is the mask's bilinear contour (smooth at any range, never the
+  grid's staircase), anti-aliased over one pixel's footprint.
+- **Orthophoto**: a mipmapped texture sampled by ENU position, blended into the procedural ground
+  over a soft border inside its extent.
+
+Ids: ``WATER`` where the mask says water; ``GRASS`` where the ground is at the runway's level
+(``|z| < FLAT_TOLERANCE_M``, the flattened airfield and any plain at that height); ``TERRAIN``
+elsewhere.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import moderngl
+import numpy as np
+
+from scenes.types import Airport, Orthophoto, RunwayGeometry, TerrainGrid
+
+FLAT_TOLERANCE_M = 0.5  # ground within this of the runway's level is the flat airfield (GRASS id)
+CORE_MARGIN_M = 1500.0  # the core's reach beyond the runway's ends and sides
+MIN_CORE_STEP_M = 30.0
+MAX_CORE_STEP_M = 250.0
+GROWTH_APPROACH = 1.035  # step ratio along the approach (before the landing threshold)
+GROWTH_ACROSS = 1.05  # across the runway axis and beyond the far end
+GROWTH_BEYOND_GRID = 1.4  # outside the grid the ground is the edge value: few lines suffice
+MAX_TEXTURE = 8192  # larger masks and photos are decimated to this (llvmpipe allows 16384)
+# Flat layers over the terrain: (factor, units) of glPolygonOffset, towards the camera. Units of
+# the 24-bit depth buffer; a few units are metres at 10 km, far less than any hill in front.
+FLAT_OFFSET = (-1.0, -4.0)
+
+
+@dataclass(frozen=True)
+class TerrainMesh:
+    """Interleaved vertices (N, 6) float32: ENU position, unit normal; triangle indices (M,) int32."""
+
+    vertices: np.ndarray
+    indices: np.ndarray
+
+
+def needs_terrain(airport: Airport) -> bool:
+    """Whether the airport's ground is drawn by this module rather than as the flat quad."""
+    return airport.terrain is not None or airport.imagery is not None
+
+
+def graded_axis(core_lo: float, core_hi: float, step: float, grow_lo: float, grow_hi: float,
+                grid_lo: float, grid_hi: float, half_extent: float) -> np.ndarray:
+    """Sorted 1-D line positions: ``step`` apart over [core_lo, core_hi], then steps growing by
+    ``grow_lo`` / ``grow_hi`` outwards (by ``GROWTH_BEYOND_GRID`` past ``grid_lo`` / ``grid_hi``),
+    ending exactly at ±``half_extent``."""
+    n = max(1, math.ceil((core_hi - core_lo) / step))
+    core = np.linspace(core_lo, core_hi, n + 1)
+
+    def outwards(start: float, sign: float, grow: float, grid_edge: float) -> list[float]:
+        out, x, s = [], start, step
+        while True:
+            s *= GROWTH_BEYOND_GRID if sign * x > sign * grid_edge else grow
+            x += sign * s
+            if sign * x >= half_extent - 0.25 * s:
+                out.append(sign * half_extent)
+                return out
+            out.append(x)
+
+    lo = outwards(core_lo, -1.0, grow_lo, grid_lo)[::-1]
+    hi = outwards(core_hi, 1.0, grow_hi, grid_hi)
+    return np.concatenate([lo, core, hi])
+
+
+def terrain_mesh(grid: TerrainGrid, runway: RunwayGeometry, half_extent_m: float) -> TerrainMesh:
+    """The level-of-detail mesh of ``grid`` around ``runway`` out to ``half_extent_m`` (see the
+    module docstring); heights by ``grid.height_at`` (bilinear, the edge value beyond the grid)."""
+    h = np.asarray(grid.heights_m)
+    if float(h.max()) == float(h.min()):  # flat: two triangles, as the flat ground quad
+        along = across = np.array([-half_extent_m, half_extent_m])
+    else:
+        rows, cols = h.shape
+        ex = grid.east_min_m + np.array([0.0, cols - 1, 0.0, cols - 1]) * grid.spacing_m
+        ny = grid.north_min_m + np.array([0.0, 0.0, rows - 1, rows - 1]) * grid.spacing_m
+        rel = np.column_stack([ex, ny])
+        a_grid, r_grid = rel @ runway.axis_enu[:2], rel @ runway.right_enu[:2]
+        step = float(np.clip(grid.spacing_m, MIN_CORE_STEP_M, MAX_CORE_STEP_M))
+        s0 = -runway.displaced_threshold_m - CORE_MARGIN_M
+        s1 = runway.length_m - runway.displaced_threshold_m + CORE_MARGIN_M
+        w = runway.width_m / 2 + CORE_MARGIN_M
+        along = graded_axis(s0, s1, step, GROWTH_APPROACH, GROWTH_ACROSS, a_grid.min(), a_grid.max(), half_extent_m)
+        across = graded_axis(-w, w, step, GROWTH_ACROSS, GROWTH_ACROSS, r_grid.min(), r_grid.max(), half_extent_m)
+    aa, rr = np.meshgrid(along, across, indexing="ij")  # (na, nr)
+    enu = runway.to_enu(aa, rr)
+    z = grid.height_at(enu[..., 0], enu[..., 1])
+    if len(along) > 2:
+        dz_da, dz_dr = np.gradient(z, along, across)
+    else:
+        dz_da = dz_dr = np.zeros_like(z)
+    grad = dz_da[..., None] * runway.axis_enu[:2] + dz_dr[..., None] * runway.right_enu[:2]
+    normal = np.concatenate([-grad, np.ones_like(z)[..., None]], axis=-1)
+    normal /= np.linalg.norm(normal, axis=-1, keepdims=True)
+    verts = np.concatenate([enu[..., :2], z[..., None], normal], axis=-1).reshape(-1, 6).astype("f4")
+    na, nr = z.shape
+    i = np.arange(na - 1)[:, None] * nr + np.arange(nr - 1)[None, :]
+    quads = np.stack([i, i + nr, i + nr + 1, i, i + nr + 1, i + 1], axis=-1)
+    return TerrainMesh(verts, quads.reshape(-1).astype("i4"))
+
+
+def _decimated(a: np.ndarray) -> np.ndarray:
+    """Every k-th row and column so that neither side exceeds ``MAX_TEXTURE``."""
+    k = max(1, math.ceil(max(a.shape[:2]) / MAX_TEXTURE))
+    return np.ascontiguousarray(a[::k, ::k])
+
+
+# -- GPU side ------------------------------------------------------------------------------------
+@dataclass
+class TerrainGPU:
+    vao: moderngl.VertexArray
+    vbo: moderngl.Buffer
+    ibo: moderngl.Buffer
+    water: moderngl.Texture | None
+    water_map: tuple[float, float, float, float]  # texture origin (e, n) and 1/size (e, n), metres
+    photo: moderngl.Texture | None
+    photo_map: tuple[float, float, float, float]  # east_min, north_min, east_max, north_max
+    photo_border_m: float
+    imagery_runways: bool  # the photo shows the runways: their colour is not drawn over it
+
+    def release(self) -> None:
+        for o in (self.vao, self.vbo, self.ibo, self.water, self.photo):
+            if o is not None:
+                o.release()
+
+
+def photo_border_m(photo: Orthophoto) -> float:
+    """Width of the soft border inside the photo's extent over which it fades into the
+    procedural ground: 5 % of its shorter side, at most 150 m."""
+    return min(150.0, 0.05 * min(photo.east_max_m - photo.east_min_m, photo.north_max_m - photo.north_min_m))
+
+
+def build_terrain_gpu(ctx: moderngl.Context, prog: moderngl.Program, airport: Airport,
+                      half_extent_m: float) -> TerrainGPU:
+    """The mesh, water mask and photo of ``airport`` on the GPU."""
+    grid = airport.terrain
+    if grid is None:  # imagery only: flat ground at the runway's level
+        grid = TerrainGrid(np.zeros((2, 2), np.float32), -half_extent_m, -half_extent_m, half_extent_m)
+    mesh = terrain_mesh(grid, airport.runway, half_extent_m)
+    vbo = ctx.buffer(mesh.vertices.tobytes())
+    ibo = ctx.buffer(mesh.indices.tobytes())
+    vao = ctx.vertex_array(prog, [(vbo, "3f 3f", "in_pos", "in_normal")], ibo)
+    water, water_map = None, (0.0, 0.0, 1.0, 1.0)
+    if grid.water is not None and np.any(grid.water):
+        k = max(1, math.ceil(max(grid.water.shape) / MAX_TEXTURE))
+        mask = _decimated(np.asarray(grid.water).astype(np.uint8) * 255)
+        water = ctx.texture(mask.shape[::-1], 1, mask.tobytes(), dtype="f1", alignment=1)
+        water.filter = (moderngl.LINEAR, moderngl.LINEAR)
+        water.repeat_x = water.repeat_y = False  # the edge value beyond the grid
+        s = grid.spacing_m * k
+        # texel (j, i) centre at the grid node east_min + j s, north_min + i s
+        water_map = (grid.east_min_m - s / 2, grid.north_min_m - s / 2, 1.0 / (mask.shape[1] * s),
+                     1.0 / (mask.shape[0] * s))
+    photo, photo_map, border = None, (0.0, 0.0, 1.0, 1.0), 1.0
+    img = airport.imagery
+    if img is not None:
+        rgb = _decimated(np.asarray(img.rgb)[::-1])  # texture row 0 is the south edge
+        photo = ctx.texture((rgb.shape[1], rgb.shape[0]), 3, rgb.tobytes(), alignment=1)
+        photo.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+        photo.repeat_x = photo.repeat_y = False
+        photo.build_mipmaps()
+        photo_map = (img.east_min_m, img.north_min_m, img.east_max_m, img.north_max_m)
+        border = photo_border_m(img)
+    return TerrainGPU(vao, vbo, ibo, water, water_map, photo, photo_map, border,
+                      bool(getattr(airport, "imagery_runways", False)))
+
+
+def set_terrain_uniforms(prog: moderngl.Program, t: TerrainGPU, setter) -> None:
+    """Bind the terrain's textures (units 1, 2; the fields are on 0) and set its uniforms."""
+    if t.water is not None:
+        t.water.use(1)
+    if t.photo is not None:
+        t.photo.use(2)
+    for name, value in (("u_water", 1), ("u_photo", 2), ("u_has_water", int(t.water is not None)),
+                        ("u_water_map", t.water_map), ("u_has_photo", int(t.photo is not None)),
+                        ("u_photo_map", t.photo_map), ("u_photo_border_m", t.photo_border_m),
+                        ("u_flat_m", FLAT_TOLERANCE_M)):
+        setter(prog, name, value)
+
+
+TERRAIN_VS = """
+in vec3 in_pos;
+in vec3 in_normal;
+out vec3 v_world;
+out vec3 v_normal;
+void main() {
+    v_world = in_pos;
+    v_normal = in_normal;
+    gl_Position = u_mvp * vec4(in_pos, 1.0);
+}
+"""
+
+TERRAIN_FS = """
+layout(location = 0) out vec4 o_rgb;
+layout(location = 1) out uint o_id;
+layout(location = 2) out float o_depth;
+in vec3 v_world;
+in vec3 v_normal;
+uniform sampler2D u_fields;
+uniform float u_fields_extent;
+uniform float u_snow_cover;
+uniform sampler2D u_water;
+uniform vec4 u_water_map;      // origin (e, n), 1 / size (e, n)
+uniform int u_has_water;
+uniform sampler2D u_photo;
+uniform vec4 u_photo_map;      // east_min, north_min, east_max, north_max
+uniform float u_photo_border_m;
+uniform int u_has_photo;
+uniform float u_flat_m;
+
+// Sea and lakes: a dark body, the sky mirrored with Schlick's Fresnel term, and the sun's glint
+// from small waves; the waves' slopes average out with range into a wider, dimmer glitter path.
+vec3 water_radiance(vec3 vd, float d) {
+    vec2 q = v_world.xy * 0.09;
+    float a = value_noise(q), b = value_noise(q.yx * 1.37 + 11.0);
+    float amp = 0.12 * (1.0 - smoothstep(300.0, 3000.0, d));
+    vec3 n = normalize(vec3((a - 0.5) * amp, (b - 0.5) * amp, 1.0));
+    float cosi = clamp(-dot(vd, n), 0.0, 1.0);
+    float c5 = 1.0 - cosi;
+    float fres = 0.02 + 0.98 * c5 * c5 * c5 * c5 * c5;
+    vec3 r = reflect(vd, n);
+    r.z = abs(r.z);
+    vec3 body = vec3(0.012, 0.030, 0.036) * (u_sun_rgb * max(u_sun_dir.z, 0.0) + u_sky_rgb);
+    vec3 h = normalize(u_sun_dir - vd);
+    float shin = mix(1500.0, 120.0, smoothstep(200.0, 6000.0, d));
+    float spec = pow(max(dot(n, h), 0.0), shin) * (shin + 8.0) * 0.0398;   // 1 / (8 pi)
+    vec3 glint = u_sun_rgb * (u_sun_disc * spec * fres) * step(0.0, u_sun_dir.z);
+    return body * (1.0 - fres) + sky_radiance(r) * fres + glint;
+}
+
+void main() {
+    vec3 v = v_world - u_cam_pos;
+    float d = length(v);
+    vec2 uv = v_world.xy / u_fields_extent + 0.5;
+    uv = 1.0 - abs(mod(uv, 2.0) - 1.0);
+    vec4 f = texture(u_fields, uv);
+    vec3 albedo = f.rgb;
+    if (d < 900.0) {
+        float g = value_noise(v_world.xy * 0.45) * 0.6 + value_noise(v_world.xy * 0.11) * 0.4;
+        albedo *= mix(0.72 + 0.56 * g, 1.0, smoothstep(400.0, 900.0, d));
+    }
+    vec3 n = normalize(v_normal);
+    // bare rock and scree where the slope is steeper than about 35 degrees
+    float rock = smoothstep(0.12, 0.25, 1.0 - n.z);
+    albedo = mix(albedo, vec3(0.13, 0.12, 0.105) * (0.8 + 0.4 * value_noise(v_world.xy * 0.02)), rock);
+    float photo_w = 0.0;
+    if (u_has_photo == 1) {
+        vec2 inside = min(v_world.xy - u_photo_map.xy, u_photo_map.zw - v_world.xy);
+        photo_w = smoothstep(0.0, u_photo_border_m, min(inside.x, inside.y));
+        if (photo_w > 0.0) {
+            vec3 c = texture(u_photo, (v_world.xy - u_photo_map.xy) / (u_photo_map.zw - u_photo_map.xy)).rgb;
+            albedo = mix(albedo, c * c * 0.85 + c * c * c * 0.15, photo_w);   // sRGB to linear, roughly
+        }
+    }
+    float snow = smoothstep(1.0 - u_snow_cover, 1.0 - u_snow_cover + 0.25, f.a) * step(0.001, u_snow_cover);
+    albedo = mix(albedo, vec3(0.80, 0.82, 0.86), snow * (1.0 - rock));
+    vec3 L = albedo * (u_sun_rgb * max(dot(n, u_sun_dir), 0.0) + u_sky_rgb * (0.5 + 0.5 * n.z));
+    uint id = abs(v_world.z) < u_flat_m ? 1u : 14u;
+    if (u_has_water == 1) {
+        float w = texture(u_water, (v_world.xy - u_water_map.xy) * u_water_map.zw).r;
+        float aa = max(fwidth(w), 1e-4);
+        float k = smoothstep(0.5 - aa, 0.5 + aa, w);
+        if (k > 0.0) L = mix(L, water_radiance(v / d, d), k * (1.0 - 0.8 * photo_w));
+        if (w >= 0.5) id = 13u;
+    }
+    o_rgb = vec4(encode(apply_fog(L, v, d)), 1.0);
+    o_id = id;
+    o_depth = dot(v, u_cam_fwd);
+}
+"""
