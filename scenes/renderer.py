@@ -23,7 +23,8 @@ Pass order (one frame):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from functools import lru_cache
 
 import moderngl
 import numpy as np
@@ -270,7 +271,7 @@ class Renderer:
         # load the assets first: a bad file fails before any GPU object is made
         asset_rows = [asset_solid_rows(a, airport.runway) for a in airport.assets]
         ctx = self.ctx
-        fimg = fields_texture(airport)
+        fimg = _fields_image(replace(airport, terrain=None, imagery=None, imagery_runways=False))
         fields = ctx.texture(fimg.shape[1::-1], 4, fimg.tobytes())
         fields.filter = (moderngl.LINEAR_MIPMAP_NEAREST, moderngl.LINEAR)
         fields.build_mipmaps()
@@ -714,6 +715,13 @@ class Renderer:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+@lru_cache(maxsize=4)
+def _fields_image(airport: Airport) -> np.ndarray:
+    """The fields texture of an airport without its terrain and imagery (they do not change the
+    fields): airports that differ only in their ground share one, built once."""
+    return fields_texture(airport)
 
 
 def _release(gpu: _AirportGPU) -> None:

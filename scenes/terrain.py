@@ -12,9 +12,9 @@ either the renderer draws exactly what it drew before). The pieces:
   (taxiways, apron, runways, all at z = 0) follow in painter's order with depth test '<=' and a
   polygon offset towards the camera, without depth writes. Where the terrain is flat at z = 0 they
   win by the offset; where a hill or ridge stands in front of them the terrain's depth hides them.
-- **Water** from ``TerrainGrid.water``: the mask is a linearly filtered texture thresholded at
-  0.5 per pixel, so the coastline is the mask's bilinear contour (smooth at any range, never the
-  grid's staircase), anti-aliased over one pixel's footprint.
+- **Water** from ``TerrainGrid.water``: the mask, smoothed by a Gaussian of ``WATER_BLUR_CELLS``,
+  is a linearly filtered texture thresholded at 0.5 per pixel, so the coastline follows the line
+  the grid's staircase approximates (smooth at any range), anti-aliased over one pixel's footprint.
 - **Orthophoto**: a mipmapped texture sampled by ENU position, blended into the procedural ground
   over a soft border inside its extent.
 
@@ -28,6 +28,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import cv2
 import moderngl
 import numpy as np
 
@@ -40,6 +41,7 @@ MAX_CORE_STEP_M = 250.0
 GROWTH_APPROACH = 1.035  # step ratio along the approach (before the landing threshold)
 GROWTH_ACROSS = 1.05  # across the runway axis and beyond the far end
 GROWTH_BEYOND_GRID = 1.4  # outside the grid the ground is the edge value: few lines suffice
+WATER_BLUR_CELLS = 1.2  # Gaussian sigma of the water mask's smoothing, cells (water narrower than ~2 cells fades)
 MAX_TEXTURE = 8192  # larger masks and photos are decimated to this (llvmpipe allows 16384)
 # Flat layers over the terrain: (factor, units) of glPolygonOffset, towards the camera. Units of
 # the 24-bit depth buffer; a few units are metres at 10 km, far less than any hill in front.
@@ -161,7 +163,12 @@ def build_terrain_gpu(ctx: moderngl.Context, prog: moderngl.Program, airport: Ai
     water, water_map = None, (0.0, 0.0, 1.0, 1.0)
     if grid.water is not None and np.any(grid.water):
         k = max(1, math.ceil(max(grid.water.shape) / MAX_TEXTURE))
-        mask = _decimated(np.asarray(grid.water).astype(np.uint8) * 255)
+        # Smoothed before the bilinear lookup: the 0.5 contour of a bilinearly interpolated binary
+        # mask is still its staircase with rounded corners (up to half a cell off a straight coast);
+        # after a blur of about a cell it follows the coast the staircase approximates.
+        mask = cv2.GaussianBlur(_decimated(np.asarray(grid.water).astype(np.float32)), (0, 0), WATER_BLUR_CELLS,
+                                borderType=cv2.BORDER_REPLICATE)
+        mask = np.round(mask * 255).astype(np.uint8)
         water = ctx.texture(mask.shape[::-1], 1, mask.tobytes(), dtype="f1", alignment=1)
         water.filter = (moderngl.LINEAR, moderngl.LINEAR)
         water.repeat_x = water.repeat_y = False  # the edge value beyond the grid

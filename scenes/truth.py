@@ -15,7 +15,7 @@ import numpy as np
 
 from scenes.camera import nose_coverage_at
 from scenes.geometry import NEAR_M, project_points, world_to_camera
-from scenes.types import CameraIntrinsics, CameraModel, CameraPose, RunwayGeometry
+from scenes.types import CameraIntrinsics, CameraModel, CameraPose, RunwayGeometry, TerrainGrid
 
 CORNER_NAMES = ("A", "B", "C", "D")
 
@@ -30,7 +30,7 @@ class RunwayTruth:
     left_sideline_px: np.ndarray | None
     right_sideline_px: np.ndarray | None
     centreline_px: np.ndarray | None
-    visible_fraction: float  # of the runway area, inside the image
+    visible_fraction: float  # of the runway area, inside the image and not behind terrain
     unoccluded_fraction: float  # inside the image and not behind the airframe
     occluded: bool  # part of the runway that is in the image is hidden by the airframe
     slant_distance_m: float  # camera to the threshold centre
@@ -41,6 +41,7 @@ class RunwayTruth:
     lateral_path_angle_deg: float
     threshold_azimuth_deg: float  # threshold centre in the camera: right of the optical axis
     threshold_elevation_deg: float  # above the optical axis
+    terrain_hidden_fraction: float = 0.0  # of the runway area, inside the image but behind terrain
 
     def corners(self) -> dict[str, tuple[float, float]]:
         return {n: (float(u), float(v)) for n, (u, v) in zip(CORNER_NAMES, self.corners_px, strict=True)}
@@ -126,7 +127,10 @@ def project_segment(
     return clip_segment_to_image(uv[0], uv[1], intr.width, intr.height)
 
 
-def _surface_samples(rwy: RunwayGeometry, n_along: int = 240, n_across: int = 9) -> np.ndarray:
+_N_ALONG, _N_ACROSS = 240, 9  # the grid of runway points the visible fractions count
+
+
+def _surface_samples(rwy: RunwayGeometry, n_along: int = _N_ALONG, n_across: int = _N_ACROSS) -> np.ndarray:
     """(n_along·n_across, 3) points at the centres of a regular grid over the runway area."""
     s = (np.arange(n_along) + 0.5) / n_along * rwy.landing_distance_available_m
     t = ((np.arange(n_across) + 0.5) / n_across - 0.5) * rwy.width_m
@@ -134,10 +138,71 @@ def _surface_samples(rwy: RunwayGeometry, n_along: int = 240, n_across: int = 9)
     return rwy.to_enu(ss.ravel(), tt.ravel())
 
 
+TERRAIN_CLEARANCE_M = 0.5  # ground must rise this far through a sight line to hide what is behind
+
+
+def terrain_clearance(
+    points_enu: np.ndarray, eye_enu: np.ndarray, terrain: TerrainGrid, max_steps: int = 512
+) -> np.ndarray:
+    """(N,) metres: the least height of the sight line from ``eye_enu`` to each of the (N, 3)
+    points above the ground of ``terrain`` (negative: the ground rises through the line). A ray
+    march at a quarter of the grid spacing (at most ``max_steps`` samples per line) over the part
+    of the line below the grid's highest point; the last metre before the point is left out, so a
+    point on the ground does not hide itself."""
+    p = np.asarray(points_enu, dtype=np.float64).reshape(-1, 3)
+    eye = np.asarray(eye_enu, dtype=np.float64)
+    top = float(np.max(terrain.heights_m))
+    out = np.full(len(p), np.inf)
+    low = np.minimum(p[:, 2], eye[2]) < top + TERRAIN_CLEARANCE_M  # lines entirely above the terrain miss it
+    if not low.any():
+        return out
+    p = p[low]
+    d = p - eye
+    length = np.linalg.norm(d, axis=1)
+    # the part of each line below the highest ground: from t0 (eye above it) to t1 (1 m short of the point)
+    dz = np.where(np.abs(d[:, 2]) > 1e-9, d[:, 2], -1e-9)
+    t_cross = np.clip((top + TERRAIN_CLEARANCE_M - eye[2]) / dz, 0.0, 1.0)
+    t0 = np.where(eye[2] > top + TERRAIN_CLEARANCE_M, t_cross, 0.0)
+    t1 = np.maximum(1.0 - 1.0 / np.maximum(length, 1.0), 0.0)
+    t1 = np.where(p[:, 2] > top + TERRAIN_CLEARANCE_M, np.minimum(t1, t_cross), t1)
+    span = np.maximum(t1 - t0, 0.0)
+    n = int(np.clip(np.ceil(float((span * length).max()) / (0.25 * terrain.spacing_m)), 8, max_steps))
+    t = t0[:, None] + span[:, None] * (np.arange(n + 1) / n)[None, :]
+    pts = eye + t[..., None] * d[:, None, :]  # (N, n + 1, 3)
+    ground = terrain.height_at(pts[..., 0], pts[..., 1])
+    out[low] = np.min(pts[..., 2] - ground, axis=1)
+    return out
+
+
+def behind_terrain(points_enu: np.ndarray, eye_enu: np.ndarray, terrain: TerrainGrid) -> np.ndarray:
+    """(N,) bool: the ground of ``terrain`` hides each of the (N, 3) points from ``eye_enu``."""
+    return terrain_clearance(points_enu, eye_enu, terrain) < -TERRAIN_CLEARANCE_M
+
+
+def _terrain_hidden_samples(rwy: RunwayGeometry, eye: np.ndarray, terrain: TerrainGrid) -> np.ndarray:
+    """``behind_terrain`` for the points of ``_surface_samples``, from the clearance of sight lines
+    to a coarser grid over the runway (it varies smoothly over the pavement), bilinearly interpolated."""
+    fine_s = (np.arange(_N_ALONG) + 0.5) / _N_ALONG * rwy.landing_distance_available_m
+    fine_t = ((np.arange(_N_ACROSS) + 0.5) / _N_ACROSS - 0.5) * rwy.width_m
+    cs = np.linspace(fine_s[0], fine_s[-1], 61)
+    ct = np.array([fine_t[0], 0.0, fine_t[-1]])
+    ss, tt = np.meshgrid(cs, ct, indexing="ij")
+    clear = terrain_clearance(rwy.to_enu(ss.ravel(), tt.ravel()), eye, terrain).reshape(ss.shape)
+    clear = np.minimum(clear, 1e6)  # inf (lines above all terrain) interpolates as a large number
+    along = np.stack([np.interp(fine_s, cs, clear[:, k]) for k in range(3)], axis=1)  # (n_along, 3)
+    fine = np.stack([np.interp(fine_t, ct, row) for row in along])  # (n_along, n_across)
+    return (fine < -TERRAIN_CLEARANCE_M).ravel()
+
+
 def runway_truth(
-    rwy: RunwayGeometry, pose: CameraPose, intr: CameraIntrinsics, model: CameraModel | None = None
+    rwy: RunwayGeometry,
+    pose: CameraPose,
+    intr: CameraIntrinsics,
+    model: CameraModel | None = None,
+    terrain: TerrainGrid | None = None,
 ) -> RunwayTruth:
-    """Ground truth of ``rwy`` seen by the camera (``model`` gives the mount's occlusion)."""
+    """Ground truth of ``rwy`` seen by the camera (``model`` gives the mount's occlusion; with
+    ``terrain``, the parts of the runway a ridge or hill hides from the camera are not visible)."""
     if not isinstance(rwy, RunwayGeometry) or not isinstance(pose, CameraPose):
         raise TypeError("runway_truth needs a RunwayGeometry and a CameraPose")
     model = CameraModel() if model is None else model
@@ -162,6 +227,9 @@ def runway_truth(
             & (suv[:, 1] <= intr.height - 0.5)
         )
     hidden = np.zeros_like(inside)
+    by_terrain = np.zeros_like(inside)
+    if terrain is not None and inside.any():
+        by_terrain = _terrain_hidden_samples(rwy, pose.position, terrain) & inside
     if model.mount == "nose" and inside.any():
         hidden[inside] = nose_coverage_at(suv[inside], intr, model.nose_top_deg) >= 0.5
     thr = np.asarray(rwy.threshold_enu_m, dtype=np.float64)
@@ -181,8 +249,8 @@ def runway_truth(
             pose,
             intr,
         ),
-        visible_fraction=float(inside.mean()),
-        unoccluded_fraction=float((inside & ~hidden).mean()),
+        visible_fraction=float((inside & ~by_terrain).mean()),
+        unoccluded_fraction=float((inside & ~hidden & ~by_terrain).mean()),
         occluded=bool(hidden.any()),
         slant_distance_m=float(np.linalg.norm(rel)),
         along_track_distance_m=along,
@@ -192,4 +260,5 @@ def runway_truth(
         lateral_path_angle_deg=math.degrees(math.atan2(cross, along)),
         threshold_azimuth_deg=math.degrees(math.atan2(cam_thr[0], cam_thr[2])),
         threshold_elevation_deg=math.degrees(math.atan2(-cam_thr[1], math.hypot(cam_thr[0], cam_thr[2]))),
+        terrain_hidden_fraction=float(by_terrain.mean()),
     )

@@ -171,7 +171,7 @@ class FrameRecorder:
             ids=self.ids, seed=frame_seed(self.scenario.seed, self.count),
         )
         frame.meta["render_start_monotonic_s"] = t_render
-        truth = runway_truth(self.airport.runway, pose, self.intrinsics, model)
+        truth = runway_truth(self.airport.runway, pose, self.intrinsics, model, terrain=self.airport.terrain)
         row = {"time_s": float(time_s), "frame": self.count, **truth_row(truth)}
         for name in TRUTH_COLUMNS:
             self._columns[name].append(row[name])

@@ -102,7 +102,7 @@ def render_still(prep: Prepared, args: StillOptions) -> tuple[Path, Path, Path |
     pose = bridge.pose_for(world, state, sc.camera)
     frame = shared_renderer().draw(airport, pose, intr, bridge.weather_for(sc.weather, sc.seed), model,
                                    ids=ids_out is not None, seed=sc.seed)
-    truth = runway_truth(airport.runway, pose, intr, model)
+    truth = runway_truth(airport.runway, pose, intr, model, terrain=airport.terrain)
     truth_path = out.with_suffix(".truth.json")
     doc = {
         "image": out.name,

@@ -252,7 +252,7 @@ def plan(
         for _ in range(MAX_TRIES_PER_IMAGE):
             sample = sample_cone(config.cone, rwy, rng)
             pose = sample_pose(sample, rwy)
-            truth = runway_truth(rwy, pose, intr, model)
+            truth = runway_truth(rwy, pose, intr, model, terrain=airport.terrain)
             if not config.require_whole_runway or whole_runway_in_view(truth, intr):
                 break
         else:
