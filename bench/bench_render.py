@@ -2,6 +2,8 @@
 
 Full scene (EGFD 17 with surroundings and lights off in daylight) in 3 km visibility fog, from
 3 km out on a 3° path, through ``Renderer.draw`` (scene, MSAA resolve, readback, image model).
+The terrain cases draw the same runway in a valley (ridges 1,500 m high 5 km to each side,
+a lake, a 60 m grid over ±24 km, the mesh to the horizon) in clear air.
 Run with ``python -m bench render``.
 """
 
@@ -9,10 +11,12 @@ from __future__ import annotations
 
 import os
 
+import numpy as np
+
 from bench.common import Figure, median_time
 from scenes.geometry import approach_pose
 from scenes.renderer import Renderer
-from scenes.types import Airport, CameraIntrinsics, CameraModel, RunwayGeometry, Weather
+from scenes.types import Airport, CameraIntrinsics, CameraModel, RunwayGeometry, TerrainGrid, Weather
 
 RUNWAY = RunwayGeometry("17", "35", 46.0, 2286.0, 95.0, heading_deg=168.0)
 AIRPORT = Airport("EGFD", RUNWAY, seed=1)
@@ -26,6 +30,25 @@ CASES = (  # name, size, MSAA samples, ids+depth, goal
     ("640x480 fog, no AA", (640, 480), 0, False, ">= 120 fps"),
     ("640x480 fog, 4x MSAA", (640, 480), 4, False, ""),
 )
+
+
+TERRAIN_CASES = (  # name, size, MSAA samples, goal
+    ("1280x720 valley terrain to the horizon, no AA", (1280, 720), 0, ">= 30 fps"),
+    ("640x360 valley terrain to the horizon, no AA", (640, 360), 0, ""),
+)
+
+
+def valley_terrain(rwy: RunwayGeometry = RUNWAY, spacing_m: float = 60.0, half_m: float = 24_000.0) -> TerrainGrid:
+    """Ridges 1,500 m high 5 km either side of the runway's axis, rough slopes, a lake to one side."""
+    e = np.arange(-half_m, half_m + spacing_m, spacing_m)
+    ee, nn = np.meshgrid(e, e)
+    across = ee * rwy.right_enu[0] + nn * rwy.right_enu[1]
+    along = ee * rwy.axis_enu[0] + nn * rwy.axis_enu[1]
+    rough = 0.5 + 0.25 * np.sin(ee / 700.0) * np.cos(nn / 900.0) + 0.25 * np.sin((ee + nn) / 310.0)
+    wall = np.clip((np.abs(across) - 1500.0) / 3500.0, 0.0, 1.0)
+    h = (wall * wall * (3 - 2 * wall)) * (1100.0 + 400.0 * rough)
+    lake = (np.hypot(across + 1200.0, along + 6000.0) < 900.0)
+    return TerrainGrid(np.where(lake, 0.0, h).astype(np.float32), -half_m, -half_m, spacing_m, water=lake)
 
 
 def run() -> list[Figure]:
@@ -43,5 +66,12 @@ def run() -> list[Figure]:
                 repeat=15,
                 warmup=3,
             )
+            figures.append(Figure(name, 1.0 / t, "fps", goal, note=f"load average {load:.2f} at start"))
+        valley = Airport("EGFD", RUNWAY, seed=1, terrain=valley_terrain())
+        for name, (w, h), samples, goal in TERRAIN_CASES:
+            intr = CameraIntrinsics.from_fov(w, h, 60.0)
+            model = CameraModel(msaa_samples=samples)
+            t = median_time(lambda intr=intr, model=model: r.draw(valley, pose, intr, Weather(), model),
+                            repeat=15, warmup=3)
             figures.append(Figure(name, 1.0 / t, "fps", goal, note=f"load average {load:.2f} at start"))
     return figures

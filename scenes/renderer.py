@@ -188,7 +188,7 @@ class Renderer:
         self._flat_depth = ctx.program(vertex_shader=c + shaders.FLAT_VS, fragment_shader=shaders.DEPTH_ONLY_FS)
         self._flat_occlude = ctx.program(vertex_shader=c + shaders.FLAT_VS, fragment_shader=shaders.OCCLUDE_FS)
         self._nose_occlude = ctx.program(vertex_shader=shaders.NOSE_VS, fragment_shader=shaders.DEPTH_ONLY_FS)
-        self._terrain: moderngl.Program | None = None  # compiled for the first airport with terrain
+        self._terrain: dict[str, moderngl.Program] = {}  # terrain programs, compiled when first needed
         self._fullscreen = {id(p): ctx.vertex_array(p, []) for p in (self._resolve, self._veil, self._glare)}
         self._flat_buffers: dict[int, tuple[moderngl.Buffer, moderngl.Buffer]] = {}  # id(vao) -> vbo, ibo
         self.occlusion = True  # skip what cannot be seen (the same bytes; False: the plain painter's order)
@@ -316,8 +316,7 @@ class Renderer:
             self._same_buffers(ground, depth), [self._same_buffers(v, depth) for v, _ in pavements],
             [self._same_buffers(r.vao, depth) for r in runways],
             self._same_buffers(runways[-1].vao, self._flat_occlude),
-            terrain.build_terrain_gpu(ctx, self._terrain_program(), airport, g) if terrain.needs_terrain(airport)
-            else None,
+            self._terrain_gpu(airport, g),
         )
         self._flat_buffers.clear()  # the depth-only arrays hold the buffers now
         if cached is not None:
@@ -350,12 +349,20 @@ class Renderer:
         entry = self._hidden[key]
         return None if entry is None else entry[0]
 
-    def _terrain_program(self) -> moderngl.Program:
-        if self._terrain is None:
+    def _terrain_gpu(self, airport: Airport, half_extent_m: float) -> terrain.TerrainGPU | None:
+        if not terrain.needs_terrain(airport):
+            return None
+        land = self._terrain_program("photo" if airport.imagery is not None else "land")
+        water = self._terrain_program("water") if terrain.has_water(airport) else None
+        return terrain.build_terrain_gpu(self.ctx, land, water, airport, half_extent_m)
+
+    def _terrain_program(self, kind: str) -> moderngl.Program:
+        """'land', 'photo' (land with the orthophoto) or 'water'."""
+        if kind not in self._terrain:
             c = shaders.COMMON
-            self._terrain = self.ctx.program(vertex_shader=c + terrain.TERRAIN_VS,
-                                             fragment_shader=c + terrain.TERRAIN_FS)
-        return self._terrain
+            fs = terrain.WATER_FS if kind == "water" else terrain.fragment_shader(kind == "photo")
+            self._terrain[kind] = self.ctx.program(vertex_shader=c + terrain.TERRAIN_VS, fragment_shader=c + fs)
+        return self._terrain[kind]
 
     # -- drawing ---------------------------------------------------------------------------
     def _common_uniforms(
@@ -496,28 +503,34 @@ class Renderer:
                          hidden: moderngl.VertexArray | None) -> None:
         """The terrain as a depth-tested solid, then the flat layers over it in painter's order
         ('<=' with a polygon offset, no depth writes; see ``scenes.terrain``)."""
-        ctx, t, prog = self.ctx, gpu.terrain, self._terrain_program()
+        ctx, t = self.ctx, gpu.terrain
+        n = len(fbo.color_attachments)
+
+        def colour(*on: bool) -> None:  # one flag per attachment (colour, ids, depth); rebinding applies it
+            masks = tuple((flag,) * 4 for flag in on[:n])
+            fbo.color_mask = masks[0] if n == 1 else masks
+            fbo.use()
+
         if hidden is not None:  # the nose's pixels: depth 0 first, so the terrain skips them
             ctx.depth_func = "1"
             _set(self._nose_occlude, "u_size", (float(intr.width), float(intr.height)))
-            fbo.color_mask = (False,) * 4 if len(fbo.color_attachments) == 1 else ((False,) * 4,) * 3
-            fbo.use()
+            colour(False, False, False)
             hidden.render()
-            fbo.color_mask = (True,) * 4 if len(fbo.color_attachments) == 1 else ((True,) * 4,) * 3
-            fbo.use()
-        self._common_uniforms(prog, mvp, pose, lit, exposure)
+            colour(True, True, True)
         gpu.fields.use(0)
-        for name, v in (("u_fields", 0), ("u_fields_extent", FIELDS_EXTENT_M), ("u_snow_cover", lit.snow_cover)):
-            _set(prog, name, v)
-        terrain.set_terrain_uniforms(prog, t, _set)
+        for prog in t.land_and_water():
+            if prog is None:
+                continue
+            self._common_uniforms(prog, mvp, pose, lit, exposure)
+            for name, v in (("u_fields", 0), ("u_fields_extent", FIELDS_EXTENT_M), ("u_snow_cover", lit.snow_cover)):
+                _set(prog, name, v)
+            terrain.set_terrain_uniforms(prog, t, _set)
         ctx.depth_func = "<"
-        t.vao.render()
-        if t.imagery_runways:  # the photo's own runways show: only ids and depth of the flat layers
-            if len(fbo.color_attachments) == 1:
-                return
-            fbo.color_mask = ((False,) * 4, (True,) * 4, (True,) * 4)
+        terrain.draw_terrain(ctx, t, mvp)
+        if t.imagery_runways and n == 1:  # the photo's own runways show, and no ids are drawn
+            return
         fbo.depth_mask = False
-        fbo.use()
+        colour(not t.imagery_runways, True, True)  # with imagery_runways: only the flat layers' ids and depth
         ctx.depth_func = "<="
         ctx.polygon_offset = terrain.FLAT_OFFSET
         self._draw_pavements(gpu)
@@ -525,8 +538,7 @@ class Renderer:
             self._draw_runway(r)
         ctx.polygon_offset = (0.0, 0.0)
         fbo.depth_mask = True
-        fbo.color_mask = (True,) * 4 if len(fbo.color_attachments) == 1 else ((True,) * 4,) * 3
-        fbo.use()
+        colour(True, True, True)
 
     def _draw_lights(self, gpu: _AirportGPU, fbo: moderngl.Framebuffer, intr: CameraIntrinsics, lit: Lighting) -> None:
         """The lamps as additive point sprites over everything, behind what is nearer."""

@@ -3,11 +3,12 @@
 Drawn instead of the flat ground quad when an airport carries ``terrain`` or ``imagery`` (without
 either the renderer draws exactly what it drew before). The pieces:
 
-- **Mesh** (``terrain_mesh``): a graded tensor grid in the landing runway's frame. Lines are
-  ``core_step`` apart over the airfield and, across the runway axis, under the whole approach;
-  beyond the core each step grows by a fixed ratio (slower along the approach, faster beyond the
-  grid where the ground is the grid's edge value), out to the ground's half extent. A tensor grid
-  has no T-junctions, so there are no cracks between levels of detail and no skirts.
+- **Mesh** (``terrain_mesh``): a structured grid in the landing runway's frame. Lines are the
+  grid's spacing apart (30..250 m) over the airfield; beyond it each step grows by a fixed ratio
+  (slower along the approach, faster beyond the grid where the ground is the grid's edge value),
+  out to the ground's half extent, and the across lines fan out with the along step so that far
+  cells stay about square. One grid of quads has no T-junctions: no cracks between levels of
+  detail and no skirts. It is drawn in blocks culled against the view, back faces culled.
 - **Flat layers on top**: the terrain is drawn first as a depth-tested solid; the flat layers
   (taxiways, apron, runways, all at z = 0) follow in painter's order with depth test '<=' and a
   polygon offset towards the camera, without depth writes. Where the terrain is flat at z = 0 they
@@ -38,22 +39,30 @@ FLAT_TOLERANCE_M = 0.5  # ground within this of the runway's level is the flat a
 CORE_MARGIN_M = 1500.0  # the core's reach beyond the runway's ends and sides
 MIN_CORE_STEP_M = 30.0
 MAX_CORE_STEP_M = 250.0
-GROWTH_APPROACH = 1.035  # step ratio along the approach (before the landing threshold)
-GROWTH_ACROSS = 1.05  # across the runway axis and beyond the far end
+GROWTH_APPROACH = 1.045  # step ratio along the approach (before the landing threshold)
+GROWTH_ACROSS = 1.07  # across the runway axis and beyond the far end
 GROWTH_BEYOND_GRID = 1.4  # outside the grid the ground is the edge value: few lines suffice
 WATER_BLUR_CELLS = 1.2  # Gaussian sigma of the water mask's smoothing, cells (water narrower than ~2 cells fades)
 MAX_TEXTURE = 8192  # larger masks and photos are decimated to this (llvmpipe allows 16384)
 # Flat layers over the terrain: (factor, units) of glPolygonOffset, towards the camera. Units of
 # the 24-bit depth buffer; a few units are metres at 10 km, far less than any hill in front.
 FLAT_OFFSET = (-1.0, -4.0)
+# The winding of the mesh's upward faces in the window: the runway frame (along, right, up) is
+# left-handed and the projection flips rows (GL row 0 is the image's top row).
+FRONT_FACE = "ccw"
+
+
+BLOCK_QUADS = 16  # the mesh is drawn in blocks of 16 × 16 quads, each culled against the view
 
 
 @dataclass(frozen=True)
 class TerrainMesh:
-    """Interleaved vertices (N, 6) float32: ENU position, unit normal; triangle indices (M,) int32."""
+    """Interleaved vertices (N, 6) float32: ENU position, unit normal; triangle indices (M,) int32,
+    block by block; ``blocks`` (K, 8) float64: first index, index count, ENU box min (3), max (3)."""
 
     vertices: np.ndarray
     indices: np.ndarray
+    blocks: np.ndarray
 
 
 def needs_terrain(airport: Airport) -> bool:
@@ -90,6 +99,7 @@ def terrain_mesh(grid: TerrainGrid, runway: RunwayGeometry, half_extent_m: float
     h = np.asarray(grid.heights_m)
     if float(h.max()) == float(h.min()):  # flat: two triangles, as the flat ground quad
         along = across = np.array([-half_extent_m, half_extent_m])
+        aa, rr = np.meshgrid(along, across, indexing="ij")
     else:
         rows, cols = h.shape
         ex = grid.east_min_m + np.array([0.0, cols - 1, 0.0, cols - 1]) * grid.spacing_m
@@ -102,21 +112,63 @@ def terrain_mesh(grid: TerrainGrid, runway: RunwayGeometry, half_extent_m: float
         w = runway.width_m / 2 + CORE_MARGIN_M
         along = graded_axis(s0, s1, step, GROWTH_APPROACH, GROWTH_ACROSS, a_grid.min(), a_grid.max(), half_extent_m)
         across = graded_axis(-w, w, step, GROWTH_ACROSS, GROWTH_ACROSS, r_grid.min(), r_grid.max(), half_extent_m)
-    aa, rr = np.meshgrid(along, across, indexing="ij")  # (na, nr)
+        # Fan out beyond the core: on a row whose along step is k times the core step, the across
+        # lines spread k times wider, so far cells stay about square (the tensor grid's long thin
+        # slivers near the horizon would each cost llvmpipe a whole shaded pixel block).
+        d_along = np.gradient(along)
+        spread = np.maximum(1.0, d_along / step)
+        aa, rr = np.meshgrid(along, across, indexing="ij")
+        rr = np.clip(rr * spread[:, None], -half_extent_m, half_extent_m)
     enu = runway.to_enu(aa, rr)
     z = grid.height_at(enu[..., 0], enu[..., 1])
-    if len(along) > 2:
-        dz_da, dz_dr = np.gradient(z, along, across)
-    else:
-        dz_da = dz_dr = np.zeros_like(z)
-    grad = dz_da[..., None] * runway.axis_enu[:2] + dz_dr[..., None] * runway.right_enu[:2]
-    normal = np.concatenate([-grad, np.ones_like(z)[..., None]], axis=-1)
+    # normals by central differences over about a cell of the grid (or of the mesh, if coarser)
+    eps = np.maximum(grid.spacing_m, 0.5 * np.gradient(aa, axis=0)) if aa.shape[0] > 2 else np.full(aa.shape, 1.0)
+    gx = (grid.height_at(enu[..., 0] + eps, enu[..., 1]) - grid.height_at(enu[..., 0] - eps, enu[..., 1])) / (2 * eps)
+    gy = (grid.height_at(enu[..., 0], enu[..., 1] + eps) - grid.height_at(enu[..., 0], enu[..., 1] - eps)) / (2 * eps)
+    normal = np.stack([-gx, -gy, np.ones_like(z)], axis=-1)
     normal /= np.linalg.norm(normal, axis=-1, keepdims=True)
     verts = np.concatenate([enu[..., :2], z[..., None], normal], axis=-1).reshape(-1, 6).astype("f4")
     na, nr = z.shape
     i = np.arange(na - 1)[:, None] * nr + np.arange(nr - 1)[None, :]
-    quads = np.stack([i, i + nr, i + nr + 1, i, i + nr + 1, i + 1], axis=-1)
-    return TerrainMesh(verts, quads.reshape(-1).astype("i4"))
+    quads = np.stack([i, i + nr, i + nr + 1, i, i + nr + 1, i + 1], axis=-1)  # (na-1, nr-1, 6)
+    pos = verts[:, :3].reshape(na, nr, 3)
+    chunks, blocks, first = [], [], 0
+    # blocks in along-major order: from the approach end onwards, near to far for an approach view,
+    # so the depth test skips much of what a nearer ridge hides
+    for a0 in range(0, na - 1, BLOCK_QUADS):
+        for r0 in range(0, nr - 1, BLOCK_QUADS):
+            q = quads[a0:a0 + BLOCK_QUADS, r0:r0 + BLOCK_QUADS].reshape(-1)
+            box = pos[a0:a0 + BLOCK_QUADS + 1, r0:r0 + BLOCK_QUADS + 1].reshape(-1, 3)
+            chunks.append(q)
+            blocks.append([first, len(q), *box.min(axis=0), *box.max(axis=0)])
+            first += len(q)
+    return TerrainMesh(verts, np.concatenate(chunks).astype("i4"), np.array(blocks, np.float64))
+
+
+def box_corners(blocks: np.ndarray) -> np.ndarray:
+    """(K, 8, 4) homogeneous ENU corners of the blocks' boxes."""
+    lo, hi = blocks[:, 2:5], blocks[:, 5:8]
+    pick = np.array([[(k >> b) & 1 for b in range(3)] for k in range(8)], bool)  # (8, 3)
+    c = np.where(pick[None], hi[:, None], lo[:, None])
+    return np.concatenate([c, np.ones(c.shape[:2] + (1,))], axis=-1)
+
+
+def visible_ranges(blocks: np.ndarray, mvp: np.ndarray, corners: np.ndarray | None = None) -> list[tuple[int, int]]:
+    """(first, count) index ranges of the blocks whose boxes the view frustum of ``mvp`` (clip from
+    ENU) may see, neighbours merged into one range. Conservative: a block is dropped only when all
+    eight corners of its box are outside one of the six clip planes. ``corners``: ``box_corners``."""
+    clip = (box_corners(blocks) if corners is None else corners) @ mvp.T  # (K, 8, 4)
+    w = clip[..., 3]
+    out = np.zeros(len(blocks), bool)
+    for axis in range(3):
+        out |= np.all(clip[..., axis] > w, axis=1) | np.all(clip[..., axis] < -w, axis=1)
+    ranges: list[tuple[int, int]] = []
+    for first, count in blocks[~out, :2].astype(np.int64):
+        if ranges and ranges[-1][0] + ranges[-1][1] == first:
+            ranges[-1] = (ranges[-1][0], ranges[-1][1] + int(count))
+        else:
+            ranges.append((int(first), int(count)))
+    return ranges
 
 
 def _decimated(a: np.ndarray) -> np.ndarray:
@@ -128,18 +180,26 @@ def _decimated(a: np.ndarray) -> np.ndarray:
 # -- GPU side ------------------------------------------------------------------------------------
 @dataclass
 class TerrainGPU:
+    prog: moderngl.Program  # the land, with or without the photo
     vao: moderngl.VertexArray
     vbo: moderngl.Buffer
     ibo: moderngl.Buffer
+    blocks: np.ndarray  # TerrainMesh.blocks
+    corners: np.ndarray  # box_corners(blocks)
     water: moderngl.Texture | None
     water_map: tuple[float, float, float, float]  # texture origin (e, n) and 1/size (e, n), metres
     photo: moderngl.Texture | None
     photo_map: tuple[float, float, float, float]  # east_min, north_min, east_max, north_max
     photo_border_m: float
     imagery_runways: bool  # the photo shows the runways: their colour is not drawn over it
+    water_vao: moderngl.VertexArray | None = None  # the water pass (WATER_FS) over the same buffers
+    water_blocks: np.ndarray | None = None  # (K,) bool: blocks that hold water
+
+    def land_and_water(self) -> tuple[moderngl.Program, moderngl.Program | None]:
+        return self.prog, None if self.water_vao is None else self.water_vao.program
 
     def release(self) -> None:
-        for o in (self.vao, self.vbo, self.ibo, self.water, self.photo):
+        for o in (self.vao, self.water_vao, self.vbo, self.ibo, self.water, self.photo):
             if o is not None:
                 o.release()
 
@@ -150,9 +210,15 @@ def photo_border_m(photo: Orthophoto) -> float:
     return min(150.0, 0.05 * min(photo.east_max_m - photo.east_min_m, photo.north_max_m - photo.north_min_m))
 
 
-def build_terrain_gpu(ctx: moderngl.Context, prog: moderngl.Program, airport: Airport,
-                      half_extent_m: float) -> TerrainGPU:
-    """The mesh, water mask and photo of ``airport`` on the GPU."""
+def has_water(airport: Airport) -> bool:
+    grid = airport.terrain
+    return grid is not None and grid.water is not None and bool(np.any(grid.water))
+
+
+def build_terrain_gpu(ctx: moderngl.Context, prog: moderngl.Program, water_prog: moderngl.Program | None,
+                      airport: Airport, half_extent_m: float) -> TerrainGPU:
+    """The mesh, water mask and photo of ``airport`` on the GPU; ``prog``: the land's program
+    (``fragment_shader(photo)``), ``water_prog``: the water's (when ``has_water``)."""
     grid = airport.terrain
     if grid is None:  # imagery only: flat ground at the runway's level
         grid = TerrainGrid(np.zeros((2, 2), np.float32), -half_extent_m, -half_extent_m, half_extent_m)
@@ -160,8 +226,8 @@ def build_terrain_gpu(ctx: moderngl.Context, prog: moderngl.Program, airport: Ai
     vbo = ctx.buffer(mesh.vertices.tobytes())
     ibo = ctx.buffer(mesh.indices.tobytes())
     vao = ctx.vertex_array(prog, [(vbo, "3f 3f", "in_pos", "in_normal")], ibo)
-    water, water_map = None, (0.0, 0.0, 1.0, 1.0)
-    if grid.water is not None and np.any(grid.water):
+    water, water_map, water_vao, water_blocks = None, (0.0, 0.0, 1.0, 1.0), None, None
+    if water_prog is not None and has_water(airport):
         k = max(1, math.ceil(max(grid.water.shape) / MAX_TEXTURE))
         # Smoothed before the bilinear lookup: the 0.5 contour of a bilinearly interpolated binary
         # mask is still its staircase with rounded corners (up to half a cell off a straight coast);
@@ -176,6 +242,8 @@ def build_terrain_gpu(ctx: moderngl.Context, prog: moderngl.Program, airport: Ai
         # texel (j, i) centre at the grid node east_min + j s, north_min + i s
         water_map = (grid.east_min_m - s / 2, grid.north_min_m - s / 2, 1.0 / (mask.shape[1] * s),
                      1.0 / (mask.shape[0] * s))
+        water_vao = ctx.vertex_array(water_prog, [(vbo, "3f 12x", "in_pos")], ibo)
+        water_blocks = _blocks_with_water(mesh.blocks, mask >= 127, water_map)
     photo, photo_map, border = None, (0.0, 0.0, 1.0, 1.0), 1.0
     img = airport.imagery
     if img is not None:
@@ -186,24 +254,54 @@ def build_terrain_gpu(ctx: moderngl.Context, prog: moderngl.Program, airport: Ai
         photo.build_mipmaps()
         photo_map = (img.east_min_m, img.north_min_m, img.east_max_m, img.north_max_m)
         border = photo_border_m(img)
-    return TerrainGPU(vao, vbo, ibo, water, water_map, photo, photo_map, border,
-                      bool(getattr(airport, "imagery_runways", False)))
+    return TerrainGPU(prog, vao, vbo, ibo, mesh.blocks, box_corners(mesh.blocks), water, water_map, photo,
+                      photo_map, border, airport.imagery_runways, water_vao, water_blocks)
+
+
+def _blocks_with_water(blocks: np.ndarray, wet: np.ndarray, water_map: tuple[float, float, float, float]) -> np.ndarray:
+    """(K,) bool: the mask ``wet`` (rows south to north) has water inside the block's ENU box
+    (or, for boxes reaching beyond the mask, at its edge, which extends beyond it)."""
+    rows, cols = wet.shape
+    out = np.zeros(len(blocks), bool)
+    for k, b in enumerate(blocks):
+        j0, j1 = ((b[[2, 5]] - water_map[0]) * water_map[2] * cols).astype(np.int64)
+        i0, i1 = ((b[[3, 6]] - water_map[1]) * water_map[3] * rows).astype(np.int64)
+        j0, j1 = np.clip([j0 - 1, j1 + 2], 0, cols)
+        i0, i1 = np.clip([i0 - 1, i1 + 2], 0, rows)
+        out[k] = j1 > j0 and i1 > i0 and bool(wet[i0:i1, j0:j1].any())
+    return out
+
+
+def draw_terrain(ctx: moderngl.Context, t: TerrainGPU, mvp: np.ndarray) -> None:
+    """The blocks of the mesh the view may see; back faces culled (a height field seen from above
+    shows only its front faces, and llvmpipe skips culled triangles before setting them up)."""
+    ctx.enable(moderngl.CULL_FACE)
+    ctx.front_face, ctx.cull_face = FRONT_FACE, "back"
+    for first, count in visible_ranges(t.blocks, mvp, t.corners):
+        t.vao.render(moderngl.TRIANGLES, vertices=count, first=first)
+    if t.water_vao is not None and t.water_blocks.any():
+        ctx.depth_func = "<="
+        for first, count in visible_ranges(t.blocks[t.water_blocks], mvp, t.corners[t.water_blocks]):
+            t.water_vao.render(moderngl.TRIANGLES, vertices=count, first=first)
+        ctx.depth_func = "<"  # the land's, as the caller set it
+    ctx.disable(moderngl.CULL_FACE)
+    ctx.front_face = "ccw"
 
 
 def set_terrain_uniforms(prog: moderngl.Program, t: TerrainGPU, setter) -> None:
     """Bind the terrain's textures (units 1, 2; the fields are on 0) and set its uniforms."""
-    if t.water is not None:
+    if t.water is not None:  # (the water pass's program reads the same units)
         t.water.use(1)
     if t.photo is not None:
         t.photo.use(2)
-    for name, value in (("u_water", 1), ("u_photo", 2), ("u_has_water", int(t.water is not None)),
-                        ("u_water_map", t.water_map), ("u_has_photo", int(t.photo is not None)),
+    for name, value in (("u_water", 1), ("u_photo", 2), ("u_water_map", t.water_map),
                         ("u_photo_map", t.photo_map), ("u_photo_border_m", t.photo_border_m),
                         ("u_flat_m", FLAT_TOLERANCE_M)):
         setter(prog, name, value)
 
 
 TERRAIN_VS = """
+invariant gl_Position;         // the water pass draws the same vertices at the same depth
 in vec3 in_pos;
 in vec3 in_normal;
 out vec3 v_world;
@@ -215,6 +313,12 @@ void main() {
 }
 """
 
+def fragment_shader(photo: bool) -> str:
+    """``TERRAIN_FS`` with the photo compiled in or out (append to ``shaders.COMMON``): not branched
+    on, as llvmpipe runs both sides of a branch for every fragment."""
+    return f"#define PHOTO {int(photo)}\n" + TERRAIN_FS
+
+
 TERRAIN_FS = """
 layout(location = 0) out vec4 o_rgb;
 layout(location = 1) out uint o_id;
@@ -224,34 +328,10 @@ in vec3 v_normal;
 uniform sampler2D u_fields;
 uniform float u_fields_extent;
 uniform float u_snow_cover;
-uniform sampler2D u_water;
-uniform vec4 u_water_map;      // origin (e, n), 1 / size (e, n)
-uniform int u_has_water;
 uniform sampler2D u_photo;
 uniform vec4 u_photo_map;      // east_min, north_min, east_max, north_max
 uniform float u_photo_border_m;
-uniform int u_has_photo;
 uniform float u_flat_m;
-
-// Sea and lakes: a dark body, the sky mirrored with Schlick's Fresnel term, and the sun's glint
-// from small waves; the waves' slopes average out with range into a wider, dimmer glitter path.
-vec3 water_radiance(vec3 vd, float d) {
-    vec2 q = v_world.xy * 0.09;
-    float a = value_noise(q), b = value_noise(q.yx * 1.37 + 11.0);
-    float amp = 0.12 * (1.0 - smoothstep(300.0, 3000.0, d));
-    vec3 n = normalize(vec3((a - 0.5) * amp, (b - 0.5) * amp, 1.0));
-    float cosi = clamp(-dot(vd, n), 0.0, 1.0);
-    float c5 = 1.0 - cosi;
-    float fres = 0.02 + 0.98 * c5 * c5 * c5 * c5 * c5;
-    vec3 r = reflect(vd, n);
-    r.z = abs(r.z);
-    vec3 body = vec3(0.012, 0.030, 0.036) * (u_sun_rgb * max(u_sun_dir.z, 0.0) + u_sky_rgb);
-    vec3 h = normalize(u_sun_dir - vd);
-    float shin = mix(1500.0, 120.0, smoothstep(200.0, 6000.0, d));
-    float spec = pow(max(dot(n, h), 0.0), shin) * (shin + 8.0) * 0.0398;   // 1 / (8 pi)
-    vec3 glint = u_sun_rgb * (u_sun_disc * spec * fres) * step(0.0, u_sun_dir.z);
-    return body * (1.0 - fres) + sky_radiance(r) * fres + glint;
-}
 
 void main() {
     vec3 v = v_world - u_cam_pos;
@@ -267,9 +347,10 @@ void main() {
     vec3 n = normalize(v_normal);
     // bare rock and scree where the slope is steeper than about 35 degrees
     float rock = smoothstep(0.12, 0.25, 1.0 - n.z);
-    albedo = mix(albedo, vec3(0.13, 0.12, 0.105) * (0.8 + 0.4 * value_noise(v_world.xy * 0.02)), rock);
+    albedo = mix(albedo, vec3(0.13, 0.12, 0.105) * (0.7 + 0.6 * f.a), rock);
     float photo_w = 0.0;
-    if (u_has_photo == 1) {
+#if PHOTO
+    {
         vec2 inside = min(v_world.xy - u_photo_map.xy, u_photo_map.zw - v_world.xy);
         photo_w = smoothstep(0.0, u_photo_border_m, min(inside.x, inside.y));
         if (photo_w > 0.0) {
@@ -277,19 +358,58 @@ void main() {
             albedo = mix(albedo, c * c * 0.85 + c * c * c * 0.15, photo_w);   // sRGB to linear, roughly
         }
     }
+#endif
     float snow = smoothstep(1.0 - u_snow_cover, 1.0 - u_snow_cover + 0.25, f.a) * step(0.001, u_snow_cover);
     albedo = mix(albedo, vec3(0.80, 0.82, 0.86), snow * (1.0 - rock));
     vec3 L = albedo * (u_sun_rgb * max(dot(n, u_sun_dir), 0.0) + u_sky_rgb * (0.5 + 0.5 * n.z));
     uint id = abs(v_world.z) < u_flat_m ? 1u : 14u;
-    if (u_has_water == 1) {
-        float w = texture(u_water, (v_world.xy - u_water_map.xy) * u_water_map.zw).r;
-        float aa = max(fwidth(w), 1e-4);
-        float k = smoothstep(0.5 - aa, 0.5 + aa, w);
-        if (k > 0.0) L = mix(L, water_radiance(v / d, d), k * (1.0 - 0.8 * photo_w));
-        if (w >= 0.5) id = 13u;
-    }
     o_rgb = vec4(encode(apply_fog(L, v, d)), 1.0);
     o_id = id;
+    o_depth = dot(v, u_cam_fwd);
+}
+"""
+
+# The water pass: over the blocks that hold water, after the land, depth test '<=' on the same
+# vertices (``invariant gl_Position``); land fragments are discarded, so only blocks with water
+# pay for its shading.
+WATER_FS = """
+layout(location = 0) out vec4 o_rgb;
+layout(location = 1) out uint o_id;
+layout(location = 2) out float o_depth;
+in vec3 v_world;
+in vec3 v_normal;
+uniform sampler2D u_water;
+uniform vec4 u_water_map;      // origin (e, n), 1 / size (e, n)
+
+// Sea and lakes: a dark body, the sky mirrored with Schlick's Fresnel term, and the sun's glint
+// from small waves; the waves' slopes average out with range into a wider, dimmer glitter path.
+vec3 water_radiance(vec3 vd, float d) {
+    // two crossing wave trains (cheaper than value noise: llvmpipe runs this for every fragment)
+    vec2 q = v_world.xy;
+    float a = sin(dot(q, vec2(0.31, 0.17))) + 0.6 * sin(dot(q, vec2(-0.23, 0.52)) + 1.7);
+    float b = sin(dot(q, vec2(-0.12, 0.37)) + 0.4) + 0.6 * sin(dot(q, vec2(0.47, -0.19)) + 2.9);
+    float amp = 0.05 * (1.0 - smoothstep(300.0, 3000.0, d));
+    vec3 n = normalize(vec3(a * amp, b * amp, 1.0));
+    float cosi = clamp(-dot(vd, n), 0.0, 1.0);
+    float c5 = 1.0 - cosi;
+    float fres = 0.02 + 0.98 * c5 * c5 * c5 * c5 * c5;
+    vec3 r = reflect(vd, n);
+    r.z = abs(r.z);
+    vec3 body = vec3(0.012, 0.030, 0.036) * (u_sun_rgb * max(u_sun_dir.z, 0.0) + u_sky_rgb);
+    vec3 h = normalize(u_sun_dir - vd);
+    float shin = mix(1500.0, 120.0, smoothstep(200.0, 6000.0, d));
+    float spec = pow(max(dot(n, h), 0.0), shin) * (shin + 8.0) * 0.0398;   // 1 / (8 pi)
+    vec3 glint = u_sun_rgb * (u_sun_disc * spec * fres) * step(0.0, u_sun_dir.z);
+    return body * (1.0 - fres) + sky_radiance(r) * fres + glint;
+}
+
+void main() {
+    float w = texture(u_water, (v_world.xy - u_water_map.xy) * u_water_map.zw).r;
+    if (w < 0.5) discard;
+    vec3 v = v_world - u_cam_pos;
+    float d = length(v);
+    o_rgb = vec4(encode(apply_fog(water_radiance(v / d, d), v, d)), 1.0);
+    o_id = 13u;
     o_depth = dot(v, u_cam_fwd);
 }
 """
