@@ -43,6 +43,7 @@ GROWTH_APPROACH = 1.045  # step ratio along the approach (before the landing thr
 GROWTH_ACROSS = 1.07  # across the runway axis and beyond the far end
 GROWTH_BEYOND_GRID = 1.4  # outside the grid the ground is the edge value: few lines suffice
 WATER_BLUR_CELLS = 1.2  # Gaussian sigma of the water mask's smoothing, cells (water narrower than ~2 cells fades)
+PHOTO_ANISOTROPY = 8.0  # the photo seen at a grazing angle stays sharp along the view (trilinear blurs it)
 MAX_TEXTURE = 8192  # larger masks and photos are decimated to this (llvmpipe allows 16384)
 # Flat layers over the terrain: (factor, units) of glPolygonOffset, towards the camera. Units of
 # the 24-bit depth buffer; a few units are metres at 10 km, far less than any hill in front.
@@ -252,6 +253,7 @@ def build_terrain_gpu(ctx: moderngl.Context, prog: moderngl.Program, water_prog:
         photo.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
         photo.repeat_x = photo.repeat_y = False
         photo.build_mipmaps()
+        photo.anisotropy = PHOTO_ANISOTROPY
         photo_map = (img.east_min_m, img.north_min_m, img.east_max_m, img.north_max_m)
         border = photo_border_m(img)
     return TerrainGPU(prog, vao, vbo, ibo, mesh.blocks, box_corners(mesh.blocks), water, water_map, photo,
@@ -384,12 +386,11 @@ uniform vec4 u_water_map;      // origin (e, n), 1 / size (e, n)
 // Sea and lakes: a dark body, the sky mirrored with Schlick's Fresnel term, and the sun's glint
 // from small waves; the waves' slopes average out with range into a wider, dimmer glitter path.
 vec3 water_radiance(vec3 vd, float d) {
-    // two crossing wave trains (cheaper than value noise: llvmpipe runs this for every fragment)
-    vec2 q = v_world.xy;
-    float a = sin(dot(q, vec2(0.31, 0.17))) + 0.6 * sin(dot(q, vec2(-0.23, 0.52)) + 1.7);
-    float b = sin(dot(q, vec2(-0.12, 0.37)) + 0.4) + 0.6 * sin(dot(q, vec2(0.47, -0.19)) + 2.9);
-    float amp = 0.05 * (1.0 - smoothstep(300.0, 3000.0, d));
-    vec3 n = normalize(vec3(a * amp, b * amp, 1.0));
+    // small waves from value noise (the water pass runs only over blocks that hold water)
+    vec2 q = v_world.xy * 0.09;
+    float a = value_noise(q), b = value_noise(q.yx * 1.37 + 11.0);
+    float amp = 0.12 * (1.0 - smoothstep(300.0, 3000.0, d));
+    vec3 n = normalize(vec3((a - 0.5) * amp, (b - 0.5) * amp, 1.0));
     float cosi = clamp(-dot(vd, n), 0.0, 1.0);
     float c5 = 1.0 - cosi;
     float fres = 0.02 + 0.98 * c5 * c5 * c5 * c5 * c5;

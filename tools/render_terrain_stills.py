@@ -66,7 +66,7 @@ def island(rwy: RunwayGeometry) -> TerrainGrid:
 
 
 def field_photo(rwy: RunwayGeometry) -> Orthophoto:
-    """A made-up 3 × 3 km field photo: fields, a hedge grid, the runway, a red square at (600, -900) m."""
+    """A made-up 3 × 3 km field photo: fields, a hedge grid, the runway, a red square at (-300, -160) m."""
     res, e0, n0, size = 2.0, -1500.0, -1500.0, 3000.0
     n = int(size / res)
     x = e0 + (np.arange(n) + 0.5) * res
@@ -82,7 +82,7 @@ def field_photo(rwy: RunwayGeometry) -> Orthophoto:
     on = (np.abs(across) < rwy.width_m / 2) & (along > -rwy.displaced_threshold_m) & (along < rwy.length_m)
     img[on] = (70, 70, 72)
     img[(np.abs(across) < 1) & on & ((along // 30) % 2 == 0)] = (230, 230, 230)
-    img[(np.abs(xx - 600) < 60) & (np.abs(yy + 900) < 60)] = (220, 20, 20)
+    img[(np.abs(xx + 300) < 40) & (np.abs(yy + 160) < 40)] = (220, 20, 20)
     return Orthophoto(np.clip(img, 0, 255).astype(np.uint8), e0, n0, e0 + size, n0 + size)
 
 
@@ -98,10 +98,10 @@ def main(out: Path) -> None:
         ("island_sea", Airport("XISL", madeira, seed=3, terrain=island(madeira)),
          approach_pose(madeira, 5000.0, 3.5, pitch_deg=-3.0), Weather(sun_azimuth_deg=230, sun_elevation_deg=18)),
         ("orthophoto_drape", Airport("XFLD", field, seed=4, buildings=False, trees=False, imagery=field_photo(field)),
-         approach_pose(field, 1500.0, 6.0, pitch_deg=-12.0), Weather()),
+         approach_pose(field, 700.0, 5.0, pitch_deg=-9.0), Weather()),
         ("orthophoto_runways_from_photo", Airport("XFLD", field, seed=4, buildings=False, trees=False,
                                                   imagery=field_photo(field), imagery_runways=True),
-         approach_pose(field, 1500.0, 6.0, pitch_deg=-12.0), Weather()),
+         approach_pose(field, 700.0, 5.0, pitch_deg=-9.0), Weather()),
     )
     with Renderer() as r:
         for name, airport, pose, weather in shots:
