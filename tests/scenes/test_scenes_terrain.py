@@ -9,7 +9,7 @@ from scene_runways import EGFD_17
 from scenes.geometry import approach_pose, camera_pose_from_aircraft, project_points
 from scenes.terrain import GROWTH_BEYOND_GRID, graded_axis, terrain_mesh
 from scenes.truth import behind_terrain, runway_truth
-from scenes.types import Airport, CameraIntrinsics, Orthophoto, TerrainGrid, Weather
+from scenes.types import Airport, CameraIntrinsics, CameraModel, Orthophoto, TerrainGrid, Weather
 
 INTR = CameraIntrinsics.from_fov(640, 360, 60.0)
 RUNWAY_IDS = (2, 3)  # SurfaceId.RUNWAY, MARKING
@@ -181,10 +181,21 @@ def test_runway_paint_over_the_photo_unless_the_photo_shows_the_runway(renderer)
     assert drawn.ids[v, u] in RUNWAY_IDS and shown.ids[v, u] in RUNWAY_IDS  # truth from the data either way
 
 
-def test_flat_terrain_draws_as_the_flat_ground(renderer):
+@pytest.mark.parametrize("model", [CameraModel(), CameraModel(mount="nose", msaa_samples=2)])
+def test_flat_terrain_draws_as_the_flat_ground(renderer, model):
     pose = approach_pose(EGFD_17, 2000.0, 3.0)
-    flat = renderer.draw(Airport("EGFD", EGFD_17, seed=1), pose, INTR, Weather(), ids=True)
+    flat = renderer.draw(Airport("EGFD", EGFD_17, seed=1), pose, INTR, Weather(), model, ids=True)
     grid = TerrainGrid(np.zeros((4, 4), np.float32), -500.0, -500.0, 300.0)
-    on_mesh = renderer.draw(Airport("EGFD", EGFD_17, seed=1, terrain=grid), pose, INTR, Weather(), ids=True)
+    on_mesh = renderer.draw(Airport("EGFD", EGFD_17, seed=1, terrain=grid), pose, INTR, Weather(), model, ids=True)
     assert np.mean(flat.ids == on_mesh.ids) > 0.999
     assert np.abs(flat.rgb.astype(int) - on_mesh.rgb.astype(int)).mean() < 1.0
+
+
+def test_terrain_frames_are_deterministic(renderer):
+    grid = _grid_along(_ridge(3000.0, 800.0), water_of_along=lambda a: a < -1500.0)
+    airport = Airport("EGFD", EGFD_17, seed=1, terrain=grid)
+    pose = approach_pose(EGFD_17, 2500.0, 3.0)
+    a, b = (renderer.draw(airport, pose, INTR, Weather(), ids=True, depth=True) for _ in range(2))
+    assert a.rgb.tobytes() == b.rgb.tobytes() and a.ids.tobytes() == b.ids.tobytes()
+    assert a.depth.tobytes() == b.depth.tobytes()
+    assert {13, 14} <= set(np.unique(a.ids).tolist())  # water and terrain both in the picture
