@@ -352,15 +352,17 @@ class Renderer:
     def _terrain_gpu(self, airport: Airport, half_extent_m: float) -> terrain.TerrainGPU | None:
         if not terrain.needs_terrain(airport):
             return None
-        land = self._terrain_program("photo" if airport.imagery is not None else "land")
+        land = "photo" if airport.imagery is not None else "land"
         water = self._terrain_program("water") if terrain.has_water(airport) else None
-        return terrain.build_terrain_gpu(self.ctx, land, water, airport, half_extent_m)
+        return terrain.build_terrain_gpu(self.ctx, self._terrain_program(land), self._terrain_program(land + "-far"),
+                                         water, airport, half_extent_m)
 
     def _terrain_program(self, kind: str) -> moderngl.Program:
-        """'land', 'photo' (land with the orthophoto) or 'water'."""
+        """'land', 'photo' (land with the orthophoto), either with '-far' (no close-range detail), or 'water'."""
         if kind not in self._terrain:
             c = shaders.COMMON
-            fs = terrain.WATER_FS if kind == "water" else terrain.fragment_shader(kind == "photo")
+            fs = terrain.WATER_FS if kind == "water" else terrain.fragment_shader(kind.startswith("photo"),
+                                                                                 not kind.endswith("-far"))
             self._terrain[kind] = self.ctx.program(vertex_shader=c + terrain.TERRAIN_VS, fragment_shader=c + fs)
         return self._terrain[kind]
 
@@ -518,15 +520,13 @@ class Renderer:
             hidden.render()
             colour(True, True, True)
         gpu.fields.use(0)
-        for prog in t.land_and_water():
-            if prog is None:
-                continue
+        for prog in t.programs():
             self._common_uniforms(prog, mvp, pose, lit, exposure)
             for name, v in (("u_fields", 0), ("u_fields_extent", FIELDS_EXTENT_M), ("u_snow_cover", lit.snow_cover)):
                 _set(prog, name, v)
             terrain.set_terrain_uniforms(prog, t, _set)
         ctx.depth_func = "<"
-        terrain.draw_terrain(ctx, t, mvp)
+        terrain.draw_terrain(ctx, t, mvp, pose.position)
         if t.imagery_runways and n == 1:  # the photo's own runways show, and no ids are drawn
             return
         fbo.depth_mask = False

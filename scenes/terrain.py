@@ -35,6 +35,7 @@ import numpy as np
 
 from scenes.types import Airport, Orthophoto, RunwayGeometry, TerrainGrid
 
+NEAR_DETAIL_M = 900.0  # grass detail (value noise) fades out by this range, as on the flat ground
 FLAT_TOLERANCE_M = 0.5  # ground within this of the runway's level is the flat airfield (GRASS id)
 CORE_MARGIN_M = 1500.0  # the core's reach beyond the runway's ends and sides
 MIN_CORE_STEP_M = 30.0
@@ -154,17 +155,33 @@ def box_corners(blocks: np.ndarray) -> np.ndarray:
     return np.concatenate([c, np.ones(c.shape[:2] + (1,))], axis=-1)
 
 
-def visible_ranges(blocks: np.ndarray, mvp: np.ndarray, corners: np.ndarray | None = None) -> list[tuple[int, int]]:
-    """(first, count) index ranges of the blocks whose boxes the view frustum of ``mvp`` (clip from
-    ENU) may see, neighbours merged into one range. Conservative: a block is dropped only when all
-    eight corners of its box are outside one of the six clip planes. ``corners``: ``box_corners``."""
-    clip = (box_corners(blocks) if corners is None else corners) @ mvp.T  # (K, 8, 4)
+def in_view(corners: np.ndarray, mvp: np.ndarray) -> np.ndarray:
+    """(K,) bool: the view frustum of ``mvp`` (clip from ENU) may see the block with these
+    ``box_corners``. Conservative: a block is out only when all eight corners of its box are
+    outside one of the six clip planes."""
+    clip = corners @ mvp.T  # (K, 8, 4)
     w = clip[..., 3]
-    out = np.zeros(len(blocks), bool)
+    out = np.zeros(len(corners), bool)
     for axis in range(3):
         out |= np.all(clip[..., axis] > w, axis=1) | np.all(clip[..., axis] < -w, axis=1)
+    return ~out
+
+
+def near_blocks(blocks: np.ndarray, eye: np.ndarray) -> np.ndarray:
+    """(K,) bool: some of the block's box is within ``NEAR_DETAIL_M`` of ``eye``."""
+    gap = np.maximum(np.maximum(blocks[:, 2:5] - eye, eye - blocks[:, 5:8]), 0.0)
+    return np.linalg.norm(gap, axis=1) < NEAR_DETAIL_M
+
+
+def visible_ranges(blocks: np.ndarray, mvp: np.ndarray, corners: np.ndarray | None = None,
+                   select: np.ndarray | None = None) -> list[tuple[int, int]]:
+    """(first, count) index ranges of the blocks (those in ``select``, if given) that the view of
+    ``mvp`` may see (``in_view``), neighbours merged into one range."""
+    keep = in_view(box_corners(blocks) if corners is None else corners, mvp)
+    if select is not None:
+        keep &= select
     ranges: list[tuple[int, int]] = []
-    for first, count in blocks[~out, :2].astype(np.int64):
+    for first, count in blocks[keep, :2].astype(np.int64):
         if ranges and ranges[-1][0] + ranges[-1][1] == first:
             ranges[-1] = (ranges[-1][0], ranges[-1][1] + int(count))
         else:
@@ -193,14 +210,16 @@ class TerrainGPU:
     photo_map: tuple[float, float, float, float]  # east_min, north_min, east_max, north_max
     photo_border_m: float
     imagery_runways: bool  # the photo shows the runways: their colour is not drawn over it
+    far_vao: moderngl.VertexArray  # the land beyond NEAR_DETAIL_M: no close-range detail compiled in
     water_vao: moderngl.VertexArray | None = None  # the water pass (WATER_FS) over the same buffers
     water_blocks: np.ndarray | None = None  # (K,) bool: blocks that hold water
 
-    def land_and_water(self) -> tuple[moderngl.Program, moderngl.Program | None]:
-        return self.prog, None if self.water_vao is None else self.water_vao.program
+    def programs(self) -> list[moderngl.Program]:
+        vaos = (self.vao, self.far_vao, self.water_vao)
+        return [v.program for v in vaos if v is not None]
 
     def release(self) -> None:
-        for o in (self.vao, self.water_vao, self.vbo, self.ibo, self.water, self.photo):
+        for o in (self.vao, self.far_vao, self.water_vao, self.vbo, self.ibo, self.water, self.photo):
             if o is not None:
                 o.release()
 
@@ -216,10 +235,10 @@ def has_water(airport: Airport) -> bool:
     return grid is not None and grid.water is not None and bool(np.any(grid.water))
 
 
-def build_terrain_gpu(ctx: moderngl.Context, prog: moderngl.Program, water_prog: moderngl.Program | None,
-                      airport: Airport, half_extent_m: float) -> TerrainGPU:
-    """The mesh, water mask and photo of ``airport`` on the GPU; ``prog``: the land's program
-    (``fragment_shader(photo)``), ``water_prog``: the water's (when ``has_water``)."""
+def build_terrain_gpu(ctx: moderngl.Context, prog: moderngl.Program, far_prog: moderngl.Program,
+                      water_prog: moderngl.Program | None, airport: Airport, half_extent_m: float) -> TerrainGPU:
+    """The mesh, water mask and photo of ``airport`` on the GPU; ``prog`` and ``far_prog``: the
+    land's programs (``fragment_shader(photo, near)``), ``water_prog``: the water's (when ``has_water``)."""
     grid = airport.terrain
     if grid is None:  # imagery only: flat ground at the runway's level
         grid = TerrainGrid(np.zeros((2, 2), np.float32), -half_extent_m, -half_extent_m, half_extent_m)
@@ -227,6 +246,7 @@ def build_terrain_gpu(ctx: moderngl.Context, prog: moderngl.Program, water_prog:
     vbo = ctx.buffer(mesh.vertices.tobytes())
     ibo = ctx.buffer(mesh.indices.tobytes())
     vao = ctx.vertex_array(prog, [(vbo, "3f 3f", "in_pos", "in_normal")], ibo)
+    far_vao = ctx.vertex_array(far_prog, [(vbo, "3f 3f", "in_pos", "in_normal")], ibo)
     water, water_map, water_vao, water_blocks = None, (0.0, 0.0, 1.0, 1.0), None, None
     if water_prog is not None and has_water(airport):
         k = max(1, math.ceil(max(grid.water.shape) / MAX_TEXTURE))
@@ -257,7 +277,7 @@ def build_terrain_gpu(ctx: moderngl.Context, prog: moderngl.Program, water_prog:
         photo_map = (img.east_min_m, img.north_min_m, img.east_max_m, img.north_max_m)
         border = photo_border_m(img)
     return TerrainGPU(prog, vao, vbo, ibo, mesh.blocks, box_corners(mesh.blocks), water, water_map, photo,
-                      photo_map, border, airport.imagery_runways, water_vao, water_blocks)
+                      photo_map, border, airport.imagery_runways, far_vao, water_vao, water_blocks)
 
 
 def _blocks_with_water(blocks: np.ndarray, wet: np.ndarray, water_map: tuple[float, float, float, float]) -> np.ndarray:
@@ -274,13 +294,16 @@ def _blocks_with_water(blocks: np.ndarray, wet: np.ndarray, water_map: tuple[flo
     return out
 
 
-def draw_terrain(ctx: moderngl.Context, t: TerrainGPU, mvp: np.ndarray) -> None:
-    """The blocks of the mesh the view may see; back faces culled (a height field seen from above
-    shows only its front faces, and llvmpipe skips culled triangles before setting them up)."""
+def draw_terrain(ctx: moderngl.Context, t: TerrainGPU, mvp: np.ndarray, eye: np.ndarray) -> None:
+    """The blocks of the mesh the view may see (near ``eye`` with close-range detail, the others
+    without), then the water over them; back faces culled (a height field seen from above shows
+    only its front faces, and llvmpipe skips culled triangles before setting them up)."""
     ctx.enable(moderngl.CULL_FACE)
     ctx.front_face, ctx.cull_face = FRONT_FACE, "back"
-    for first, count in visible_ranges(t.blocks, mvp, t.corners):
-        t.vao.render(moderngl.TRIANGLES, vertices=count, first=first)
+    near = near_blocks(t.blocks, eye)
+    for vao, select in ((t.vao, near), (t.far_vao, ~near)):
+        for first, count in visible_ranges(t.blocks, mvp, t.corners, select):
+            vao.render(moderngl.TRIANGLES, vertices=count, first=first)
     if t.water_vao is not None and t.water_blocks.any():
         ctx.depth_func = "<="
         for first, count in visible_ranges(t.blocks[t.water_blocks], mvp, t.corners[t.water_blocks]):
@@ -315,10 +338,10 @@ void main() {
 }
 """
 
-def fragment_shader(photo: bool) -> str:
-    """``TERRAIN_FS`` with the photo compiled in or out (append to ``shaders.COMMON``): not branched
-    on, as llvmpipe runs both sides of a branch for every fragment."""
-    return f"#define PHOTO {int(photo)}\n" + TERRAIN_FS
+def fragment_shader(photo: bool, near: bool = True) -> str:
+    """``TERRAIN_FS`` with the photo and the close-range detail compiled in or out (append to
+    ``shaders.COMMON``): not branched on, as llvmpipe runs both sides of a branch for every fragment."""
+    return f"#define PHOTO {int(photo)}\n#define NEAR {int(near)}\n" + TERRAIN_FS
 
 
 TERRAIN_FS = """
@@ -342,10 +365,12 @@ void main() {
     uv = 1.0 - abs(mod(uv, 2.0) - 1.0);
     vec4 f = texture(u_fields, uv);
     vec3 albedo = f.rgb;
-    if (d < 900.0) {
+#if NEAR
+    if (d < 900.0) {   // NEAR_DETAIL_M
         float g = value_noise(v_world.xy * 0.45) * 0.6 + value_noise(v_world.xy * 0.11) * 0.4;
         albedo *= mix(0.72 + 0.56 * g, 1.0, smoothstep(400.0, 900.0, d));
     }
+#endif
     vec3 n = normalize(v_normal);
     // bare rock and scree where the slope is steeper than about 35 degrees
     float rock = smoothstep(0.12, 0.25, 1.0 - n.z);
