@@ -23,13 +23,14 @@ Pass order (one frame):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from functools import lru_cache
 
 import moderngl
 import numpy as np
 
 from scenes import camera as camera_model
-from scenes import gl_device, shaders
+from scenes import gl_device, shaders, terrain
 from scenes import post_shaders as post
 from scenes.airport import FlatQuad, build_geometry, runway_albedo, runway_quad
 from scenes.assets import asset_solid_rows, asset_stamp
@@ -164,6 +165,7 @@ class _AirportGPU:
     pavements_depth: list[moderngl.VertexArray]
     runways_depth: list[moderngl.VertexArray]
     runway_occluder: moderngl.VertexArray
+    terrain: terrain.TerrainGPU | None = None  # the ground when the airport has terrain or imagery
 
 
 class Renderer:
@@ -191,6 +193,7 @@ class Renderer:
         self._flat_depth = ctx.program(vertex_shader=c + shaders.FLAT_VS, fragment_shader=shaders.DEPTH_ONLY_FS)
         self._flat_occlude = ctx.program(vertex_shader=c + shaders.FLAT_VS, fragment_shader=shaders.OCCLUDE_FS)
         self._nose_occlude = ctx.program(vertex_shader=shaders.NOSE_VS, fragment_shader=shaders.DEPTH_ONLY_FS)
+        self._terrain: dict[str, moderngl.Program] = {}  # terrain programs, compiled when first needed
         self._fullscreen = {id(p): ctx.vertex_array(p, []) for p in (self._resolve, self._veil, self._glare)}
         self._flat_buffers: dict[int, tuple[moderngl.Buffer, moderngl.Buffer]] = {}  # id(vao) -> vbo, ibo
         self.occlusion = True  # skip what cannot be seen (the same bytes; False: the plain painter's order)
@@ -273,7 +276,7 @@ class Renderer:
         # load the assets first: a bad file fails before any GPU object is made
         asset_rows = [asset_solid_rows(a, airport.runway) for a in airport.assets]
         ctx = self.ctx
-        fimg = fields_texture(airport)
+        fimg = _fields_image(replace(airport, terrain=None, imagery=None, imagery_runways=False))
         fields = ctx.texture(fimg.shape[1::-1], 4, fimg.tobytes())
         fields.filter = (moderngl.LINEAR_MIPMAP_NEAREST, moderngl.LINEAR)
         fields.build_mipmaps()
@@ -318,6 +321,7 @@ class Renderer:
             self._same_buffers(ground, depth), [self._same_buffers(v, depth) for v, _ in pavements],
             [self._same_buffers(r.vao, depth) for r in runways],
             self._same_buffers(runways[-1].vao, self._flat_occlude),
+            self._terrain_gpu(airport, g),
         )
         self._flat_buffers.clear()  # the depth-only arrays hold the buffers now
         if cached is not None:
@@ -349,6 +353,23 @@ class Renderer:
             self._hidden[key] = entry
         entry = self._hidden[key]
         return None if entry is None else entry[0]
+
+    def _terrain_gpu(self, airport: Airport, half_extent_m: float) -> terrain.TerrainGPU | None:
+        if not terrain.needs_terrain(airport):
+            return None
+        land = "photo" if airport.imagery is not None else "land"
+        water = self._terrain_program("water") if terrain.has_water(airport) else None
+        return terrain.build_terrain_gpu(self.ctx, self._terrain_program(land), self._terrain_program(land + "-far"),
+                                         water, airport, half_extent_m)
+
+    def _terrain_program(self, kind: str) -> moderngl.Program:
+        """'land', 'photo' (land with the orthophoto), either with '-far' (no close-range detail), or 'water'."""
+        if kind not in self._terrain:
+            c = shaders.COMMON
+            fs = terrain.WATER_FS if kind == "water" else terrain.fragment_shader(kind.startswith("photo"),
+                                                                                 not kind.endswith("-far"))
+            self._terrain[kind] = self.ctx.program(vertex_shader=c + terrain.TERRAIN_VS, fragment_shader=c + fs)
+        return self._terrain[kind]
 
     # -- drawing ---------------------------------------------------------------------------
     def _common_uniforms(
@@ -396,7 +417,9 @@ class Renderer:
         for name, v in (("u_paint", 0), ("u_wetness", lit.wetness), ("u_snow_cover", lit.snow_cover),
                         ("u_taps", int(model.anisotropy))):
             _set(pv, name, v)
-        if not occlude and hidden is None:
+        if gpu.terrain is not None:
+            self._draw_on_terrain(gpu, fbo, mvp, pose, lit, exposure, intr, hidden)
+        elif not occlude and hidden is None:
             # painter's order, depth test 'always': ground, pavements, other runways, the landing runway
             self._draw_ground(gpu, lit)
             self._draw_pavements(gpu)
@@ -481,6 +504,46 @@ class Renderer:
         for vao in (gpu.ground_depth, *gpu.pavements_depth, *gpu.runways_depth):
             vao.render()
         state(True, True, "1")
+
+    def _draw_on_terrain(self, gpu: _AirportGPU, fbo: moderngl.Framebuffer, mvp: np.ndarray, pose: CameraPose,
+                         lit: Lighting, exposure: float, intr: CameraIntrinsics,
+                         hidden: moderngl.VertexArray | None) -> None:
+        """The terrain as a depth-tested solid, then the flat layers over it in painter's order
+        ('<=' with a polygon offset, no depth writes; see ``scenes.terrain``)."""
+        ctx, t = self.ctx, gpu.terrain
+        n = len(fbo.color_attachments)
+
+        def colour(*on: bool) -> None:  # one flag per attachment (colour, ids, depth); rebinding applies it
+            masks = tuple((flag,) * 4 for flag in on[:n])
+            fbo.color_mask = masks[0] if n == 1 else masks
+            fbo.use()
+
+        if hidden is not None:  # the nose's pixels: depth 0 first, so the terrain skips them
+            ctx.depth_func = "1"
+            _set(self._nose_occlude, "u_size", (float(intr.width), float(intr.height)))
+            colour(False, False, False)
+            hidden.render()
+            colour(True, True, True)
+        gpu.fields.use(0)
+        for prog in t.programs():
+            self._common_uniforms(prog, mvp, pose, lit, exposure)
+            for name, v in (("u_fields", 0), ("u_fields_extent", FIELDS_EXTENT_M), ("u_snow_cover", lit.snow_cover)):
+                _set(prog, name, v)
+            terrain.set_terrain_uniforms(prog, t, _set)
+        ctx.depth_func = "<"
+        terrain.draw_terrain(ctx, t, mvp, pose.position)
+        if t.imagery_runways and n == 1:  # the photo's own runways show, and no ids are drawn
+            return
+        fbo.depth_mask = False
+        colour(not t.imagery_runways, True, True)  # with imagery_runways: only the flat layers' ids and depth
+        ctx.depth_func = "<="
+        ctx.polygon_offset = terrain.FLAT_OFFSET
+        self._draw_pavements(gpu)
+        for r in gpu.runways:
+            self._draw_runway(r)
+        ctx.polygon_offset = (0.0, 0.0)
+        fbo.depth_mask = True
+        colour(True, True, True)
 
     def _draw_lights(self, gpu: _AirportGPU, fbo: moderngl.Framebuffer, intr: CameraIntrinsics, lit: Lighting) -> None:
         """The lamps as additive point sprites over everything, behind what is nearer."""
@@ -671,11 +734,20 @@ class Renderer:
         self.close()
 
 
+@lru_cache(maxsize=4)
+def _fields_image(airport: Airport) -> np.ndarray:
+    """The fields texture of an airport without its terrain and imagery (they do not change the
+    fields): airports that differ only in their ground share one, built once."""
+    return fields_texture(airport)
+
+
 def _release(gpu: _AirportGPU) -> None:
     """Free an airport's textures and vertex arrays (index buffers too; the small vertex buffers
     stay with the context until it is released)."""
     for o in (gpu.ground_depth, *gpu.pavements_depth, *gpu.runways_depth, gpu.runway_occluder):
         o.release()  # their index buffers are the flat layers' own, released below
+    if gpu.terrain is not None:
+        gpu.terrain.release()
     objs = [gpu.fields, gpu.ground, *(v for v, _ in gpu.pavements), gpu.solids, gpu.lights]
     for r in gpu.runways:
         objs += [r.vao, r.paint]
