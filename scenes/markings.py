@@ -5,6 +5,8 @@ and to the right of it. Each end of the runway gets its own set, built in that e
 and mirrored into the landing frame. Sizes follow Annex 14: threshold stripes by width, designation
 9 m high beyond them, aiming point and touchdown-zone pairs by landing distance available (Table 5-1,
 5.2.6), centreline 30 m stripes and 20 m gaps, side stripes, displaced-threshold arrows.
+Which of them a runway carries depends on its class (``scenes.runway_class``); unpaved runways
+(grass, gravel, dirt) carry none.
 """
 
 from __future__ import annotations
@@ -14,7 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from scenes.glyphs import glyph_polygons
-from scenes.types import RunwayGeometry
+from scenes.runway_class import class_marks, runway_class_of
+from scenes.types import RunwayClass, RunwayGeometry
 
 # Annex 14, 5.2.4.5: number of threshold stripes by runway width (m).
 STRIPES_BY_WIDTH_M = ((18.0, 4), (23.0, 6), (30.0, 8), (45.0, 12), (60.0, 16))
@@ -38,6 +41,17 @@ class EndMarkings:
 
     def all(self) -> list[np.ndarray]:
         return [*self.threshold_stripes, *self.designation, *self.aiming_point, *self.touchdown_zone, *self.displaced]
+
+    def for_class(self, runway_class: RunwayClass, lda_m: float) -> list[np.ndarray]:
+        """The polygons a runway end of ``runway_class`` carries (the same order as ``all``)."""
+        marks = class_marks(runway_class, lda_m)
+        return [
+            *self.threshold_stripes,
+            *self.designation,
+            *(self.aiming_point if marks.aiming_point else []),
+            *(self.touchdown_zone if marks.touchdown_zone else []),
+            *self.displaced,
+        ]
 
 
 def _rect(s0: float, s1: float, t0: float, t1: float) -> np.ndarray:
@@ -168,14 +182,21 @@ def centreline_width_m(width_m: float) -> float:
     return 0.9 if width_m >= 45 else 0.45 if width_m >= 23 else 0.3
 
 
-def runway_markings(rwy: RunwayGeometry) -> list[np.ndarray]:
-    """Every paint polygon of the runway, in the landing frame (along_m, right_m), each (N, 2)."""
+def runway_markings(rwy: RunwayGeometry, others: tuple[RunwayGeometry, ...] = ()) -> list[np.ndarray]:
+    """Every paint polygon of the runway, in the landing frame (along_m, right_m), each (N, 2).
+
+    The marks follow the runway's class (``rwy.runway_class``, or inferred with the airport's
+    ``others`` runways); an unpaved runway has none. Both ends get the same class.
+    """
+    if not rwy.paved:
+        return []
+    runway_class = runway_class_of(rwy, others)
     lda = rwy.landing_distance_available_m
     far = lda  # the opposite threshold, in the landing frame
     land = end_markings(rwy.width_m, lda, rwy.designator, rwy.displaced_threshold_m)
     opp = end_markings(rwy.width_m, lda, rwy.opposite_designator, rwy.opposite_displaced_threshold_m)
-    polys = land.all()
-    for p in opp.all():  # mirror: along' = far - along, right' = -right
+    polys = land.for_class(runway_class, lda)
+    for p in opp.for_class(runway_class, lda):  # mirror: along' = far - along, right' = -right
         polys.append(np.column_stack([far - p[:, 0], -p[:, 1]]))
     # centreline between the designations, stripes laid from the landing end
     s, s_stop = land.designation_end_m + DESIGNATION_GAP_M, far - opp.designation_end_m - DESIGNATION_GAP_M
@@ -183,6 +204,8 @@ def runway_markings(rwy: RunwayGeometry) -> list[np.ndarray]:
     while s + CENTRELINE_STRIPE_M <= s_stop:
         polys.append(_rect(s, s + CENTRELINE_STRIPE_M, -cw, cw))
         s += CENTRELINE_STRIPE_M + CENTRELINE_GAP_M
+    if not class_marks(runway_class, lda).side_stripes:
+        return polys
     # side stripes between the thresholds, outer edge on the runway edge
     sw = 0.9 if rwy.width_m >= 30 else 0.45
     h = rwy.width_m / 2

@@ -31,9 +31,10 @@ import numpy as np
 from scenes import camera as camera_model
 from scenes import post_shaders as post
 from scenes import shaders
-from scenes.airport import FlatQuad, build_geometry, runway_albedo, runway_quad
+from scenes.airport import FlatQuad, build_geometry, runway_quad
 from scenes.assets import asset_solid_rows, asset_stamp
 from scenes.geometry import camera_from_world, gl_projection
+from scenes.surfaces import MARKER_ALBEDO, paint_wear, surface_look
 from scenes.textures import FIELDS_EXTENT_M, fields_texture, runway_texture
 from scenes.types import (
     Airport,
@@ -56,7 +57,6 @@ from scenes.weather import (
 
 SYSTEM_PACKAGES = "libegl1 libegl-mesa0 libgl1-mesa-dri"
 GROUND_HALF_EXTENT_M = 120_000.0
-_WEAR = {"asphalt": 0.15, "concrete": 0.1, "asphalt-worn": 0.75, "concrete-patched": 0.5, "grass-edge": 0.4}
 
 
 class RendererUnavailable(RuntimeError):
@@ -144,6 +144,7 @@ class _Runway:
     width_m: float
     surface_id: SurfaceId
     paint_id: SurfaceId
+    wear: float  # paint wear (scenes.surfaces.paint_wear)
 
 
 @dataclass
@@ -278,9 +279,10 @@ class Renderer:
         geo = build_geometry(airport)
         pavements = [(self._flat_vao(q.xy, q.local, self._pave), q) for q in geo.pavements]
         runways = []
-        for k, rwy in enumerate((*airport.other_runways, airport.runway)):
+        every = (*airport.other_runways, airport.runway)
+        for k, rwy in enumerate(every):
             landing = k == len(airport.other_runways)
-            tex = runway_texture(rwy, airport.seed + k)
+            tex = runway_texture(rwy, airport.seed + k, others=every[:k] + every[k + 1:])
             paint = ctx.texture((tex.rgba.shape[1], tex.rgba.shape[0]), 4, tex.rgba.tobytes())
             paint.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
             paint.repeat_x = paint.repeat_y = False
@@ -291,11 +293,12 @@ class Renderer:
                     self._flat_vao(q.xy, q.local, self._pave),
                     paint,
                     (tex.along_start_m, tex.along_end_m - tex.along_start_m, tex.width_m, 1.0),
-                    runway_albedo(rwy),
+                    surface_look(rwy.surface).albedo,
                     rwy.surface,
                     rwy.width_m,
                     SurfaceId.RUNWAY if landing else SurfaceId.OTHER_RUNWAY,
                     SurfaceId.MARKING if landing else SurfaceId.OTHER_RUNWAY,
+                    paint_wear(rwy.surface, airport.seed + k),
                 )
             )
         solids = None
@@ -417,7 +420,8 @@ class Renderer:
 
     def _draw_pavements(self, gpu: _AirportGPU) -> None:
         pv = self._pave
-        for name, v in (("u_paint_map", (0.0, 1.0, 1.0, 0.0)), ("u_wear", 0.0), ("u_grass_edge_m", 0.0)):
+        for name, v in (("u_paint_map", (0.0, 1.0, 1.0, 0.0)), ("u_wear", 0.0), ("u_grass_edge_m", 0.0),
+                        ("u_unpaved", 0.0)):
             _set(pv, name, v)
         for vao, q in gpu.pavements:
             _set(pv, "u_albedo", q.albedo)
@@ -430,9 +434,12 @@ class Renderer:
         r.paint.use(0)
         _set(pv, "u_paint_map", r.paint_map)
         _set(pv, "u_albedo", r.albedo)
-        _set(pv, "u_wear", _WEAR[r.surface])
-        _set(pv, "u_paint_albedo", 0.72 - 0.2 * _WEAR[r.surface])
+        look = surface_look(r.surface)
+        _set(pv, "u_wear", r.wear)
+        _set(pv, "u_paint_albedo", 0.72 - 0.2 * r.wear if look.paved else MARKER_ALBEDO)
         _set(pv, "u_grass_edge_m", 2.5 if r.surface == "grass-edge" else 0.0)
+        _set(pv, "u_unpaved", 0.0 if look.paved else 1.0)
+        _set(pv, "u_track_albedo", look.track_albedo)
         _set(pv, "u_id", int(r.surface_id))
         _set(pv, "u_paint_id", int(r.paint_id))
         r.vao.render()

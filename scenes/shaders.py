@@ -134,7 +134,7 @@ PAVEMENT_FS = (
     + """
 in vec3 v_world;
 in vec2 v_local;
-uniform sampler2D u_paint;       // R paint, G rubber, B joints/patches, A stain
+uniform sampler2D u_paint;       // R paint, G rubber (tracks), B joints/patches/cracks (edge markers), A stain
 uniform vec4 u_paint_map;        // along start, along length, width, has paint (0/1)
 uniform vec3 u_albedo;
 uniform float u_paint_albedo;
@@ -142,6 +142,8 @@ uniform float u_wear;            // 0..1 paint wear (worn variants)
 uniform float u_wetness;
 uniform float u_snow_cover;
 uniform float u_grass_edge_m;    // grass creeping over the edges (the grass-edge variant)
+uniform float u_unpaved;         // 1: grass, gravel or dirt (the texture's G and B read differently)
+uniform vec3 u_track_albedo;     // unpaved: the colour of the wheel tracks
 uniform int u_taps;              // anisotropic taps, 1 = plain trilinear
 uniform uint u_id;
 uniform uint u_paint_id;
@@ -172,8 +174,14 @@ void main() {
     float g1 = 0.5, g2 = value_noise(v_world.xy * 0.08);
     if (d < 1500.0) g1 = value_noise(v_world.xy * 1.7);
     vec3 albedo = u_albedo * (0.85 + 0.3 * g1) * (0.8 + 0.4 * p.a) * (0.9 + 0.2 * g2);
-    albedo *= 1.0 - 0.55 * p.g;                               // tyre rubber
-    albedo *= 1.0 - 0.35 * p.b;                               // joints / repairs
+    if (u_unpaved > 0.5) {
+        // grass, gravel, dirt (scenes.surfaces): G worn wheel tracks, B white edge markers, no paint
+        albedo = mix(albedo, u_track_albedo * (0.8 + 0.4 * g1), 0.75 * p.g);
+        albedo = mix(albedo, vec3(u_paint_albedo), p.b);
+    } else {
+        albedo *= 1.0 - 0.55 * p.g;                           // tyre rubber
+        albedo *= 1.0 - 0.35 * p.b;                           // joints / repairs / cracks
+    }
     float paint = p.r * (1.0 - u_wear * smoothstep(0.3, 0.8, g2 + 0.3 * g1));
     albedo = mix(albedo, vec3(u_paint_albedo), paint);
     // snow lies on the edges first and creeps inwards as the cover grows

@@ -25,8 +25,18 @@ import numpy as np
 if TYPE_CHECKING:
     from scenes.assets import Asset
 
-Surface = Literal["asphalt", "concrete", "asphalt-worn", "concrete-patched", "grass-edge"]
-SURFACES: tuple[str, ...] = ("asphalt", "concrete", "asphalt-worn", "concrete-patched", "grass-edge")
+# Runway surfaces scenes draws (``scenes.surfaces`` holds how each looks). The paved ones carry
+# Annex 14 paint; grass, gravel and dirt carry none, only white edge markers.
+Surface = Literal[
+    "asphalt", "concrete", "asphalt-worn", "concrete-patched", "grass-edge", "grass", "gravel", "dirt"
+]
+SURFACES: tuple[str, ...] = (
+    "asphalt", "concrete", "asphalt-worn", "concrete-patched", "grass-edge", "grass", "gravel", "dirt"
+)
+UNPAVED_SURFACES: tuple[str, ...] = ("grass", "gravel", "dirt")
+# Runway classes of ICAO Annex 14 Vol I ch. 5 that decide the marks (``scenes.runway_class``).
+RunwayClass = Literal["non-instrument", "non-precision", "precision"]
+RUNWAY_CLASSES: tuple[str, ...] = ("non-instrument", "non-precision", "precision")
 Mount = Literal["nose", "belly"]
 
 
@@ -76,6 +86,7 @@ class RunwayGeometry:
     threshold_enu_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
     surface: Surface = "asphalt"
     lighted: bool = True
+    runway_class: RunwayClass | None = None  # None: inferred (scenes.runway_class.infer_runway_class)
 
     def __post_init__(self) -> None:
         _check(self.width_m > 0 and math.isfinite(self.width_m), f"width_m must be > 0, got {self.width_m}")
@@ -89,6 +100,10 @@ class RunwayGeometry:
             f"opposite_displaced_threshold_m out of range: {self.opposite_displaced_threshold_m}",
         )
         _check(self.surface in SURFACES, f"surface must be one of {SURFACES}, got {self.surface!r}")
+        _check(
+            self.runway_class is None or self.runway_class in RUNWAY_CLASSES,
+            f"runway_class must be None or one of {RUNWAY_CLASSES}, got {self.runway_class!r}",
+        )
         _check(len(self.threshold_enu_m) == 3, f"threshold_enu_m must have 3 values, got {self.threshold_enu_m}")
         _check(bool(self.designator), "designator must not be empty")
 
@@ -107,6 +122,11 @@ class RunwayGeometry:
     @property
     def landing_distance_available_m(self) -> float:
         return self.length_m - self.displaced_threshold_m - self.opposite_displaced_threshold_m
+
+    @property
+    def paved(self) -> bool:
+        """False for grass, gravel and dirt: no paint, edge markers instead."""
+        return self.surface not in UNPAVED_SURFACES
 
     def to_enu(self, along_m: np.ndarray, right_m: np.ndarray) -> np.ndarray:
         """Runway-frame (along, right) points → ENU, shape (..., 3)."""
