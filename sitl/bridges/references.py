@@ -104,7 +104,8 @@ def _polygon_px(world: World, scenario: Scenario, state) -> np.ndarray:
 def render_references(world: World, scenario: Scenario, views: list[ReferenceView],
                       renderer: Renderer) -> tuple[list[np.ndarray], list[np.ndarray]]:
     """BGR images and polygons of the views (clear daylight, the scenario's seed and camera)."""
-    airport = bridge.airport_for(world, scenario.seed, scenario.weather.runway_surface)
+    airport = bridge.airport_for(world, scenario.seed, scenario.weather.runway_surface,
+                                 runway_class=scenario.scene.runway_class)
     intr = bridge.intrinsics_for(scenario.camera)
     weather = bridge.weather_for(Weather(), scenario.seed)
     images, polygons = [], []

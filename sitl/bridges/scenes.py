@@ -10,8 +10,12 @@ Decisions made here, once:
   the Earth's curvature drops the far end of a 3 km runway by 0.7 m, below what the camera sees.
   Positions of the other runways are exact horizontally (from geodetic coordinates to the
   world's ENU frame); their headings are measured in that frame, not at their own location.
-- ``weather.runway_surface`` restyles the landing runway only (``worn``, ``asphalt``,
-  ``concrete``); ``wet`` and ``snow-edges`` are weather and act on every surface.
+- Surfaces come from the data's codes (``sitl.world.surfaces``: asphalt, concrete, grass, gravel,
+  dirt; a poor condition wears the pavement); water runways are refused when the world is built and
+  left out among the other runways. ``weather.runway_surface`` restyles the landing runway only
+  (``worn``, ``asphalt``, ``concrete``, ``grass-edge``); ``wet`` and ``snow-edges`` are weather and
+  act on every surface. ``scene.runway_class`` sets the landing runway's Annex 14 class (auto:
+  scenes infers every runway's class from the data, ``scenes.runway_class``).
 - Mount offset: ``camera.offset_m`` defaults to the nose position (1.5, 0, 0). A belly mount with
   that value is taken as "not set" and gets the belly position from ``MOUNT_OFFSETS_M``. The rule
   depends on the value only, so a scenario dumped to a run folder and re-run gives the same pose.
@@ -38,6 +42,7 @@ from sitl.config.scenario import Camera, Scene, Weather
 from sitl.errors import InputError
 from sitl.world import runway_data as data
 from sitl.world.model import DEFAULT_WIDTH_M, World, _surface, scenario_relative
+from sitl.world.surfaces import surface_info
 
 SNOW_EDGES_COVER = 0.6  # snow lying on the ground when runway_surface is "snow-edges" and no cover is given
 NOSE_DEFAULT_OFFSET_M = (1.5, 0.0, 0.0)  # the scenario schema's default offset_m
@@ -46,18 +51,20 @@ NOSE_DEFAULT_OFFSET_M = (1.5, 0.0, 0.0)  # the scenario schema's default offset_
 # Runways --------------------------------------------------------------------------------------
 
 
-def scene_surface(data_surface: str, runway_surface: str = "auto") -> Surface:
-    """The scenes surface for a runway: OurAirports' class (asphalt/concrete/grass) restyled by the
-    scenario's ``weather.runway_surface``."""
+def scene_surface(data_surface: str, runway_surface: str = "auto", worn: bool = False) -> Surface:
+    """The scenes surface for a runway: the data's kind (``sitl.world.surfaces``: asphalt, concrete,
+    grass, gravel, dirt; ``worn`` for a poor condition) restyled by the scenario's
+    ``weather.runway_surface``. ``asphalt``, ``concrete`` and ``grass-edge`` pave any runway;
+    ``worn`` wears a paved one and leaves grass, gravel and dirt as they are."""
+    if data_surface == "water":
+        raise ValueError("a water runway has no scenes surface (seaplane lanes are not drawn)")
+    if runway_surface in ("asphalt", "concrete", "grass-edge"):
+        return runway_surface  # type: ignore[return-value]
+    if data_surface in ("grass", "gravel", "dirt"):
+        return data_surface  # type: ignore[return-value]
     concrete = data_surface.startswith("concrete")
-    if runway_surface == "asphalt":
-        return "asphalt"
-    if runway_surface == "concrete":
-        return "concrete"
-    if runway_surface == "worn":
+    if runway_surface == "worn" or worn:
         return "concrete-patched" if concrete else "asphalt-worn"
-    if data_surface == "grass":
-        return "grass-edge"  # the nearest scenes has: a pavement with grass over its edges
     return "concrete" if concrete else "asphalt"
 
 
@@ -85,8 +92,9 @@ def _record_of(world: World) -> tuple[data.RunwayRecord, data.RunwayEnd, data.Ru
     return None
 
 
-def landing_runway(world: World, runway_surface: str = "auto") -> RunwayGeometry:
-    """The landing runway as scenes draws it: threshold at the ENU origin, the world's heading."""
+def landing_runway(world: World, runway_surface: str = "auto", runway_class: str = "auto") -> RunwayGeometry:
+    """The landing runway as scenes draws it: threshold at the ENU origin, the world's heading.
+    ``runway_class`` is the scenario's ``scene.runway_class`` (auto: scenes infers it)."""
     rw = world.runway
     found = _record_of(world)
     opposite_displaced = found[2].displaced_threshold_ft * data.FT if found else 0.0
@@ -102,8 +110,9 @@ def landing_runway(world: World, runway_surface: str = "auto") -> RunwayGeometry
         opposite_displaced_threshold_m=opposite_displaced,
         heading_deg=rw.heading_deg,
         threshold_enu_m=(0.0, 0.0, 0.0),
-        surface=scene_surface(rw.surface, runway_surface),
+        surface=scene_surface(rw.surface, runway_surface, surface_info(rw.surface_code).worn),
         lighted=rw.lighted,
+        runway_class=None if runway_class == "auto" else runway_class,  # type: ignore[arg-type]
     )
 
 
@@ -143,7 +152,7 @@ def _other_runway(world: World, rec: data.RunwayRecord) -> RunwayGeometry | None
         opposite_displaced_threshold_m=opposite,
         heading_deg=heading,
         threshold_enu_m=(float(threshold[0]), float(threshold[1]), 0.0),  # flat scene, see the module docstring
-        surface=scene_surface(_surface(rec.surface)),
+        surface=scene_surface(_surface(rec.surface), worn=surface_info(rec.surface).worn),
         lighted=rec.lighted,
     )
 
@@ -156,8 +165,8 @@ def other_runways(world: World) -> tuple[RunwayGeometry, ...]:
     landing = found[0]
     out = []
     for rec in data.airport_runways(world.runway.airport):
-        if rec is landing or rec.closed:
-            continue  # a closed strip is painted with crosses we do not draw: leave it out
+        if rec is landing or rec.closed or _surface(rec.surface) == "water":
+            continue  # a closed strip is painted with crosses we do not draw, a seaplane lane is water: left out
         geo = _other_runway(world, rec)
         if geo is not None:
             out.append(geo)
@@ -205,12 +214,16 @@ def airport_for(
     *,
     scene: Scene | None = None,
     source: str | Path | None = None,
+    runway_class: str | None = None,
 ) -> Airport:
     """The whole airport of ``world`` for the renderer; ``seed`` places the procedural surroundings,
-    ``scene`` (the scenario's block, paths relative to the scenario file ``source``) adds assets."""
+    ``scene`` (the scenario's block, paths relative to the scenario file ``source``) adds assets and
+    sets the landing runway's class; ``runway_class`` sets it without the rest of ``scene``."""
+    if runway_class is None:
+        runway_class = scene.runway_class if scene is not None else "auto"
     return Airport(
         world.runway.airport,
-        landing_runway(world, runway_surface),
+        landing_runway(world, runway_surface, runway_class),
         other_runways(world),
         seed=int(seed),
         assets=assets_for(scene, source),

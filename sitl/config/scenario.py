@@ -118,7 +118,7 @@ class Weather(_Model):
     sun_elevation_deg: float = Field(default=45.0, ge=-90.0, le=90.0)
     sun_azimuth_deg: float = Field(default=180.0, ge=0.0, le=360.0)
     night: bool = False
-    runway_surface: Literal["auto", "asphalt", "concrete", "worn", "wet", "snow-edges"] = "auto"
+    runway_surface: Literal["auto", "asphalt", "concrete", "worn", "grass-edge", "wet", "snow-edges"] = "auto"
     snow_cover: float | None = Field(
         default=None, ge=0.0, le=1.0, description="snow lying on the ground; None: 0.6 with snow-edges, else 0"
     )
@@ -181,6 +181,11 @@ class Scene(_Model):
     """What the renderer draws besides the runways and the procedural surroundings."""
 
     assets: tuple[SceneAsset, ...] = Field(default=(), max_length=64)
+    runway_class: Literal["auto", "non-instrument", "non-precision", "precision"] = Field(
+        default="auto",
+        description="the landing runway's Annex 14 class, which decides its marks (aiming point, touchdown "
+        "zone, side stripes); auto: inferred from the runway data (scenes.runway_class)",
+    )
 
 
 class Limits(_Model):

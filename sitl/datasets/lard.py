@@ -316,7 +316,8 @@ def generate(
     if out_dir.exists() and (not out_dir.is_dir() or (any(out_dir.iterdir()) and not overwrite)):
         raise InputError(str(out_dir), "--out", "exists and is not an empty folder (pass --overwrite to replace it)")
     rw = world.runway
-    airport = bridge.airport_for(world, scenario.seed, scenario.weather.runway_surface)
+    airport = bridge.airport_for(world, scenario.seed, scenario.weather.runway_surface,
+                                 runway_class=scenario.scene.runway_class)
     intr = bridge.intrinsics_for(scenario.camera)
     model = bridge.camera_model_for(scenario.camera)
     if not config.airframe:

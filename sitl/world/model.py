@@ -22,6 +22,7 @@ from autopilot_stub.geo import EnuFrame, bearing_deg
 from sitl.config import paths
 from sitl.errors import InputError
 from sitl.world import runway_data as data
+from sitl.world.surfaces import surface_info
 
 DEFAULT_WIDTH_M = 30.0
 DEFAULT_LENGTH_M = 1500.0
@@ -41,9 +42,10 @@ class Runway:
     length_m: float  # full paved length
     width_m: float
     displaced_threshold_m: float = 0.0
-    surface: str = "asphalt"
+    surface: str = "asphalt"  # a kind of sitl.world.surfaces: asphalt, concrete, grass, gravel, dirt
     lighted: bool = False
     source: str = "ourairports"
+    surface_code: str = ""  # the runway data's own code (e.g. "ASPH-P"), "" when not from the data
     assumptions: tuple[str, ...] = field(default=())
 
     @property
@@ -104,6 +106,13 @@ def runway_from_ourairports(icao: str, designator: str, source: str = "scenario"
         for end, other in ((rec.low, rec.high), (rec.high, rec.low)):
             available.append(end.ident)
             if data.normalise_designator(end.ident) == wanted:
+                if surface_info(rec.surface).kind == "water":
+                    raise InputError(
+                        source,
+                        "runway",
+                        f"{icao.upper()} {end.ident} is a water runway (surface {rec.surface!r} in the runway "
+                        "data): only land runways can be flown and drawn; choose another runway or airport",
+                    )
                 return _runway_from_record(icao.upper(), rec, end, other)
     raise InputError(
         source,
@@ -153,17 +162,14 @@ def _runway_from_record(icao: str, rec: data.RunwayRecord, end: data.RunwayEnd, 
         surface=_surface(rec.surface),
         lighted=rec.lighted,
         source="ourairports",
+        surface_code=rec.surface,
         assumptions=tuple(assumptions),
     )
 
 
 def _surface(code: str) -> str:
-    code = code.upper()
-    if code.startswith(("CON", "PEM")):
-        return "concrete"
-    if code.startswith(("GRS", "GRASS", "TURF")):
-        return "grass"
-    return "asphalt"
+    """The surface kind of an OurAirports code (the table in sitl.world.surfaces)."""
+    return surface_info(code).kind
 
 
 def runway_from_approach(

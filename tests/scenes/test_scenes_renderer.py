@@ -146,7 +146,12 @@ def test_threshold_stripes_visible_on_an_id_row(renderer, rwy):
     row = frame.ids[int(round(uv[0, 1]))]
     paint = (row == SurfaceId.MARKING).astype(int)
     runs = int(np.sum(np.diff(np.r_[0, paint, 0]) == 1))
-    assert runs == threshold_stripe_count(rwy.width_m) + 2  # the stripes and the two side stripes
+    # the stripes, and the two side stripes on a precision runway only (Annex 14 5.2.7; EGHF 05 and
+    # the 800 m runway are lit non-precision runways by scenes.runway_class)
+    from scenes.runway_class import runway_class_of
+
+    sides = 2 if runway_class_of(rwy) == "precision" else 0
+    assert runs == threshold_stripe_count(rwy.width_m) + sides
 
 
 def test_sky_above_ground_below_and_night_is_dark(renderer, egfd):

@@ -102,7 +102,8 @@ def test_closed_runways_are_left_out_and_surfaces_restyled(data_dir):
     assert bridge.airport_for(world, 0).other_runways == ()  # 10/28 and 16/34 are closed
     assert bridge.airport_for(world, 0, "worn").runway.surface == "asphalt-worn"
     assert bridge.scene_surface("concrete", "worn") == "concrete-patched"
-    assert bridge.scene_surface("grass") == "grass-edge"
+    assert bridge.scene_surface("grass") == "grass"  # unpaved: no paint (was the paved grass-edge look)
+    assert bridge.scene_surface("grass", "grass-edge") == "grass-edge"
     assert bridge.scene_surface("asphalt", "concrete") == "concrete"
     assert bridge.marking_designator("N", 92.0) == "09" and bridge.marking_designator("9l", 90.0) == "09L"
 
