@@ -11,6 +11,7 @@ import pytest
 
 from scenes.geometry import project_points
 from scenes.markings import threshold_stripe_count
+from scenes.runway_class import runway_class_of
 from scenes.types import CameraIntrinsics, CameraPose, SurfaceId
 from sitl.bridges import scenes as bridge
 from sitl.cli import main
@@ -48,8 +49,11 @@ def test_render_counts_the_threshold_stripes_at_1_3_and_6_km(icao, data_dir, roo
     camera narrow enough for 0.3 m per pixel at the stripes, aimed at their middle (21 m)."""
     scenario = _scenario(icao, root, tmp_path)
     width_m = AIRPORTS[icao][1]
-    expected = threshold_stripe_count(width_m) + 2  # and the two side stripes
-    rwy = bridge.landing_runway(prepare(scenario).world)
+    airport = bridge.airport_for(prepare(scenario).world, 0)
+    rwy = airport.runway
+    # and the two side stripes of a precision runway (EGFD 17, KSEA 16L; EGHF 05 is non-precision)
+    sides = 2 if runway_class_of(rwy, airport.other_runways) == "precision" else 0
+    expected = threshold_stripe_count(width_m) + sides
     for distance in (1000, 3000, 6000):
         w = 2048
         hfov = math.degrees(2 * math.atan(w / 2 * STRIPE_PX_M / distance))
