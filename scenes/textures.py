@@ -187,15 +187,16 @@ def _cracks(joints: np.ndarray, grid: _Grid, rwy: RunwayGeometry, rng: np.random
         along = s + np.linspace(0, length, steps)
         right = np.clip(t + np.cumsum(rng.normal(0, 0.25, steps)), -h + 0.5, h - 0.5)
         lines.append(np.column_stack([along, right]))
-    for s in np.sort(rng.uniform(grid.s0, s_end, int((s_end - grid.s0) / rng.uniform(25.0, 60.0)))):
+    for s in np.sort(rng.uniform(grid.s0, s_end, int((s_end - grid.s0) / rng.uniform(15.0, 40.0)))):
         t0 = rng.uniform(-h, 0.2 * h)
         t1 = min(h, t0 + rng.uniform(0.3, 1.0) * rwy.width_m)
         steps = max(2, int((t1 - t0) / 2.0))
         right = np.linspace(t0, t1, steps)
         along = s + np.cumsum(rng.normal(0, 0.12, steps))
         lines.append(np.column_stack([along, right]))
-    value = int(rng.uniform(150, 230))
-    cv2.polylines(joints, [grid.points(p) for p in lines], False, value, 1, lineType=cv2.LINE_AA, shift=_SHIFT)
+    value = int(rng.uniform(200, 255))
+    # sealant bands ~0.3 m wide: two texels, so they survive the first mip levels
+    cv2.polylines(joints, [grid.points(p) for p in lines], False, value, 2, lineType=cv2.LINE_AA, shift=_SHIFT)
 
 
 _FIELD_PALETTE = np.array(
