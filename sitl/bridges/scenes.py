@@ -94,8 +94,12 @@ def _record_of(world: World) -> tuple[data.RunwayRecord, data.RunwayEnd, data.Ru
 
 def landing_runway(world: World, runway_surface: str = "auto", runway_class: str = "auto") -> RunwayGeometry:
     """The landing runway as scenes draws it: threshold at the ENU origin, the world's heading.
-    ``runway_class`` is the scenario's ``scene.runway_class`` (auto: scenes infers it)."""
+    ``runway_class`` is the scenario's ``scene.runway_class`` (auto: scenes infers it from the data).
+    A runway not from the data (the scenario's ``runway_geometry``, or derived from a mission) says
+    nothing about its lights: auto keeps the full set of marks it always had (precision)."""
     rw = world.runway
+    if runway_class == "auto" and rw.source != "ourairports":
+        runway_class = "precision"
     found = _record_of(world)
     opposite_displaced = found[2].displaced_threshold_ft * data.FT if found else 0.0
     # Bad data must not stop a run: keep the displacements inside the pavement.

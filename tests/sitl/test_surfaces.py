@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from scenes.markings import runway_markings
@@ -84,3 +86,13 @@ def test_egfd_classes_and_the_scenario_override(data_dir):
     with pytest.raises(InputError) as err:
         parse_scenario({**base, "scene": {"runway_class": "cat-2"}}, "s.yaml")
     assert err.value.field == "scene.runway_class" and "precision" in err.value.message
+
+
+def test_runways_not_from_the_data_keep_the_full_marks():
+    doc = {"runway_geometry": {"threshold_lat_deg": 52.0, "threshold_lon_deg": -4.0, "heading_deg": 170.0}}
+    from sitl.world.setup import prepare_scenario
+
+    prep = prepare_scenario(parse_scenario(doc), Path("geo.yaml"))
+    assert prep.world.runway.source == "scenario" and not prep.world.runway.lighted
+    assert bridge.landing_runway(prep.world).runway_class == "precision"
+    assert bridge.landing_runway(prep.world, runway_class="non-instrument").runway_class == "non-instrument"
