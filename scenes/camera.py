@@ -24,6 +24,7 @@ from functools import lru_cache
 import cv2
 import numpy as np
 
+from scenes import lens
 from scenes.types import CameraIntrinsics, CameraModel, Frame, SurfaceId
 
 NOSE_CURVATURE_PER_DEG = 0.035  # how fast the silhouette falls away from the centre (deg/deg²)
@@ -40,22 +41,32 @@ class Canvas:
 
 
 def undistort_normalised(xy: np.ndarray, k1: float, k2: float, iterations: int = 25) -> np.ndarray:
-    """(..., 2) distorted normalised coordinates → pinhole ones (fixed-point inversion)."""
-    xu = np.array(xy, dtype=np.float64)
-    for _ in range(iterations):
-        r2 = np.sum(xu * xu, axis=-1, keepdims=True)
-        xu = xy / (1 + k1 * r2 + k2 * r2 * r2)
-    return xu
+    """(..., 2) distorted normalised coordinates → pinhole ones, radial k1, k2 (fixed-point inversion)."""
+    return lens.undistort(xy, "brown", (k1, k2, 0.0, 0.0, 0.0), iterations)
+
+
+FISHEYE_MAX_OFF_AXIS_DEG = 80.0  # a pinhole canvas covers rays up to this far off the axis
+CANVAS_MAX_AREA = 3.0  # a fisheye's canvas has at most this many times the image's pixels ...
+CANVAS_MIN_CAP_PX = 1280 * 960  # ... or this many, whichever is more (small sensors keep their centre)
 
 
 @lru_cache(maxsize=8)
 def render_canvas(intr: CameraIntrinsics) -> Canvas:
-    """The pinhole canvas for ``intr``: itself when undistorted, else padded to cover the view."""
+    """The pinhole canvas for ``intr``: itself when undistorted, else padded to cover the view.
+
+    Brown: the same focal length, padded. Fisheye: a wider pinhole, centred, with the fisheye's
+    focal length (so the centre keeps its resolution) unless that canvas would exceed
+    ``CANVAS_MAX_AREA`` times the image (or ``CANVAS_MIN_CAP_PX``), when the focal length shrinks to fit; the image is then
+    remapped from it (``apply_image_model``). Rays beyond ``FISHEYE_MAX_OFF_AXIS_DEG`` cannot be
+    drawn on one pinhole canvas: such a lens is refused with the field it asks for.
+    """
     if not intr.distorted:
         return Canvas(intr)
     uu, vv = np.meshgrid(np.arange(intr.width, dtype=np.float64), np.arange(intr.height, dtype=np.float64))
     xd = np.stack([(uu - intr.cx) / intr.fx, (vv - intr.cy) / intr.fy], axis=-1)
-    xu = undistort_normalised(xd, intr.k1, intr.k2)
+    if intr.model == "fisheye":
+        return _fisheye_canvas(intr, xd)
+    xu = lens.undistort(xd, intr.model, intr.lens_coeffs)
     cu = intr.fx * xu[..., 0] + intr.cx
     cv = intr.fy * xu[..., 1] + intr.cy
     pad_x = int(math.ceil(max(0.0, -cu.min(), cu.max() - (intr.width - 1)))) + 2
@@ -64,6 +75,36 @@ def render_canvas(intr: CameraIntrinsics) -> Canvas:
         intr.width + 2 * pad_x, intr.height + 2 * pad_y, intr.fx, intr.fy, intr.cx + pad_x, intr.cy + pad_y
     )
     return Canvas(canvas, (cu + pad_x).astype(np.float32), (cv + pad_y).astype(np.float32))
+
+
+def _fisheye_canvas(intr: CameraIntrinsics, xd: np.ndarray) -> Canvas:
+    k = intr.lens_coeffs
+    theta = lens.fisheye_theta(np.hypot(xd[..., 0], xd[..., 1]), k)
+    widest = float(np.degrees(theta.max()))
+    if not math.isfinite(widest) or widest > FISHEYE_MAX_OFF_AXIS_DEG:
+        raise ValueError(
+            f"fisheye lens: the image corners are {widest:.0f}° off the axis; the renderer draws at most "
+            f"{FISHEYE_MAX_OFF_AXIS_DEG:.0f}° (a {2 * FISHEYE_MAX_OFF_AXIS_DEG:.0f}° diagonal field) on its pinhole "
+            "canvas: use a narrower hfov_deg or a smaller image"
+        )
+    xu = lens.undistort(xd, "fisheye", k)
+    ex, ey = float(np.abs(xu[..., 0]).max()), float(np.abs(xu[..., 1]).max())
+    scale = 1.0
+
+    def size(s: float) -> tuple[int, int]:
+        return 2 * int(math.ceil(intr.fx * s * ex)) + 5, 2 * int(math.ceil(intr.fy * s * ey)) + 5
+
+    w, h = size(scale)
+    cap = max(CANVAS_MAX_AREA * intr.width * intr.height, CANVAS_MIN_CAP_PX)
+    if w * h > cap:
+        scale = math.sqrt(cap / (w * h))
+        w, h = size(scale)
+    fx, fy = intr.fx * scale, intr.fy * scale
+    cx, cy = (w - 1) / 2, (h - 1) / 2
+    canvas = CameraIntrinsics(w, h, fx, fy, cx, cy)
+    cu = fx * xu[..., 0] + cx
+    cv = fy * xu[..., 1] + cy
+    return Canvas(canvas, cu.astype(np.float32), cv.astype(np.float32))
 
 
 @lru_cache(maxsize=8)
@@ -77,7 +118,7 @@ def nose_coverage_at(uv: np.ndarray, intr: CameraIntrinsics, nose_top_deg: float
     """(..., 2) pixels (u, v) of the final image → (...,) nose coverage in [0, 1]."""
     uv = np.asarray(uv, dtype=np.float64)
     xd = np.stack([(uv[..., 0] - intr.cx) / intr.fx, (uv[..., 1] - intr.cy) / intr.fy], axis=-1)
-    xu = undistort_normalised(xd, intr.k1, intr.k2) if intr.distorted else xd
+    xu = lens.undistort(xd, intr.model, intr.lens_coeffs) if intr.distorted else xd
     ax = np.degrees(np.arctan(xu[..., 0]))
     ay = np.degrees(np.arctan(xu[..., 1]))
     edge = nose_top_deg + NOSE_CURVATURE_PER_DEG * ax * ax

@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 
+from scenes import lens
 from scenes.types import CameraIntrinsics, CameraPose, RunwayGeometry
 
 NEAR_M = 1.0
@@ -58,7 +59,7 @@ def distort_normalised(xy: np.ndarray, k1: float, k2: float) -> np.ndarray:
 def project_points(points_enu: np.ndarray, pose: CameraPose, intr: CameraIntrinsics) -> tuple[np.ndarray, np.ndarray]:
     """Project (N, 3) ENU points → (N, 2) pixels (u right, v down) and (N,) camera depth z.
 
-    Points behind the camera (z <= 0) get NaN pixels. Distortion k1, k2 is applied.
+    Points behind the camera (z <= 0) get NaN pixels. The lens model (``scenes.lens``) is applied.
     """
     pts = np.asarray(points_enu, dtype=np.float64)
     if pts.ndim != 2 or pts.shape[1] != 3:
@@ -69,7 +70,7 @@ def project_points(points_enu: np.ndarray, pose: CameraPose, intr: CameraIntrins
         xy = cam[:, :2] / z[:, None]
     xy[z <= 0] = np.nan
     if intr.distorted:
-        xy = distort_normalised(xy, intr.k1, intr.k2)
+        xy = lens.distort(xy, intr.model, intr.lens_coeffs)
     uv = np.column_stack([intr.fx * xy[:, 0] + intr.cx, intr.fy * xy[:, 1] + intr.cy])
     return uv, z
 

@@ -208,7 +208,13 @@ class Orthophoto:
 
 @dataclass(frozen=True)
 class CameraIntrinsics:
-    """Pinhole intrinsics with OpenCV radial distortion (k1, k2)."""
+    """Pinhole intrinsics and a lens model (``scenes.lens``), with OpenCV's coefficient names.
+
+    ``model``: "pinhole", "brown" (Brown–Conrady k1, k2, p1, p2, k3 as ``cv2.projectPoints``) or
+    "fisheye" (Kannala–Brandt k1..k4 as ``cv2.fisheye``; all zero is the equidistant fisheye).
+    None infers "brown" from any non-zero k1, k2, p1, p2, k3 and "pinhole" otherwise (what the
+    class meant when it had only k1, k2). p1, p2 belong to brown only, k4 to fisheye only.
+    """
 
     width: int
     height: int
@@ -218,19 +224,50 @@ class CameraIntrinsics:
     cy: float
     k1: float = 0.0
     k2: float = 0.0
+    p1: float = 0.0
+    p2: float = 0.0
+    k3: float = 0.0
+    k4: float = 0.0
+    model: str | None = None
 
     def __post_init__(self) -> None:
         _check(self.width >= 8 and self.height >= 8, f"image size must be at least 8×8, got {self.width}×{self.height}")
         _check(self.fx > 0 and self.fy > 0, f"focal lengths must be > 0, got {self.fx}, {self.fy}")
+        coeffs = (self.k1, self.k2, self.p1, self.p2, self.k3, self.k4)
+        _check(all(math.isfinite(c) for c in coeffs), f"distortion coefficients must be finite, got {coeffs}")
+        model = self.model
+        if model is None:
+            model = "brown" if any(c != 0.0 for c in coeffs[:5]) else "pinhole"
+            _check(self.k4 == 0.0, "k4 is a fisheye coefficient: set model='fisheye'")
+            object.__setattr__(self, "model", model)
+        _check(model in ("pinhole", "brown", "fisheye"),
+               f"lens model must be pinhole, brown or fisheye, got {model!r}")
+        if model == "pinhole":
+            _check(all(c == 0.0 for c in coeffs), f"a pinhole lens takes no distortion coefficients, got {coeffs}")
+        elif model == "brown":
+            _check(self.k4 == 0.0, f"k4 is a fisheye coefficient, not brown's (k1, k2, p1, p2, k3); got {self.k4}")
+        else:
+            _check(self.p1 == 0.0 and self.p2 == 0.0,
+                   f"the fisheye model has no tangential terms (p1, p2); got {self.p1}, {self.p2}")
 
     @classmethod
     def from_fov(
-        cls, width: int = 1280, height: int = 720, hfov_deg: float = 60.0, k1: float = 0.0, k2: float = 0.0
+        cls, width: int = 1280, height: int = 720, hfov_deg: float = 60.0, k1: float = 0.0, k2: float = 0.0,
+        *, p1: float = 0.0, p2: float = 0.0, k3: float = 0.0, k4: float = 0.0, model: str | None = None,
     ) -> CameraIntrinsics:
-        """Square pixels, principal point at the image centre."""
-        _check(0 < hfov_deg < 170, f"hfov_deg must be in (0, 170), got {hfov_deg}")
-        f = (width / 2) / math.tan(math.radians(hfov_deg) / 2)
-        return cls(width, height, f, f, (width - 1) / 2, (height - 1) / 2, k1, k2)
+        """Square pixels, principal point at the image centre. For a fisheye, ``hfov_deg`` is the
+        field across the image width through the lens (the ray at the left and right edge)."""
+        if model == "fisheye":
+            _check(0 < hfov_deg < 180, f"hfov_deg must be in (0, 180) for a fisheye, got {hfov_deg}")
+            t = math.radians(hfov_deg) / 2
+            t2 = t * t
+            theta_d = t * (1 + t2 * (k1 + t2 * (k2 + t2 * (k3 + t2 * k4))))
+            _check(theta_d > 0, f"the fisheye coefficients fold the edge of the field back (θd = {theta_d:.3g})")
+            f = (width / 2) / theta_d
+        else:
+            _check(0 < hfov_deg < 170, f"hfov_deg must be in (0, 170), got {hfov_deg}")
+            f = (width / 2) / math.tan(math.radians(hfov_deg) / 2)
+        return cls(width, height, f, f, (width - 1) / 2, (height - 1) / 2, k1, k2, p1, p2, k3, k4, model)
 
     @property
     def K(self) -> np.ndarray:  # noqa: N802 - the conventional name
@@ -238,21 +275,56 @@ class CameraIntrinsics:
         return np.array([[self.fx, 0, self.cx], [0, self.fy, self.cy], [0, 0, 1.0]])
 
     @property
+    def lens_coeffs(self) -> tuple[float, ...]:
+        """The model's coefficients in OpenCV's order: (k1, k2, p1, p2, k3) or fisheye (k1, k2, k3, k4)."""
+        if self.model == "fisheye":
+            return (self.k1, self.k2, self.k3, self.k4)
+        return (self.k1, self.k2, self.p1, self.p2, self.k3)
+
+    @property
     def dist_coeffs(self) -> np.ndarray:
-        """(5,) OpenCV distortion vector (k1, k2, p1, p2, k3)."""
-        return np.array([self.k1, self.k2, 0.0, 0.0, 0.0])
+        """OpenCV distortion vector: (5,) (k1, k2, p1, p2, k3), or (4,) (k1..k4) for a fisheye."""
+        return np.array(self.lens_coeffs)
 
     @property
     def hfov_deg(self) -> float:
+        if self.model == "fisheye":
+            return math.degrees(2 * _fisheye_theta(self.width / 2 / self.fx, self.lens_coeffs))
         return math.degrees(2 * math.atan(self.width / 2 / self.fx))
 
     @property
     def vfov_deg(self) -> float:
+        if self.model == "fisheye":
+            return math.degrees(2 * _fisheye_theta(self.height / 2 / self.fy, self.lens_coeffs))
         return math.degrees(2 * math.atan(self.height / 2 / self.fy))
 
     @property
     def distorted(self) -> bool:
-        return self.k1 != 0.0 or self.k2 != 0.0
+        """Not a plain pinhole: a fisheye always is, even with all coefficients zero."""
+        return self.model != "pinhole"
+
+    def scaled(self, factor: int) -> CameraIntrinsics:
+        """The same camera on a sensor ``factor`` times finer: pixel (u, v) here covers the
+        factor × factor block whose centre is factor·u + (factor - 1)/2 there."""
+        _check(isinstance(factor, int) and factor >= 1, f"factor must be an integer >= 1, got {factor!r}")
+        if factor == 1:
+            return self
+        off = (factor - 1) / 2
+        return CameraIntrinsics(self.width * factor, self.height * factor, self.fx * factor, self.fy * factor,
+                                self.cx * factor + off, self.cy * factor + off, self.k1, self.k2, self.p1, self.p2,
+                                self.k3, self.k4, self.model)
+
+
+def _fisheye_theta(theta_d: float, coeffs: tuple[float, ...]) -> float:
+    """Kannala–Brandt inverse for one radius (Newton; scenes.lens has the vectorised one)."""
+    k1, k2, k3, k4 = coeffs
+    t = theta_d
+    for _ in range(30):
+        t2 = t * t
+        f = t * (1 + t2 * (k1 + t2 * (k2 + t2 * (k3 + t2 * k4)))) - theta_d
+        df = 1 + t2 * (3 * k1 + t2 * (5 * k2 + t2 * (7 * k3 + t2 * 9 * k4)))
+        t -= f / df if abs(df) > 1e-12 else 0.0
+    return t
 
 
 @dataclass(frozen=True)
