@@ -56,9 +56,10 @@ def render_canvas(intr: CameraIntrinsics) -> Canvas:
 
     Brown: the same focal length, padded. Fisheye: a wider pinhole, centred, with the fisheye's
     focal length (so the centre keeps its resolution) unless that canvas would exceed
-    ``CANVAS_MAX_AREA`` times the image (or ``CANVAS_MIN_CAP_PX``), when the focal length shrinks to fit; the image is then
-    remapped from it (``apply_image_model``). Rays beyond ``FISHEYE_MAX_OFF_AXIS_DEG`` cannot be
-    drawn on one pinhole canvas: such a lens is refused with the field it asks for.
+    ``CANVAS_MAX_AREA`` times the image (or ``CANVAS_MIN_CAP_PX``), when the focal length shrinks
+    to fit; the image is then remapped from it (``apply_image_model``). Rays beyond
+    ``FISHEYE_MAX_OFF_AXIS_DEG`` cannot be drawn on one pinhole canvas: such a lens is refused with
+    the field it asks for.
     """
     if not intr.distorted:
         return Canvas(intr)

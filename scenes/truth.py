@@ -41,6 +41,10 @@ class RunwayTruth:
     lateral_path_angle_deg: float
     threshold_azimuth_deg: float  # threshold centre in the camera: right of the optical axis
     threshold_elevation_deg: float  # above the optical axis
+    # the sidelines' images as (N, 2) polylines inside the image, near end first: through a
+    # distorted lens a sideline is a curve, which the (2, 2) segments above only span
+    left_sideline_curve_px: np.ndarray | None = None
+    right_sideline_curve_px: np.ndarray | None = None
 
     def corners(self) -> dict[str, tuple[float, float]]:
         return {n: (float(u), float(v)) for n, (u, v) in zip(CORNER_NAMES, self.corners_px, strict=True)}
@@ -102,6 +106,17 @@ def project_segment(
 
     With distortion the image of a line is a curve; the endpoints returned are exact.
     """
+    if intr.distorted:
+        curve = project_curve(a_enu, b_enu, pose, intr)
+        return None if curve is None else curve[[0, -1]]
+    near = _clip_near(a_enu, b_enu, pose)
+    if near is None:
+        return None
+    uv, _ = project_points(np.stack(near), pose, intr)
+    return clip_segment_to_image(uv[0], uv[1], intr.width, intr.height)
+
+
+def _clip_near(a_enu: np.ndarray, b_enu: np.ndarray, pose: CameraPose) -> tuple[np.ndarray, np.ndarray] | None:
     ca, cb = world_to_camera(np.stack([a_enu, b_enu]), pose)
     za, zb = ca[2], cb[2]
     if za < NEAR_M and zb < NEAR_M:
@@ -111,19 +126,45 @@ def project_segment(
         a = a + (b - a) * (NEAR_M - za) / (zb - za)
     elif zb < NEAR_M:
         b = b + (a - b) * (NEAR_M - zb) / (za - zb)
-    if intr.distorted:
-        # clip on a dense polyline so the clipped ends stay on the curved image of the line
-        pts = a + np.linspace(0, 1, 257)[:, None] * (b - a)
-        uv, _ = project_points(pts, pose, intr)
-        inside = (
-            (uv[:, 0] >= -0.5) & (uv[:, 0] <= intr.width - 0.5) & (uv[:, 1] >= -0.5) & (uv[:, 1] <= intr.height - 0.5)
-        )
-        if not inside.any():
-            return None
-        idx = np.flatnonzero(inside)
-        return np.array([uv[idx[0]], uv[idx[-1]]])
-    uv, _ = project_points(np.stack([a, b]), pose, intr)
-    return clip_segment_to_image(uv[0], uv[1], intr.width, intr.height)
+    return a, b
+
+
+def project_curve(
+    a_enu: np.ndarray, b_enu: np.ndarray, pose: CameraPose, intr: CameraIntrinsics, samples: int = 257
+) -> np.ndarray | None:
+    """A 3-D segment → (N, 2) its image as a polyline, from where it enters the image to where it
+    leaves (after the near-plane clip); or None. Points are evenly spaced in the pinhole image
+    rather than along the segment (so a sideline that starts under the camera is as finely drawn
+    there as far out): a first pass finds the part inside the image, a second draws it."""
+    near = _clip_near(a_enu, b_enu, pose)
+    if near is None:
+        return None
+    a, b = near
+    za, zb = world_to_camera(np.stack([a, b]), pose)[:, 2]
+
+    def at(lo: float, hi: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        # world fraction λ at image fraction t between lo and hi (projective spacing)
+        t = np.linspace(0, 1, samples)
+        p, q = a + lo * (b - a), a + hi * (b - a)
+        zp, zq = za + lo * (zb - za), za + hi * (zb - za)
+        mu = t * zp / (t * zp + (1 - t) * zq)
+        lam = lo + mu * (hi - lo)
+        uv, _ = project_points(p + mu[:, None] * (q - p), pose, intr)
+        with np.errstate(invalid="ignore"):
+            inside = (
+                (uv[:, 0] >= -0.5) & (uv[:, 0] <= intr.width - 0.5)
+                & (uv[:, 1] >= -0.5) & (uv[:, 1] <= intr.height - 0.5)
+            )
+        return lam, uv, inside
+
+    lam, uv, inside = at(0.0, 1.0)
+    if not inside.any():
+        return None
+    idx = np.flatnonzero(inside)
+    lo, hi = lam[max(idx[0] - 1, 0)], lam[min(idx[-1] + 1, samples - 1)]
+    lam, uv, inside = at(float(lo), float(hi))
+    idx = np.flatnonzero(inside)
+    return uv[idx[0]:idx[-1] + 1]
 
 
 def _surface_samples(rwy: RunwayGeometry, n_along: int = 240, n_across: int = 9) -> np.ndarray:
@@ -150,6 +191,13 @@ def runway_truth(
     def side(t: float) -> np.ndarray | None:
         a, b = rwy.to_enu(np.array(s0), np.array(t)), rwy.to_enu(np.array(s1), np.array(t))
         return project_segment(a, b, pose, intr)
+
+    def curve(t: float) -> np.ndarray | None:
+        a, b = rwy.to_enu(np.array(s0), np.array(t)), rwy.to_enu(np.array(s1), np.array(t))
+        if not intr.distorted:
+            seg = project_segment(a, b, pose, intr)
+            return seg
+        return project_curve(a, b, pose, intr, 129)
 
     samples = _surface_samples(rwy)
     suv, sz = project_points(samples, pose, intr)
@@ -192,4 +240,6 @@ def runway_truth(
         lateral_path_angle_deg=math.degrees(math.atan2(cross, along)),
         threshold_azimuth_deg=math.degrees(math.atan2(cam_thr[0], cam_thr[2])),
         threshold_elevation_deg=math.degrees(math.atan2(-cam_thr[1], math.hypot(cam_thr[0], cam_thr[2]))),
+        left_sideline_curve_px=curve(-h),
+        right_sideline_curve_px=curve(h),
     )
