@@ -24,11 +24,13 @@ from functools import lru_cache
 import cv2
 import numpy as np
 
-from scenes import lens
+from scenes import lens, sensor
 from scenes.types import CameraIntrinsics, CameraModel, Frame, SurfaceId
+from scenes.windscreen import apply_windscreen
 
 NOSE_CURVATURE_PER_DEG = 0.035  # how fast the silhouette falls away from the centre (deg/deg²)
 NOSE_DEPTH_M = 1.5
+WINDSCREEN_DEPTH_M = 0.4  # the wiper blade on the glass
 
 
 @dataclass(frozen=True)
@@ -260,10 +262,13 @@ def motion_blur(rgb: np.ndarray, length_px: float, angle_deg: float) -> np.ndarr
 
 
 def apply_image_model(frame: Frame, intr: CameraIntrinsics, canvas: Canvas, model: CameraModel, seed: int,
-                      *, inplace: bool = False) -> Frame:
-    """Pinhole render on ``canvas`` → the camera's image: distortion, nose, blur, noise.
+                      *, inplace: bool = False, rain: float = 0.0, weather_seed: int = 0) -> Frame:
+    """Pinhole render on ``canvas`` → the camera's image: distortion, nose, blur, the windscreen,
+    the sensor's resolution and colour, noise, compression (``scenes.sensor``).
 
-    ``inplace``: the frame's arrays may be overwritten (the renderer passes frames it owns)."""
+    ``intr`` is the camera the scene was drawn for: the sensor's own, or ``scaled(supersample)``
+    of it. ``rain`` and ``weather_seed`` wet the windscreen. ``inplace``: the frame's arrays may
+    be overwritten (the renderer passes frames it owns)."""
     rgb, ids, depth = frame.rgb, frame.ids, frame.depth
     owned = inplace
     if canvas.map_x is not None:
@@ -286,6 +291,24 @@ def apply_image_model(frame: Frame, intr: CameraIntrinsics, canvas: Canvas, mode
             depth = np.where(mask.airframe, np.float32(NOSE_DEPTH_M), depth)
     if model.motion_blur_px >= 1.0:
         rgb = motion_blur(rgb, model.motion_blur_px, model.motion_blur_angle_deg)
+    if model.windscreen:
+        rgb, blade = apply_windscreen(rgb, rain=rain, seed=weather_seed, frame_seed=seed,
+                                      cockpit_light=float(frame.meta.get("airframe_grey", 0.75)),
+                                      wiper_phase=model.wiper_phase)
+        if blade is not None:
+            on = blade >= 0.5
+            if ids is not None:
+                ids = np.where(on, np.uint8(SurfaceId.AIRFRAME), ids)
+            if depth is not None:
+                depth = np.where(on, np.float32(WINDSCREEN_DEPTH_M), depth)
+    s = model.supersample
+    if s > 1:
+        rgb = sensor.area_downsample(rgb, s)
+        ids = None if ids is None else sensor.centre_samples(ids, s)
+        depth = None if depth is None else sensor.centre_samples(depth, s)
+    grey_sensor = model.sensor == "grey"
+    if grey_sensor:
+        rgb = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2GRAY)
     if model.noise_sigma > 0:
         rng = np.random.default_rng([seed, 0x5EED])
         noise = rng.standard_normal(rgb.shape, dtype=np.float32)
@@ -293,4 +316,10 @@ def apply_image_model(frame: Frame, intr: CameraIntrinsics, canvas: Canvas, mode
         noise += rgb  # rgb + noise + 0.5, summed in the same order
         noise += 0.5
         rgb = np.clip(noise, 0, 255, out=noise).astype(np.uint8)
+    if grey_sensor:
+        rgb = np.repeat(rgb[..., None], 3, axis=2)
+    if model.compression != "none":
+        rgb = sensor.compress(np.ascontiguousarray(rgb), model.compression, model.frame_rate_hz)
+        if grey_sensor:  # a colour codec's chroma round trip can tint a grey frame by a level
+            rgb = sensor.to_grey(rgb)
     return replace(frame, rgb=np.ascontiguousarray(rgb), ids=ids, depth=depth)

@@ -605,6 +605,7 @@ class Renderer:
         # Several renderers (each its own EGL context) can live in one process: make ours current
         # before touching GL, or the draw lands in whichever context was made current last.
         self.ctx.__enter__()
+        intrinsics = intrinsics.scaled(model.supersample)  # the scene is drawn on the fine sensor
         canvas = camera_model.render_canvas(intrinsics)
         intr = canvas.intrinsics
         w, h, samples = intr.width, intr.height, model.msaa_samples
@@ -625,7 +626,8 @@ class Renderer:
             self._resolve_msaa(t, samples, want_idd)
         self._overlays(t, w, h, lit, weather, pose, intr, exposure, seed)
         frame = self._read_back(t, ids, depth, samples, lit, weather, exposure)
-        return camera_model.apply_image_model(frame, intrinsics, canvas, model, seed, inplace=True)
+        return camera_model.apply_image_model(frame, intrinsics, canvas, model, seed, inplace=True,
+                                              rain=weather.rain, weather_seed=weather.seed)
 
     def _resolve_msaa(self, t: _Targets, samples: int, want_idd: bool) -> None:
         """Colour by a framebuffer copy; ids and depth by our resolve shader (nearest sample)."""

@@ -423,6 +423,15 @@ class CameraModel:
     nose_top_deg: float = 3.5  # nose camera: the nose's top edge, degrees below the optical axis
     msaa_samples: int = 0  # 0 (off), 2 or 4
     anisotropy: int = 8  # taps of the runway-paint filter along the view direction (1 = plain trilinear)
+    # the sensor and the link (scenes.sensor): draw supersample× finer and average down to the
+    # intrinsics' size; colour or grey; the video encoder's round trip
+    supersample: int = 1
+    sensor: Literal["colour", "grey"] = "colour"
+    compression: str = "none"  # none | jpeg:Q | h264:KBPS
+    frame_rate_hz: float = 30.0  # for h264: the bits of one frame are KBPS / frame rate
+    # behind a windscreen (scenes.windscreen): the cockpit's reflection, rain on the glass, a wiper
+    windscreen: bool = False
+    wiper_phase: float | None = None  # 0..1 through the wiper's cycle; None: no wiper
 
     def __post_init__(self) -> None:
         _check(self.mount in ("nose", "belly"), f"mount must be 'nose' or 'belly', got {self.mount!r}")
@@ -430,6 +439,16 @@ class CameraModel:
         _check(self.motion_blur_px >= 0, f"motion_blur_px must be >= 0, got {self.motion_blur_px}")
         _check(self.msaa_samples in (0, 2, 4), f"msaa_samples must be 0, 2 or 4, got {self.msaa_samples}")
         _check(1 <= self.anisotropy <= 16, f"anisotropy must be in 1..16, got {self.anisotropy}")
+        _check(isinstance(self.supersample, int) and 1 <= self.supersample <= 8,
+               f"supersample must be an integer in 1..8, got {self.supersample!r}")
+        _check(self.sensor in ("colour", "grey"), f"sensor must be 'colour' or 'grey', got {self.sensor!r}")
+        from scenes.sensor import parse_compression  # noqa: PLC0415 - cv2 only when a model is built
+
+        parse_compression(self.compression)
+        _check(self.frame_rate_hz > 0, f"frame_rate_hz must be > 0, got {self.frame_rate_hz}")
+        if self.wiper_phase is not None:
+            _check(self.windscreen, "wiper_phase needs windscreen=True (the wiper is on the windscreen)")
+            _check(0.0 <= self.wiper_phase < 1.0, f"wiper_phase must be in [0, 1), got {self.wiper_phase}")
 
 
 @dataclass(frozen=True)
