@@ -52,7 +52,7 @@ def _rain_field(width: int, height: int, rain_q: int, seed: int) -> tuple[np.nda
     """Persistent rivulets and beads: (start points (N, 2), directions (N, 2), lengths, widths, beads (M, 3))."""
     rain = rain_q / 100.0
     rng = np.random.default_rng([seed, 0x3A1])
-    n = int(round(110 * rain * width * height / (1280 * 720))) + 1
+    n = int(round(110 * rain)) + 1  # the same glass whatever the resolution
     start = np.column_stack([rng.uniform(0, width, n), rng.uniform(0.1 * height, 1.1 * height, n)])
     # up and outwards, more sideways towards the edges of the glass
     out = (start[:, 0] - width / 2) / (width / 2)
@@ -60,7 +60,7 @@ def _rain_field(width: int, height: int, rain_q: int, seed: int) -> tuple[np.nda
     direction = np.column_stack([np.cos(ang), np.sin(ang)])
     length = rng.uniform(0.06, 0.28, n) * height
     widths = np.maximum(np.round(rng.choice([2.0, 3.0, 3.0, 4.0, 6.0], n) * height / 720), 1).astype(int)
-    m = int(round(160 * rain * width * height / (1280 * 720)))
+    m = int(round(160 * rain))
     beads = np.column_stack([rng.uniform(0, width, m), rng.uniform(0, height, m),
                              rng.uniform(0.8, 2.5, m) * height / 720])
     return start, direction, length, widths, beads

@@ -99,6 +99,10 @@ def truth_dict(truth: RunwayTruth) -> dict[str, object]:
     for seg in SEGMENTS:
         px = getattr(truth, f"{seg}_px")
         out[f"{seg}_px"] = None if px is None else [[float(a), float(b)] for a, b in np.asarray(px)]
+    for side in ("left", "right"):  # through a distorted lens the sidelines are curves: their polylines
+        curve = getattr(truth, f"{side}_sideline_curve_px")
+        if curve is not None and len(curve) > 2:
+            out[f"{side}_sideline_curve_px"] = [[round(float(a), 3), round(float(b), 3)] for a, b in curve]
     out["occluded"] = bool(truth.occluded)
     for name in SCALARS:
         out[name] = _finite(getattr(truth, name))
@@ -164,7 +168,7 @@ class FrameRecorder:
 
     def __call__(self, time_s: float, state: AircraftState) -> None:
         pose = bridge.pose_for(self.world, state, self.camera)
-        model = bridge.camera_model_for(self.camera, state)  # per frame: the blur follows the rates
+        model = bridge.camera_model_for(self.camera, state, time_s)  # per frame: the blur follows the rates
         t_render = time.monotonic()  # CLOCK_MONOTONIC: comparable across processes (live-mode latency)
         frame = self.renderer.draw(
             self.airport, pose, self.intrinsics, self.weather, model,

@@ -115,6 +115,7 @@ def render_still(prep: Prepared, args: StillOptions) -> tuple[Path, Path, Path |
         "height_px": intr.height,
         "camera": {
             "K": intr.K.tolist(),
+            "lens": intr.model,
             "dist_coeffs": intr.dist_coeffs.tolist(),
             "mount": sc.camera.mount,
             "position_enu_m": pose.position.tolist(),

@@ -36,10 +36,9 @@ CACHE_DIR = paths.cache_dir("references")
 
 
 def vision_intrinsics(prep: Prepared) -> Intrinsics:
-    """What the onboard computer knows of its camera: the same pinhole model the renderer uses."""
+    """What the onboard computer knows of its camera: the same lens model the renderer uses."""
     cam = bridge.intrinsics_for(prep.scenario.camera)
-    dist = np.array([cam.k1, cam.k2, 0.0, 0.0, 0.0])
-    return Intrinsics(cam.K, dist, cam.width, cam.height)
+    return Intrinsics(cam.K, cam.dist_coeffs, cam.width, cam.height, cam.model)
 
 
 def pipeline_config(prep: Prepared) -> PipelineConfig:

@@ -6,6 +6,7 @@ the file, the field path and what is allowed. A loaded scenario is immutable (fr
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -18,6 +19,7 @@ from sitl.config.yamlio import load_yaml
 from sitl.errors import InputError
 
 SCENARIO_DIR = paths.scenarios_dir()
+FISHEYE_MAX_OFF_AXIS_DEG = 80.0  # as scenes.camera draws a fisheye on its pinhole canvas
 
 
 class _Model(BaseModel):
@@ -97,10 +99,23 @@ class Camera(_Model):
                     Annotated[float, Field(ge=-20.0, le=20.0)]] = (1.5, 0.0, 0.0)
     width_px: int = Field(default=1280, ge=64, le=4096)
     height_px: int = Field(default=720, ge=48, le=4096)
-    hfov_deg: float = Field(default=60.0, gt=5.0, lt=150.0)
+    hfov_deg: float = Field(default=60.0, gt=5.0, lt=180.0, description="below 150 but for a fisheye")
     fps: float = Field(default=30.0, gt=0.0, le=120.0)
-    k1: float = Field(default=0.0, ge=-1.0, le=1.0, description="radial distortion (Brown), as OpenCV's k1")
+    lens: Literal["pinhole", "brown", "fisheye"] | None = Field(
+        default=None, description="None: brown when any of k1 k2 p1 p2 k3 is set, else pinhole")
+    k1: float = Field(default=0.0, ge=-1.0, le=1.0, description="radial distortion, as OpenCV's k1 (brown or fisheye)")
     k2: float = Field(default=0.0, ge=-1.0, le=1.0)
+    p1: float = Field(default=0.0, ge=-0.1, le=0.1, description="tangential distortion (brown only)")
+    p2: float = Field(default=0.0, ge=-0.1, le=0.1)
+    k3: float = Field(default=0.0, ge=-1.0, le=1.0)
+    k4: float = Field(default=0.0, ge=-1.0, le=1.0, description="fisheye only (Kannala-Brandt k1..k4, cv2.fisheye)")
+    sensor: Literal["colour", "grey"] = "colour"
+    output_px: tuple[StrictInt, StrictInt] | None = Field(
+        default=None, description="the sensor's size: width_px x height_px divided by a whole factor (drawn at "
+        "width_px x height_px and averaged down)")
+    compression: str = Field(default="none", description="none | jpeg:Q (1..100) | h264:KBPS (100..100000)")
+    windscreen: bool = Field(default=False, description="behind the cockpit glass: reflection, rain on it")
+    wiper: bool = Field(default=False, description="a wiper sweeping the windscreen (needs windscreen)")
     noise_sigma: float = Field(default=0.0, ge=0.0, le=50.0)
     motion_blur: bool = False
     enabled: bool = False
@@ -108,6 +123,53 @@ class Camera(_Model):
     nose_top_deg: float = Field(
         default=3.5, ge=0.0, le=45.0, description="nose mount: the nose's top edge below the optical axis"
     )
+
+    @model_validator(mode="after")
+    def _lens_and_sensor(self) -> Camera:
+        lens = self.lens or ("brown" if any((self.k1, self.k2, self.p1, self.p2, self.k3)) else "pinhole")
+        if lens != "fisheye" and self.hfov_deg >= 150.0:
+            raise ValueError(f"hfov_deg must be < 150 for a {lens} lens (a fisheye goes to 180), got {self.hfov_deg:g}")
+        if self.lens is None and self.k4:
+            raise ValueError("k4 is a fisheye coefficient: set lens: fisheye, or use k1 k2 p1 p2 k3")
+        if lens == "pinhole" and any((self.k1, self.k2, self.p1, self.p2, self.k3, self.k4)):
+            raise ValueError("lens pinhole takes no distortion coefficients (k1 k2 p1 p2 k3 k4 must be 0)")
+        if lens == "brown" and self.k4:
+            raise ValueError("k4 is a fisheye coefficient: set lens: fisheye, or use k1 k2 p1 p2 k3")
+        if lens == "fisheye":
+            if self.p1 or self.p2:
+                raise ValueError("lens fisheye has no tangential terms: p1 and p2 must be 0")
+            w, h = self.output_px or (self.width_px, self.height_px)
+            ks = (self.k1, self.k2, self.k3, self.k4)
+
+            def theta_d(t: float) -> float:
+                t2 = t * t
+                return t * (1 + t2 * (ks[0] + t2 * (ks[1] + t2 * (ks[2] + t2 * ks[3]))))
+
+            half = math.radians(self.hfov_deg) / 2
+            if theta_d(half) <= 0:
+                raise ValueError(f"the fisheye coefficients fold the field back before hfov_deg {self.hfov_deg:g}")
+            corner = math.hypot(w / 2, h / 2) / ((w / 2) / theta_d(half))  # normalised radius of a corner
+            if corner > theta_d(math.radians(FISHEYE_MAX_OFF_AXIS_DEG)):
+                raise ValueError(
+                    f"fisheye hfov_deg {self.hfov_deg:g} puts the image corners more than {FISHEYE_MAX_OFF_AXIS_DEG:g} "
+                    "deg off the axis, wider than the renderer draws: lower hfov_deg")
+        if self.output_px is not None:
+            ow, oh = self.output_px
+            if ow < 16 or oh < 16 or self.width_px % ow or self.height_px % oh or self.width_px // ow != \
+                    self.height_px // oh:
+                raise ValueError(
+                    f"output_px {ow}x{oh} must divide width_px x height_px ({self.width_px}x{self.height_px}) by the "
+                    "same whole factor (e.g. 1280x960 -> 320x240)")
+        kind, _, value = self.compression.partition(":")
+        ok = self.compression == "none" or (
+            kind == "jpeg" and value.isdigit() and 1 <= int(value) <= 100
+        ) or (kind == "h264" and value.replace(".", "", 1).isdigit() and 100 <= float(value) <= 100000)
+        if not ok:
+            raise ValueError(f"compression must be none, jpeg:Q (Q 1..100) or h264:KBPS (KBPS 100..100000), "
+                             f"got {self.compression!r}")
+        if self.wiper and not self.windscreen:
+            raise ValueError("wiper needs windscreen: true")
+        return self
 
 
 class Weather(_Model):
