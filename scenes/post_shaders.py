@@ -83,6 +83,7 @@ GLARE_FS = """
 uniform vec3 u_glare_rgb;
 uniform vec2 u_sun_px;
 uniform float u_width;
+uniform float u_veil;          // low-sun washout: a veil over the whole frame (0 off)
 layout(location = 0) out vec4 o_rgb;
 void main() {
     vec2 d = (gl_FragCoord.xy - 0.5 - u_sun_px) / u_width;
@@ -92,7 +93,7 @@ void main() {
     float s = c3 * c3; s *= s; s *= s; s *= s; s *= s; s *= s;   // ^64
     float core = 0.5 / (1.0 + r * r / 0.000225);
     float halo = 0.10 / (1.0 + r * r / 0.04);
-    o_rgb = vec4(u_glare_rgb * (core + halo + 0.25 * s * exp(-r * 9.0) + 0.03), 0.0);
+    o_rgb = vec4(u_glare_rgb * (core + halo + 0.25 * s * exp(-r * 9.0) + 0.03 + u_veil), 0.0);
 }
 """
 

@@ -34,6 +34,7 @@ from scenes import shaders
 from scenes.airport import FlatQuad, build_geometry, runway_albedo, runway_quad
 from scenes.assets import asset_solid_rows, asset_stamp
 from scenes.geometry import camera_from_world, gl_projection
+from scenes.sky_gl import sky_uniforms, sun_behind_clouds
 from scenes.textures import FIELDS_EXTENT_M, fields_texture, runway_texture
 from scenes.types import (
     Airport,
@@ -362,6 +363,7 @@ class Renderer:
         _set(prog, "u_sun_disc", lit.sun_disc)
         _set(prog, "u_haze_m", HAZE_LAYER_M)
         _set(prog, "u_exposure", exposure)
+        sky_uniforms(prog, lit)
 
     def _draw_scene(
         self,
@@ -571,6 +573,7 @@ class Renderer:
             _set(self._glare, "u_glare_rgb", glare)
             _set(self._glare, "u_sun_px", sun_px)
             _set(self._glare, "u_width", float(w))
+            _set(self._glare, "u_veil", lit.veil)
             self._screen(self._glare)
         ctx.disable(moderngl.BLEND)
 
@@ -609,7 +612,7 @@ class Renderer:
         canvas = camera_model.render_canvas(intrinsics)
         intr = canvas.intrinsics
         w, h, samples = intr.width, intr.height, model.msaa_samples
-        lit = lighting(weather)
+        lit = sun_behind_clouds(lighting(weather), pose)
         exposure = self.exposure_for(pose, intr, weather)
         gpu = self._airport(airport)
         t = self._get_targets(w, h, samples)

@@ -31,17 +31,65 @@ uniform float u_beta;
 uniform float u_sun_disc;
 uniform float u_haze_m;
 uniform float u_exposure;
+// physical sky (scenes.sky): u_sky_model 1 = Preetham, with the Perez coefficients A..E for
+// (Y, x, y), the zenith's Yxy over F(0, θs) (luminance in renderer units), the sun for the model
+uniform int u_sky_model;
+uniform vec3 u_perez[5];
+uniform vec3 u_sky_zen;
+uniform vec3 u_sky_sun;
+uniform vec3 u_sky_floor;      // night-sky radiance under the model
+uniform float u_overcast;
+// the cloud layer (scenes.sky.cloud_density): cover 0 = none
+uniform float u_cloud_cover;
+uniform float u_cloud_soft;
+uniform float u_cloud_base;
+uniform float u_cloud_scale;
+uniform float u_cloud_dark;
+uniform vec2 u_cloud_offset;
+
+float value_noise(vec2 x);
+
+vec3 preetham(vec3 d) {
+    float ct = max(d.z, 0.02);
+    float g = acos(clamp(dot(d, u_sky_sun), -1.0, 1.0));
+    float cg = cos(g);
+    vec3 F = (1.0 + u_perez[0] * exp(u_perez[1] / ct)) * (1.0 + u_perez[2] * exp(u_perez[3] * g) + u_perez[4] * cg * cg);
+    vec3 yxy = u_sky_zen * F;
+    float y = max(yxy.z, 1e-6);
+    vec3 xyz = vec3(yxy.y / y * yxy.x, yxy.x, (1.0 - yxy.y - yxy.z) / y * yxy.x);
+    vec3 rgb = vec3(dot(vec3(3.2406, -1.5372, -0.4986), xyz), dot(vec3(-0.9689, 1.8758, 0.0415), xyz),
+                    dot(vec3(0.0557, -0.2040, 1.0570), xyz));
+    return max(rgb, 0.0) + u_sky_floor;
+}
 
 vec3 sky_radiance(vec3 d) {
     float e = d.z;
     float h = 1.0 - clamp(e, 0.0, 1.0);
     float h2 = h * h;
     vec3 c = mix(u_zenith_rgb, u_horizon_rgb, h2 * h2 * h);
-    float mu = max(dot(d, u_sun_dir), 0.0);
-    float m2 = mu * mu, m4 = m2 * m2, m8 = m4 * m4, m16 = m8 * m8, m64 = m16 * m16 * m16 * m16;
-    c += u_sun_rgb * (u_sun_disc * (0.10 * m8 * m4 + 0.25 * m64 * m64));
+    if (u_sky_model == 1) {
+        c = mix(preetham(d), c, u_overcast);   // the model's clear sky, greyed by the overcast
+    } else {
+        float mu = max(dot(d, u_sun_dir), 0.0);
+        float m2 = mu * mu, m4 = m2 * m2, m8 = m4 * m4, m16 = m8 * m8, m64 = m16 * m16 * m16 * m16;
+        c += u_sun_rgb * (u_sun_disc * (0.10 * m8 * m4 + 0.25 * m64 * m64));
+    }
     float path = u_haze_m / max(e, 0.004);
     return mix(u_fog_rgb, c, exp(-u_beta * path));
+}
+
+float cloud_density(vec2 xy) {
+    vec2 q = xy / u_cloud_scale + u_cloud_offset;
+    float n = 0.5 * value_noise(q) + 0.3 * value_noise(q * 2.03 + 17.0) + 0.2 * value_noise(q * 4.01 + 41.0);
+    float lo = 1.0 - u_cloud_cover;
+    return smoothstep(lo - u_cloud_soft, lo + u_cloud_soft, n);
+}
+
+// The share of the sun that reaches a ground point through the cloud layer (1 with no clouds).
+float cloud_shadow(vec3 p) {
+    if (u_cloud_cover <= 0.0 || u_sun_dir.z <= 0.02) return 1.0;
+    vec2 q = p.xy + u_sun_dir.xy * ((u_cloud_base - p.z) / u_sun_dir.z);
+    return 1.0 - u_cloud_dark * cloud_density(q);
 }
 
 // Koschmieder: transmittance exp(-beta d), in-scattering towards the fog radiance, a little
@@ -118,7 +166,7 @@ void main() {
     }
     float snow = smoothstep(1.0 - u_snow_cover, 1.0 - u_snow_cover + 0.25, f.a);
     albedo = mix(albedo, vec3(0.80, 0.82, 0.86), snow * step(0.001, u_snow_cover));
-    vec3 L = albedo * (u_sun_rgb * max(u_sun_dir.z, 0.0) + u_sky_rgb);
+    vec3 L = albedo * (u_sun_rgb * (max(u_sun_dir.z, 0.0) * cloud_shadow(v_world)) + u_sky_rgb);
     o_rgb = vec4(encode(apply_fog(L, v, d)), 1.0);
     o_id = 1u;
     o_depth = dot(v, u_cam_fwd);
@@ -187,7 +235,7 @@ void main() {
     }
     float wet = u_wetness * (1.0 - snow);
     albedo *= 1.0 - 0.45 * wet;
-    vec3 L = albedo * (u_sun_rgb * max(u_sun_dir.z, 0.0) + u_sky_rgb);
+    vec3 L = albedo * (u_sun_rgb * (max(u_sun_dir.z, 0.0) * cloud_shadow(v_world)) + u_sky_rgb);
     if (wet > 0.0) {
         // water film: Fresnel-weighted mirror of the sky, puddles from the noise
         vec3 vd = v / d;
@@ -273,19 +321,40 @@ void main() {
 SKY_VS = """
 in vec3 in_dir;                // unit direction, ENU
 out vec3 v_rgb;
+out vec3 v_lin;
+out vec3 v_dir;
 void main() {
-    v_rgb = encode(sky_radiance(in_dir));
+    v_lin = sky_radiance(in_dir);
+    v_rgb = encode(v_lin);
+    v_dir = in_dir;
     vec4 p = u_mvp * vec4(u_cam_pos + in_dir * 1000.0, 1.0);
     gl_Position = p.xyww;                      // at the far plane: only where nothing else is
 }
 """
 
+# Clouds are per pixel (the only per-pixel work of the sky): where the view ray meets the cloud
+# base, the layer's density mixes the sky with the cloud's own light (the sky's from below, the
+# sun's through it, a bright rim towards the sun), seen through the haze up to the base.
 SKY_FS = (
     SCENE_OUTPUTS
     + """
 in vec3 v_rgb;
+in vec3 v_lin;
+in vec3 v_dir;
 void main() {
     o_rgb = vec4(v_rgb, 1.0);
+    if (u_cloud_cover > 0.0 && v_dir.z > 0.0 && u_cloud_base > u_cam_pos.z) {
+        vec3 d = normalize(v_dir);
+        float t = (u_cloud_base - u_cam_pos.z) / max(d.z, 1e-3);
+        float dens = cloud_density(u_cam_pos.xy + t * d.xy) * smoothstep(0.0, 0.06, d.z);
+        float mu = max(dot(d, u_sun_dir), 0.0);
+        float m2 = mu * mu, m4 = m2 * m2, m8 = m4 * m4;
+        // seen from below: thin edges let the sun through (bright, a silver rim towards the sun),
+        // thick middles are the grey of their shaded bases
+        vec3 lit = (u_sky_rgb * 1.3 + u_sun_rgb * 0.35) * (1.35 - 0.6 * dens) + u_sun_rgb * (0.9 * m8 * (1.0 - dens));
+        float T = exp(-u_beta * t);
+        o_rgb = vec4(encode(mix(v_lin, lit * T + u_fog_rgb * (1.0 - T), dens)), 1.0);
+    }
     o_id = 0u;
     o_depth = uintBitsToFloat(0x7F800000u);  // +inf
 }

@@ -382,6 +382,9 @@ class Weather:
     auto_exposure: bool = True
     exposure: float = 1.0  # multiplies the auto (or fixed) exposure
     seed: int = 0  # lens drops and other weather randomness that persists over a run
+    turbidity: float | None = None  # Preetham's physical sky at this turbidity (1.7..10); None: the gradient sky
+    clouds: Literal["none", "broken", "overcast", "cumulus"] = "none"  # a seeded layer that shades the ground
+    cloud_base_m: float | None = None  # above the threshold; None: the kind's typical base
 
     def __post_init__(self) -> None:
         _check(
@@ -397,6 +400,12 @@ class Weather:
         _check(self.exposure > 0, f"exposure must be > 0, got {self.exposure}")
         if self.fog_colour_rgb is not None:
             _check(len(self.fog_colour_rgb) == 3, "fog_colour_rgb must have 3 values")
+        if self.turbidity is not None:
+            _check(1.7 <= self.turbidity <= 10.0, f"turbidity must be in [1.7, 10], got {self.turbidity}")
+        _check(self.clouds in ("none", "broken", "overcast", "cumulus"),
+               f"clouds must be none, broken, overcast or cumulus, got {self.clouds!r}")
+        if self.cloud_base_m is not None:
+            _check(50.0 <= self.cloud_base_m <= 12_000.0, f"cloud_base_m must be in [50, 12000], got {self.cloud_base_m}")
 
     @property
     def beta_per_m(self) -> float:

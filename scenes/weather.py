@@ -9,10 +9,11 @@ haze layer, so the horizon melts into the fog as it does outdoors.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from scenes import sky
 from scenes.types import Weather
 
 HAZE_LAYER_M = 1500.0  # thickness of the scattering layer the sky is seen through
@@ -55,6 +56,21 @@ class Lighting:
     rain: float
     snow: float
     base_exposure: float  # exposure before metering
+    # the physical sky (scenes.sky; sky_model 0: the gradient sky and none of these are used)
+    sky_model: int = 0
+    perez: np.ndarray = field(default_factory=lambda: np.zeros((5, 3)))  # A..E for Y, x, y
+    sky_zen: np.ndarray = field(default_factory=lambda: np.zeros(3))  # zenith Yxy / F(0, θs), Y in units
+    sky_sun: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
+    sky_floor: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    sky_overcast: float = 0.0  # how far the physical sky is greyed towards the overcast gradient
+    clouds: sky.CloudLayer | None = None
+    cloud_offset: tuple[float, float] = (0.0, 0.0)
+    veil: float = 0.0  # low-sun washout: glare veil over the frame when the sun is near the view
+
+
+# How much a cloud kind greys the sky's colour and dims the direct sun everywhere (its shadows
+# dim the sun locally on top of this).
+_CLOUD_OVERCAST = {"none": (0.0, 0.0), "cumulus": (0.12, 0.0), "broken": (0.35, 0.0), "overcast": (0.9, 0.9)}
 
 
 def lighting(weather: Weather) -> Lighting:
@@ -67,7 +83,13 @@ def lighting(weather: Weather) -> Lighting:
     m = _air_mass(el)
     extinction = np.exp(-np.array([0.03, 0.055, 0.10]) * m)  # reddening of the low sun
     oc = weather.overcast
-    sun_rgb = 1.4 * extinction * sun_up * (1.0 - 0.92 * oc)
+    oc_sky, oc_sun = _CLOUD_OVERCAST[weather.clouds]
+    oc_sky, oc_sun = max(oc, oc_sky), max(oc, oc_sun)
+    if weather.turbidity is not None:
+        # hazier air reddens and dims the direct sun more (Linke-like scaling of the extinction)
+        extinction = np.exp(-np.array([0.03, 0.055, 0.10]) * m * (weather.turbidity / 2.5))
+    sun_rgb = 1.4 * extinction * sun_up * (1.0 - 0.92 * oc_sun)
+    oc = oc_sky
     night_sky = np.array([0.0006, 0.0008, 0.0014])
     clear_sky = np.array([0.20, 0.26, 0.38])
     grey_sky = np.array([0.40, 0.41, 0.43])
@@ -78,12 +100,22 @@ def lighting(weather: Weather) -> Lighting:
     horizon = horizon * (1 - 0.5 * dusk) + dusk * np.array([0.9, 0.45, 0.2]) * day * 1.2
     zenith = zenith + night_sky * 1.5
     horizon = horizon + night_sky * 3.0
+    phys = _physical_sky(weather, el, day, oc, zenith, horizon) if weather.turbidity is not None else None
+    if phys is not None:
+        zenith, horizon = phys["zenith_rgb"], phys["horizon_rgb"]
     if weather.fog_colour_rgb is not None:
         fog = np.asarray(weather.fog_colour_rgb, dtype=np.float64)
     else:
-        # A deep fog glows with the light it scatters: the sky's grey, a little of the sun.
-        fog = 0.55 * horizon + 0.45 * (sky_rgb + 0.25 * sun_rgb) * 1.3
+        # A deep fog glows with the light it scatters: the sky's grey, a little of the sun. With
+        # the physical sky the horizon is the model's, around the whole horizon: the haze takes the
+        # low sun's colour.
+        w_horizon, w_light = (0.55, 0.45) if phys is None else (0.75, 0.25)
+        fog = w_horizon * horizon + w_light * (sky_rgb + 0.25 * sun_rgb) * 1.3
     snow_fall = weather.snow
+    extra: dict = {} if phys is None else {k: v for k, v in phys.items() if k not in ("zenith_rgb", "horizon_rgb")}
+    layer = sky.cloud_layer(weather.clouds, weather.cloud_base_m)
+    if layer is not None:
+        extra.update(clouds=layer, cloud_offset=sky.cloud_offset(weather.seed))
     base = 1.0 / max(
         float(np.dot(sky_rgb + sun_rgb * max(math.sin(math.radians(el)), 0.0), [0.2126, 0.7152, 0.0722])) * 2.5, 1e-3
     )
@@ -103,7 +135,42 @@ def lighting(weather: Weather) -> Lighting:
         rain=weather.rain,
         snow=snow_fall,
         base_exposure=float(np.clip(base, 0.2, 400.0)),
+        **extra,
     )
+
+
+def _physical_sky(weather: Weather, el: float, day: float, oc: float, grey_zenith: np.ndarray,
+                  grey_horizon: np.ndarray) -> dict:
+    """Preetham's sky for the shaders, and its zenith and horizon (around the horizon) for the
+    exposure meter and the fog colour; greyed towards the gradient's values by the overcast."""
+    t = float(weather.turbidity)
+    sun = sun_direction_enu(weather.sun_azimuth_deg, el)
+    model_sun = np.array([sun[0], sun[1], max(sun[2], 0.01)])
+    model_sun /= np.linalg.norm(model_sun)
+    coeffs = sky.perez_coefficients(t)
+    ts = sky.sun_zenith(model_sun)
+    zen = sky.zenith_yxy(t, ts)
+    f0 = sky._perez(np.array([1.0]), np.array([ts]), coeffs)[0]
+    scale = np.array([sky.SKY_UNITS_PER_KCD * day, 1.0, 1.0])
+    night = np.array([0.0006, 0.0008, 0.0014])
+    az = np.radians(np.arange(0, 360, 30))
+    ring = np.column_stack([np.sin(az) * 0.9986, np.cos(az) * 0.9986, np.full(len(az), 0.0523)])  # 3° up
+    clear_horizon = sky.preetham_rgb(ring, model_sun, t).mean(axis=0) * day + night * 3.0
+    clear_zenith = sky.preetham_rgb(np.array([[0.0, 0.0, 1.0]]), model_sun, t)[0] * day + night * 1.5
+    return {
+        "sky_model": 1,
+        "perez": coeffs,
+        "sky_zen": zen * scale / f0,
+        "sky_sun": model_sun,
+        "sky_floor": night * 1.5,
+        # Preetham's model is for a sun above the horizon: as it sets, the twilight gradient
+        # (blue above, the afterglow's band at the horizon) takes over
+        "sky_overcast": max(oc, 0.9 * _smoothstep(6.0, -2.0, el)),
+        "zenith_rgb": (1 - oc) * clear_zenith + oc * grey_zenith,
+        "horizon_rgb": (1 - oc) * clear_horizon + oc * grey_horizon,
+        # low sun: the haze around it veils the frame; hazier air more
+        "veil": 0.25 * max(0.0, 1.0 - el / 25.0) ** 2 * min(t / 4.0, 1.5) * (1 - oc),
+    }
 
 
 def auto_exposure(

@@ -299,6 +299,9 @@ def weather_for(weather: Weather, seed: int) -> SceneWeather:
         night=weather.night,
         overcast=weather.overcast,
         seed=int(seed),
+        turbidity=weather.turbidity,
+        clouds=weather.clouds,
+        cloud_base_m=weather.cloud_base_m,
     )
 
 

@@ -180,6 +180,13 @@ class Weather(_Model):
     sun_elevation_deg: float = Field(default=45.0, ge=-90.0, le=90.0)
     sun_azimuth_deg: float = Field(default=180.0, ge=0.0, le=360.0)
     night: bool = False
+    turbidity: float | None = Field(
+        default=None, ge=1.7, le=10.0, description="Preetham's physical sky at this turbidity (2 very clear, "
+        "3 clear, 6 hazy); None: the gradient sky")
+    clouds: Literal["none", "broken", "overcast", "cumulus"] = Field(
+        default="none", description="a seeded cloud layer in the sky, its shadows on the ground")
+    cloud_base_m: float | None = Field(default=None, ge=50.0, le=12000.0,
+                                       description="cloud base above the threshold; None: the kind's typical base")
     runway_surface: Literal["auto", "asphalt", "concrete", "worn", "wet", "snow-edges"] = "auto"
     snow_cover: float | None = Field(
         default=None, ge=0.0, le=1.0, description="snow lying on the ground; None: 0.6 with snow-edges, else 0"
