@@ -53,7 +53,8 @@ vec3 preetham(vec3 d) {
     float ct = max(d.z, 0.02);
     float g = acos(clamp(dot(d, u_sky_sun), -1.0, 1.0));
     float cg = cos(g);
-    vec3 F = (1.0 + u_perez[0] * exp(u_perez[1] / ct)) * (1.0 + u_perez[2] * exp(u_perez[3] * g) + u_perez[4] * cg * cg);
+    vec3 F = (1.0 + u_perez[0] * exp(u_perez[1] / ct))
+           * (1.0 + u_perez[2] * exp(u_perez[3] * g) + u_perez[4] * cg * cg);
     vec3 yxy = u_sky_zen * F;
     float y = max(yxy.z, 1e-6);
     vec3 xyz = vec3(yxy.y / y * yxy.x, yxy.x, (1.0 - yxy.y - yxy.z) / y * yxy.x);

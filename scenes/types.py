@@ -405,7 +405,8 @@ class Weather:
         _check(self.clouds in ("none", "broken", "overcast", "cumulus"),
                f"clouds must be none, broken, overcast or cumulus, got {self.clouds!r}")
         if self.cloud_base_m is not None:
-            _check(50.0 <= self.cloud_base_m <= 12_000.0, f"cloud_base_m must be in [50, 12000], got {self.cloud_base_m}")
+            _check(50.0 <= self.cloud_base_m <= 12_000.0,
+                   f"cloud_base_m must be in [50, 12000], got {self.cloud_base_m}")
 
     @property
     def beta_per_m(self) -> float:
