@@ -39,6 +39,7 @@ uniform vec3 u_sky_zen;
 uniform vec3 u_sky_sun;
 uniform vec3 u_sky_floor;      // night-sky radiance under the model
 uniform float u_overcast;
+uniform float u_sky_beta;      // extinction of the sky's haze path beyond the model's own
 // the cloud layer (scenes.sky.cloud_density): cover 0 = none
 uniform float u_cloud_cover;
 uniform float u_cloud_soft;
@@ -76,7 +77,9 @@ vec3 sky_radiance(vec3 d) {
         c += u_sun_rgb * (u_sun_disc * (0.10 * m8 * m4 + 0.25 * m64 * m64));
     }
     float path = u_haze_m / max(e, 0.004);
-    return mix(u_fog_rgb, c, exp(-u_beta * path));
+    // the physical sky already holds the haze of its turbidity: only fog beyond it veils it
+    float beta = (u_sky_model == 1) ? u_sky_beta : u_beta;
+    return mix(u_fog_rgb, c, exp(-beta * path));
 }
 
 float cloud_density(vec2 xy) {
@@ -352,7 +355,7 @@ void main() {
         float m2 = mu * mu, m4 = m2 * m2, m8 = m4 * m4;
         // seen from below: thin edges let the sun through (bright, a silver rim towards the sun),
         // thick middles are the grey of their shaded bases
-        vec3 lit = (u_sky_rgb * 1.3 + u_sun_rgb * 0.35) * (1.35 - 0.6 * dens) + u_sun_rgb * (0.9 * m8 * (1.0 - dens));
+        vec3 lit = (u_sky_rgb * 1.6 + u_sun_rgb * 0.7) * (1.35 - 0.45 * dens) + u_sun_rgb * (0.9 * m8 * (1.0 - dens));
         float T = exp(-u_beta * t);
         o_rgb = vec4(encode(mix(v_lin, lit * T + u_fog_rgb * (1.0 - T), dens)), 1.0);
     }

@@ -40,6 +40,14 @@ _XYZ_TO_RGB = np.array([[3.2406, -1.5372, -0.4986], [-0.9689, 1.8758, 0.0415], [
 SKY_UNITS_PER_KCD = 0.05
 TURBIDITY_RANGE = (1.7, 10.0)
 
+
+
+def turbidity_visibility_m(turbidity: float) -> float:
+    """Meteorological range the clear-sky turbidity stands for (Preetham 1999, fig. 3: T 2 ~ 35 km,
+    3 ~ 21 km, 6 ~ 9 km, 10 ~ 5 km; fitted as 80 km / T^1.2)."""
+    return 80_000.0 / turbidity**1.2
+
+
 CLOUD_KINDS: tuple[str, ...] = ("none", "broken", "overcast", "cumulus")
 
 

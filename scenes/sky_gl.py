@@ -29,6 +29,7 @@ def sky_uniforms(prog: moderngl.Program, lit: Lighting) -> None:
         _put(prog, "u_sky_sun", tuple(float(v) for v in lit.sky_sun))
         _put(prog, "u_sky_floor", tuple(float(v) for v in lit.sky_floor))
         _put(prog, "u_overcast", float(lit.sky_overcast))
+        _put(prog, "u_sky_beta", float(lit.sky_beta))
     c = lit.clouds
     _put(prog, "u_cloud_cover", 0.0 if c is None else float(c.cover))
     if c is not None:

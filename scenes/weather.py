@@ -65,6 +65,7 @@ class Lighting:
     sky_overcast: float = 0.0  # how far the physical sky is greyed towards the overcast gradient
     clouds: sky.CloudLayer | None = None
     cloud_offset: tuple[float, float] = (0.0, 0.0)
+    sky_beta: float = 0.0  # the sky's haze extinction beyond what the physical sky holds
     veil: float = 0.0  # low-sun washout: glare veil over the frame when the sun is near the view
 
 
@@ -166,6 +167,7 @@ def _physical_sky(weather: Weather, el: float, day: float, oc: float, grey_zenit
         # Preetham's model is for a sun above the horizon: as it sets, the twilight gradient
         # (blue above, the afterglow's band at the horizon) takes over
         "sky_overcast": max(oc, 0.9 * _smoothstep(6.0, -2.0, el)),
+        "sky_beta": max(weather.beta_per_m - 3.912 / sky.turbidity_visibility_m(t), 0.0),
         "zenith_rgb": (1 - oc) * clear_zenith + oc * grey_zenith,
         "horizon_rgb": (1 - oc) * clear_horizon + oc * grey_horizon,
         # low sun: the haze around it veils the frame; hazier air more
