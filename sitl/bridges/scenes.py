@@ -224,11 +224,10 @@ WIPER_PERIOD_S = 1.5  # one sweep out and back
 
 
 def intrinsics_for(camera: Camera) -> CameraIntrinsics:
-    """The sensor's intrinsics (``output_px`` when set, else width_px x height_px) and its lens,
-    square pixels, principal point at the centre."""
-    w, h = camera.output_px or (camera.width_px, camera.height_px)
-    return CameraIntrinsics.from_fov(w, h, camera.hfov_deg, camera.k1, camera.k2, p1=camera.p1, p2=camera.p2,
-                                     k3=camera.k3, k4=camera.k4, model=camera.lens)
+    """The sensor's intrinsics (width_px x height_px) and its lens, square pixels, principal point
+    at the centre."""
+    return CameraIntrinsics.from_fov(camera.width_px, camera.height_px, camera.hfov_deg, camera.k1, camera.k2,
+                                     p1=camera.p1, p2=camera.p2, k3=camera.k3, k4=camera.k4, model=camera.lens)
 
 
 def motion_blur_px(camera: Camera, state: AircraftState) -> tuple[float, float]:
@@ -250,13 +249,12 @@ def camera_model_for(camera: Camera, state: AircraftState | None = None, time_s:
     """The image model: mount (nose occlusion), noise, MSAA, the sensor (size, grey, compression),
     the windscreen (the wiper where its cycle is at ``time_s``), and motion blur from ``state``'s
     body rates when ``camera.motion_blur`` is on."""
-    factor = camera.width_px // camera.output_px[0] if camera.output_px else 1
     model = CameraModel(
         mount=camera.mount,
         noise_sigma=camera.noise_sigma,
         nose_top_deg=camera.nose_top_deg,
         msaa_samples=camera.msaa,
-        supersample=factor,
+        supersample=camera.supersample,
         sensor=camera.sensor,
         compression=camera.compression,
         frame_rate_hz=camera.fps,

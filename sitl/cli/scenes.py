@@ -20,9 +20,7 @@ def cmd_render(args: argparse.Namespace) -> int:
     prep = prepare(args.scenario, parse_set(args.set))
     out, truth_path, ids_out, visible = render_still(prep, opts)
     if not args.quiet:
-        cam = prep.scenario.camera
-        w, h = cam.output_px or (cam.width_px, cam.height_px)
-        print(f"{out} ({w}x{h}), truth in {truth_path}"
+        print(f"{out} ({prep.scenario.camera.width_px}x{prep.scenario.camera.height_px}), truth in {truth_path}"
               f"{f', ids in {ids_out}' if ids_out else ''}; runway {visible:.0%} in view")
     return EXIT_OK
 

@@ -110,9 +110,9 @@ class Camera(_Model):
     k3: float = Field(default=0.0, ge=-1.0, le=1.0)
     k4: float = Field(default=0.0, ge=-1.0, le=1.0, description="fisheye only (Kannala-Brandt k1..k4, cv2.fisheye)")
     sensor: Literal["colour", "grey"] = "colour"
-    output_px: tuple[StrictInt, StrictInt] | None = Field(
-        default=None, description="the sensor's size: width_px x height_px divided by a whole factor (drawn at "
-        "width_px x height_px and averaged down)")
+    supersample: int = Field(default=1, ge=1, le=4, description="draw the scene this many times finer than the "
+                             "sensor's width_px x height_px and average it down (a low-resolution sensor integrates "
+                             "its pixels), e.g. 320x240 with supersample 3")
     compression: str = Field(default="none", description="none | jpeg:Q (1..100) | h264:KBPS (100..100000)")
     windscreen: bool = Field(default=False, description="behind the cockpit glass: reflection, rain on it")
     wiper: bool = Field(default=False, description="a wiper sweeping the windscreen (needs windscreen)")
@@ -138,7 +138,7 @@ class Camera(_Model):
         if lens == "fisheye":
             if self.p1 or self.p2:
                 raise ValueError("lens fisheye has no tangential terms: p1 and p2 must be 0")
-            w, h = self.output_px or (self.width_px, self.height_px)
+            w, h = self.width_px, self.height_px
             ks = (self.k1, self.k2, self.k3, self.k4)
 
             def theta_d(t: float) -> float:
@@ -153,13 +153,9 @@ class Camera(_Model):
                 raise ValueError(
                     f"fisheye hfov_deg {self.hfov_deg:g} puts the image corners more than {FISHEYE_MAX_OFF_AXIS_DEG:g} "
                     "deg off the axis, wider than the renderer draws: lower hfov_deg")
-        if self.output_px is not None:
-            ow, oh = self.output_px
-            if ow < 16 or oh < 16 or self.width_px % ow or self.height_px % oh or self.width_px // ow != \
-                    self.height_px // oh:
-                raise ValueError(
-                    f"output_px {ow}x{oh} must divide width_px x height_px ({self.width_px}x{self.height_px}) by the "
-                    "same whole factor (e.g. 1280x960 -> 320x240)")
+        if self.width_px * self.supersample > 4096 or self.height_px * self.supersample > 4096:
+            raise ValueError(f"supersample {self.supersample} draws {self.width_px * self.supersample}x"
+                             f"{self.height_px * self.supersample}: at most 4096 px a side")
         kind, _, value = self.compression.partition(":")
         ok = self.compression == "none" or (
             kind == "jpeg" and value.isdigit() and 1 <= int(value) <= 100

@@ -11,7 +11,7 @@ from sitl.config.scenario import Camera
 
 
 def test_fisheye_grey_low_resolution_camera_reaches_scenes() -> None:
-    cam = Camera(width_px=960, height_px=720, output_px=(320, 240), lens="fisheye", hfov_deg=110.0,
+    cam = Camera(width_px=320, height_px=240, supersample=3, lens="fisheye", hfov_deg=110.0,
                  k1=-0.02, k4=0.001, sensor="grey", compression="h264:400", fps=25.0, windscreen=True, wiper=True)
     intr = bridge.intrinsics_for(cam)
     assert (intr.width, intr.height, intr.model) == (320, 240, "fisheye")
@@ -25,7 +25,7 @@ def test_fisheye_grey_low_resolution_camera_reaches_scenes() -> None:
 
 
 @pytest.mark.parametrize(("fields", "message"), [
-    ({"output_px": (300, 240), "width_px": 1280, "height_px": 960}, "same whole factor"),
+    ({"supersample": 4, "width_px": 1280, "height_px": 720}, "at most 4096"),
     ({"compression": "jpeg:0"}, "compression must be"),
     ({"compression": "h264"}, "compression must be"),
     ({"wiper": True}, "wiper needs windscreen"),
