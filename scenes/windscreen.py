@@ -101,47 +101,78 @@ def _pixel_angles(width: int, height: int) -> tuple[np.ndarray, tuple[float, flo
     return ang, pivot
 
 
-def wiper(width: int, height: int, phase: float) -> tuple[np.ndarray, np.ndarray]:
-    """(blade coverage (H, W) float32 in [0, 1], wetness (H, W) float32: 0 just swept, 1 wet)."""
-    ang, pivot = _pixel_angles(width, height)
-    a = _wiper_angle_deg(phase)
-    blade = np.zeros((height, width), np.float32)
-    tip = (pivot[0] + 1.25 * height * math.sin(math.radians(a)), pivot[1] - 1.25 * height * math.cos(math.radians(a)))
-    thick = max(int(round(0.018 * width)), 2)
-    cv2.line(blade, (int(pivot[0] * 4), int(pivot[1] * 4)), (int(tip[0] * 4), int(tip[1] * 4)), 1.0, thick,
-             cv2.LINE_AA, shift=2)
-    # phase at which the blade last crossed each pixel's angle (up stroke at f, down stroke at 1 - f)
+def _wetness(ang: np.ndarray, phase: float) -> np.ndarray:
+    """Wetness 0 (just swept) .. 1 at pixels of angle ``ang``: the phase since the blade last passed
+    (up stroke at f, down stroke at 1 - f), over half a cycle to wet again; outside the sweep, wet."""
     f = np.clip((ang + WIPER_SWEEP_DEG) / (2 * WIPER_SWEEP_DEG), 0.0, 1.0) / 2
     since = np.minimum((phase - f) % 1.0, (phase - (1.0 - f)) % 1.0)
     wet = np.clip(since / 0.5, 0.0, 1.0).astype(np.float32)
-    outside = np.abs(ang) > WIPER_SWEEP_DEG
-    wet[outside] = 1.0
-    return blade, wet
+    wet[np.abs(ang) > WIPER_SWEEP_DEG] = 1.0
+    return wet
+
+
+def _blade(width: int, height: int, phase: float) -> np.ndarray:
+    ang, pivot = _pixel_angles(width, height)
+    a = math.radians(_wiper_angle_deg(phase))
+    blade = np.zeros((height, width), np.float32)
+    tip = (pivot[0] + 1.25 * height * math.sin(a), pivot[1] - 1.25 * height * math.cos(a))
+    thick = max(int(round(0.018 * width)), 2)
+    cv2.line(blade, (int(pivot[0] * 4), int(pivot[1] * 4)), (int(tip[0] * 4), int(tip[1] * 4)), 1.0, thick,
+             cv2.LINE_AA, shift=2)
+    return blade
+
+
+def wiper(width: int, height: int, phase: float) -> tuple[np.ndarray, np.ndarray]:
+    """(blade coverage (H, W) float32 in [0, 1], wetness (H, W) float32: 0 just swept, 1 wet)."""
+    return _blade(width, height, phase), _wetness(_pixel_angles(width, height)[0], phase)
+
+
+@lru_cache(maxsize=4)
+def _reflection_rows(width: int, height: int, seed: int) -> tuple[int, np.ndarray]:
+    """The first row the reflection reaches, and the layer from there (float32, × 255 × gain)."""
+    layer = reflection_layer(width, height, seed)
+    rows = np.flatnonzero(layer.max(axis=(1, 2)) > 0.5 / (255.0 * REFLECTION_GAIN))
+    r0 = int(rows[0]) if len(rows) else height
+    out = np.ascontiguousarray(layer[r0:] * np.float32(255.0 * REFLECTION_GAIN))
+    out.flags.writeable = False
+    return r0, out
 
 
 def apply_windscreen(rgb: np.ndarray, *, rain: float, seed: int, frame_seed: int, cockpit_light: float,
                      wiper_phase: float | None) -> tuple[np.ndarray, np.ndarray | None]:
-    """(H, W, 3) uint8 → (the image through the windscreen, the wiper blade's coverage or None)."""
+    """(H, W, 3) uint8 → (the image through the windscreen, the wiper blade's coverage or None).
+
+    Only the pixels each effect reaches are touched (the reflection's rows, the wet pixels, the
+    blade), which keeps a 1280×720 frame to a few milliseconds."""
     h, w = rgb.shape[:2]
-    img = rgb.astype(np.float32)
-    img += reflection_layer(w, h, seed) * np.float32(255.0 * REFLECTION_GAIN * cockpit_light)
-    blade = None
+    out = np.array(rgb, dtype=np.uint8, order="C")
+    r0, refl = _reflection_rows(w, h, seed)
+    if r0 < h and cockpit_light > 0:
+        lower = out[r0:].astype(np.float32)
+        lower += refl * np.float32(cockpit_light)
+        lower += 0.5
+        out[r0:] = np.clip(lower, 0, 255, out=lower).astype(np.uint8)
+    flat = out.reshape(-1, 3)
     if rain > 0:
-        water = rain_mask(w, h, rain, seed, frame_seed)
+        water = cv2.GaussianBlur(rain_mask(w, h, rain, seed, frame_seed), (0, 0), 0.8).reshape(-1)
+        idx = np.flatnonzero(water > 0.004)
+        wv = water[idx]
         if wiper_phase is not None:
-            blade, wet = wiper(w, h, wiper_phase)
-            water *= wet
-        water = cv2.GaussianBlur(water, (0, 0), 0.8)[..., None]
-        # water refracts a blurred, displaced patch of the scene and catches a little sky light
+            wv = wv * _wetness(_pixel_angles(w, h)[0].reshape(-1)[idx], wiper_phase)
+        # water refracts a blurred, displaced patch of the scene, and the upper side of each
+        # rivulet catches the sky (a bright rim)
         k = max(3, int(round(0.006 * w)))
-        behind = cv2.GaussianBlur(img, (0, 0), 1.5)
-        behind = np.roll(behind, (k, k // 2), axis=(0, 1))
-        # a bright rim on the upper side of each rivulet (the sky it reflects), the refracted scene inside
-        rim = np.clip(water - np.roll(water, 2, axis=0), 0.0, 1.0)
-        img = img * (1 - 0.9 * water) + (behind * 0.8 + 20.0) * (0.9 * water) + 70.0 * rim
-    elif wiper_phase is not None:
-        blade, _ = wiper(w, h, wiper_phase)
-    if blade is not None:
-        b = blade[..., None]
-        img = img * (1 - b) + np.float32(12.0) * b
-    return np.clip(img + 0.5, 0, 255).astype(np.uint8), blade
+        ys, xs = np.divmod(idx, w)
+        src = np.clip(ys - k, 0, h - 1) * w + np.clip(xs - k // 2, 0, w - 1)
+        behind = cv2.blur(out, (3, 3)).reshape(-1, 3)[src].astype(np.float32)
+        rim = np.clip(wv - water[np.clip(ys - 2, 0, h - 1) * w + xs], 0.0, 1.0)[:, None]
+        a = (0.9 * wv)[:, None]
+        res = flat[idx].astype(np.float32) * (1 - a) + (behind * 0.8 + 20.0) * a + 70.0 * rim
+        flat[idx] = np.clip(res + 0.5, 0, 255).astype(np.uint8)
+    blade = None
+    if wiper_phase is not None:
+        blade = _blade(w, h, wiper_phase)
+        idx = np.flatnonzero(blade)
+        b = blade.reshape(-1)[idx][:, None]
+        flat[idx] = np.clip(flat[idx] * (1 - b) + 12.0 * b + 0.5, 0, 255).astype(np.uint8)
+    return out, blade
