@@ -9,6 +9,7 @@ machine take the best of several runs.
 from __future__ import annotations
 
 import os
+import time
 
 from bench.common import Figure, median_time, pin_one_core
 from scenes.geometry import approach_pose
@@ -42,19 +43,32 @@ CASES = (  # name, intrinsics, weather, model
 )
 
 
+def _cpu_ms(fn, repeat: int = 15) -> float:
+    """CPU time of this process per call (llvmpipe's threads included), in ms: on a shared machine
+    far steadier than the wall clock, and on one otherwise idle core the same."""
+    t0 = time.process_time()
+    for _ in range(repeat):
+        fn()
+    return (time.process_time() - t0) / repeat * 1e3
+
+
 def run() -> list[Figure]:
     figures = []
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     with Renderer() as r:
         pose = approach_pose(RUNWAY, 3000.0, 3.0, pitch_deg=3.0)
         for name, intr, weather, model in CASES:
-            t = median_time(lambda intr=intr, weather=weather, model=model: r.draw(
-                AIRPORT, pose, intr, weather, model, seed=1), repeat=15, warmup=3)
-            figures.append(Figure(name, 1.0 / t, "fps", ">= 30 fps", note=f"load average {load:.2f} at start"))
+            def draw(intr=intr, weather=weather, model=model):
+                return r.draw(AIRPORT, pose, intr, weather, model, seed=1)
+            t = median_time(draw, repeat=15, warmup=3)
+            cpu = _cpu_ms(draw)
+            figures.append(Figure(name, 1.0 / t, "fps", ">= 30 fps",
+                                  note=f"CPU {cpu:.1f} ms/frame ({1e3 / cpu:.0f} fps on an idle core); "
+                                  f"load average {load:.2f} at start"))
     return figures
 
 
 if __name__ == "__main__":
     pin_one_core()
     for f in run():
-        print(f"{f.name:60s} {f.value:7.1f} {f.unit}  ({f.note})")
+        print(f"{f.name:55s} {f.value:6.1f} {f.unit} wall  {f.note}")
