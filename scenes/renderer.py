@@ -536,11 +536,14 @@ class Renderer:
         intr: CameraIntrinsics,
         exposure: float,
         seed: int,
+        *,
+        dry_lens: bool = False,
     ) -> None:
         """Lens drops, rain, snow and glare, on the single-sampled colour target."""
         ctx = self.ctx
         ctx.disable(moderngl.DEPTH_TEST)
-        drops = lens_drops(w, h, weather.rain, weather.seed)
+        # behind a windscreen the lens stays dry: the water is on the glass (scenes.windscreen)
+        drops = lens_drops(w, h, 0.0 if dry_lens else weather.rain, weather.seed)
         if len(drops):
             ctx.copy_framebuffer(t.drop_src, t.final_colour)
             t.final_colour.use()
@@ -621,13 +624,14 @@ class Renderer:
         # Pixels the nose covers entirely are not shaded, unless lens drops refract the scene
         # around them into the image.
         hidden = None
-        if self.occlusion and model.mount == "nose" and not len(lens_drops(w, h, weather.rain, weather.seed)):
+        lens_rain = 0.0 if model.windscreen else weather.rain
+        if self.occlusion and model.mount == "nose" and not len(lens_drops(w, h, lens_rain, weather.seed)):
             hidden = self._nose_occluder(intrinsics, model.nose_top_deg)
         self._draw_scene(gpu, t.scene_full if want_idd else t.scene_colour, mvp, pose, intr, lit, model, exposure,
                          self.occlusion, hidden)
         if samples:
             self._resolve_msaa(t, samples, want_idd)
-        self._overlays(t, w, h, lit, weather, pose, intr, exposure, seed)
+        self._overlays(t, w, h, lit, weather, pose, intr, exposure, seed, dry_lens=model.windscreen)
         frame = self._read_back(t, ids, depth, samples, lit, weather, exposure)
         return camera_model.apply_image_model(frame, intrinsics, canvas, model, seed, inplace=True,
                                               rain=weather.rain, weather_seed=weather.seed)
