@@ -35,6 +35,7 @@ from scenes import post_shaders as post
 from scenes.airport import FlatQuad, build_geometry, runway_quad
 from scenes.assets import asset_solid_rows, asset_stamp
 from scenes.geometry import camera_from_world, gl_projection
+from scenes.sky_gl import sky_uniforms, sun_behind_clouds
 from scenes.surfaces import MARKER_ALBEDO, paint_wear, surface_look
 from scenes.textures import FIELDS_EXTENT_M, fields_texture, runway_texture
 from scenes.types import (
@@ -391,6 +392,7 @@ class Renderer:
         _set(prog, "u_sun_disc", lit.sun_disc)
         _set(prog, "u_haze_m", HAZE_LAYER_M)
         _set(prog, "u_exposure", exposure)
+        sky_uniforms(prog, lit)
 
     def _draw_scene(
         self,
@@ -609,11 +611,14 @@ class Renderer:
         intr: CameraIntrinsics,
         exposure: float,
         seed: int,
+        *,
+        dry_lens: bool = False,
     ) -> None:
         """Lens drops, rain, snow and glare, on the single-sampled colour target."""
         ctx = self.ctx
         ctx.disable(moderngl.DEPTH_TEST)
-        drops = lens_drops(w, h, weather.rain, weather.seed)
+        # behind a windscreen the lens stays dry: the water is on the glass (scenes.windscreen)
+        drops = lens_drops(w, h, 0.0 if dry_lens else weather.rain, weather.seed)
         if len(drops):
             ctx.copy_framebuffer(t.drop_src, t.final_colour)
             t.final_colour.use()
@@ -646,6 +651,7 @@ class Renderer:
             _set(self._glare, "u_glare_rgb", glare)
             _set(self._glare, "u_sun_px", sun_px)
             _set(self._glare, "u_width", float(w))
+            _set(self._glare, "u_veil", lit.veil)
             self._screen(self._glare)
         ctx.disable(moderngl.BLEND)
 
@@ -680,10 +686,11 @@ class Renderer:
         # Several renderers (each its own EGL context) can live in one process: make ours current
         # before touching GL, or the draw lands in whichever context was made current last.
         self.ctx.__enter__()
+        intrinsics = intrinsics.scaled(model.supersample)  # the scene is drawn on the fine sensor
         canvas = camera_model.render_canvas(intrinsics)
         intr = canvas.intrinsics
         w, h, samples = intr.width, intr.height, model.msaa_samples
-        lit = lighting(weather)
+        lit = sun_behind_clouds(lighting(weather), pose)
         exposure = self.exposure_for(pose, intr, weather)
         gpu = self._airport(airport)
         t = self._get_targets(w, h, samples)
@@ -692,15 +699,17 @@ class Renderer:
         # Pixels the nose covers entirely are not shaded, unless lens drops refract the scene
         # around them into the image.
         hidden = None
-        if self.occlusion and model.mount == "nose" and not len(lens_drops(w, h, weather.rain, weather.seed)):
+        lens_rain = 0.0 if model.windscreen else weather.rain
+        if self.occlusion and model.mount == "nose" and not len(lens_drops(w, h, lens_rain, weather.seed)):
             hidden = self._nose_occluder(intrinsics, model.nose_top_deg)
         self._draw_scene(gpu, t.scene_full if want_idd else t.scene_colour, mvp, pose, intr, lit, model, exposure,
                          self.occlusion, hidden)
         if samples:
             self._resolve_msaa(t, samples, want_idd)
-        self._overlays(t, w, h, lit, weather, pose, intr, exposure, seed)
+        self._overlays(t, w, h, lit, weather, pose, intr, exposure, seed, dry_lens=model.windscreen)
         frame = self._read_back(t, ids, depth, samples, lit, weather, exposure)
-        return camera_model.apply_image_model(frame, intrinsics, canvas, model, seed, inplace=True)
+        return camera_model.apply_image_model(frame, intrinsics, canvas, model, seed, inplace=True,
+                                              rain=weather.rain, weather_seed=weather.seed)
 
     def _resolve_msaa(self, t: _Targets, samples: int, want_idd: bool) -> None:
         """Colour by a framebuffer copy; ids and depth by our resolve shader (nearest sample)."""
