@@ -34,6 +34,7 @@ from scenes import shaders
 from scenes.airport import FlatQuad, build_geometry, runway_albedo, runway_quad
 from scenes.assets import asset_solid_rows, asset_stamp
 from scenes.geometry import camera_from_world, gl_projection
+from scenes.lights import LIGHT_ID_FS
 from scenes.textures import FIELDS_EXTENT_M, fields_texture, runway_texture
 from scenes.types import (
     Airport,
@@ -160,6 +161,7 @@ class _AirportGPU:
     pavements_depth: list[moderngl.VertexArray]
     runways_depth: list[moderngl.VertexArray]
     runway_occluder: moderngl.VertexArray
+    light_ids: moderngl.VertexArray | None  # the lamps' discs into the id buffer (SurfaceId.LIGHT)
 
 
 class Renderer:
@@ -177,6 +179,7 @@ class Renderer:
         self._solid = ctx.program(vertex_shader=c + shaders.SOLID_VS, fragment_shader=c + shaders.SOLID_FS)
         self._sky = ctx.program(vertex_shader=c + shaders.SKY_VS, fragment_shader=c + shaders.SKY_FS)
         self._light = ctx.program(vertex_shader=c + shaders.LIGHT_VS, fragment_shader=c + shaders.LIGHT_FS)
+        self._light_id = ctx.program(vertex_shader=c + shaders.LIGHT_VS, fragment_shader=c + LIGHT_ID_FS)
         self._resolve = ctx.program(vertex_shader=post.FULLSCREEN_VS, fragment_shader=post.RESOLVE_FS)
         self._sprite = ctx.program(vertex_shader=post.SPRITE_VS, fragment_shader=post.SPRITE_FS)
         self._veil = ctx.program(vertex_shader=post.FULLSCREEN_VS, fragment_shader=post.VEIL_FS)
@@ -303,16 +306,18 @@ class Renderer:
         if len(solid_rows):
             vbo = ctx.buffer(solid_rows.astype("f4").tobytes())
             solids = ctx.vertex_array(self._solid, [(vbo, "3f 3f 3f 1f", "in_pos", "in_normal", "in_albedo", "in_id")])
-        lights = None
+        lights = light_ids = None
         if len(geo.lights):
             vbo = ctx.buffer(geo.lights.astype("f4").tobytes())
-            lights = ctx.vertex_array(self._light, [(vbo, "3f 3f 4f 1f", "in_pos", "in_rgb", "in_dir", "in_papi_deg")])
+            layout = [(vbo, "3f 3f 4f 1f", "in_pos", "in_rgb", "in_dir", "in_papi_deg")]
+            lights = ctx.vertex_array(self._light, layout)
+            light_ids = ctx.vertex_array(self._light_id, layout)
         depth = self._flat_depth
         gpu = _AirportGPU(
             fields, ground, pavements, runways, solids, lights, len(geo.lights),
             self._same_buffers(ground, depth), [self._same_buffers(v, depth) for v, _ in pavements],
             [self._same_buffers(r.vao, depth) for r in runways],
-            self._same_buffers(runways[-1].vao, self._flat_occlude),
+            self._same_buffers(runways[-1].vao, self._flat_occlude), light_ids,
         )
         self._flat_buffers.clear()  # the depth-only arrays hold the buffers now
         if cached is not None:
@@ -385,7 +390,7 @@ class Renderer:
         ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
         ctx.enable(moderngl.DEPTH_TEST)
         ctx.depth_func = "1"
-        for p in (self._ground, self._pave, self._solid, self._sky, self._light, self._sun):
+        for p in (self._ground, self._pave, self._solid, self._sky, self._light, self._light_id, self._sun):
             self._common_uniforms(p, mvp, pose, lit, exposure)
         pv = self._pave
         for name, v in (("u_paint", 0), ("u_wetness", lit.wetness), ("u_snow_cover", lit.snow_cover),
@@ -484,11 +489,25 @@ class Renderer:
         fbo.depth_mask = False
         ctx.enable(moderngl.BLEND | moderngl.PROGRAM_POINT_SIZE)
         ctx.blend_func = moderngl.ONE, moderngl.ONE
-        _set(self._light, "u_fy", float(intr.fy))
-        _set(self._light, "u_gain", lit.light_gain)
-        _set(self._light, "u_glow_px", intr.fy / 60.0)  # about 1° at most
+        for p in (self._light, self._light_id):
+            _set(p, "u_fy", float(intr.fy))
+            _set(p, "u_gain", lit.light_gain)
+            _set(p, "u_glow_px", intr.fy / 60.0)  # about 1° at most
+        _set(self._light_id, "u_id_pass", True)
+        n = len(fbo.color_attachments)
+        mask = fbo.color_mask
+        if n > 1:  # the glow adds to the radiance only: ids and depth keep the surface under it
+            fbo.color_mask = ((True,) * 4,) + ((False,) * 4,) * (n - 1)
+            fbo.use()
         gpu.lights.render(moderngl.POINTS)
         ctx.disable(moderngl.BLEND)
+        if n > 1 and gpu.light_ids is not None:
+            fbo.color_mask = ((False,) * 4, (True,) * 4) + ((False,) * 4,) * (n - 2)
+            fbo.use()
+            gpu.light_ids.render(moderngl.POINTS)
+        if n > 1:
+            fbo.color_mask = mask
+            fbo.use()
         fbo.depth_mask = True
 
     def _draw_sun(self, lit: Lighting, exposure: float) -> None:
@@ -671,7 +690,7 @@ def _release(gpu: _AirportGPU) -> None:
     stay with the context until it is released)."""
     for o in (gpu.ground_depth, *gpu.pavements_depth, *gpu.runways_depth, gpu.runway_occluder):
         o.release()  # their index buffers are the flat layers' own, released below
-    objs = [gpu.fields, gpu.ground, *(v for v, _ in gpu.pavements), gpu.solids, gpu.lights]
+    objs = [gpu.fields, gpu.ground, *(v for v, _ in gpu.pavements), gpu.solids, gpu.lights, gpu.light_ids]
     for r in gpu.runways:
         objs += [r.vao, r.paint]
     for o in objs:

@@ -327,6 +327,7 @@ in float in_papi_deg;  // PAPI unit setting: white above, red below
 uniform float u_fy;
 uniform float u_gain;
 uniform float u_glow_px;
+uniform bool u_id_pass;
 out vec3 v_rgb;
 out vec3 v_glow_rgb;
 out float v_core;
@@ -355,6 +356,11 @@ void main() {
     // pull the sprite towards the camera so the ground under the lamp does not hide it
     vec3 p = in_pos + tc * min(0.003 * d + 0.5, 30.0);
     gl_Position = u_mvp * vec4(p, 1.0);
+    if (u_id_pass) {
+        // the id pass (scenes.lights.LIGHT_ID_FS): the lamp's own disc, only where it shines
+        gl_PointSize = clamp(u_fy / d, 1.0, 16.0);
+        if (max(v_rgb.r, max(v_rgb.g, v_rgb.b)) < 0.02) gl_Position = vec4(0.0, 0.0, 2.0, 1.0);
+    }
 }
 """
 

@@ -28,6 +28,8 @@ if TYPE_CHECKING:
 Surface = Literal["asphalt", "concrete", "asphalt-worn", "concrete-patched", "grass-edge"]
 SURFACES: tuple[str, ...] = ("asphalt", "concrete", "asphalt-worn", "concrete-patched", "grass-edge")
 Mount = Literal["nose", "belly"]
+ApproachLights = Literal["auto", "none", "simple", "cat1", "cat2"]
+APPROACH_LIGHTS: tuple[str, ...] = ("auto", "none", "simple", "cat1", "cat2")
 
 
 class SurfaceId(IntEnum):
@@ -76,8 +78,13 @@ class RunwayGeometry:
     threshold_enu_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
     surface: Surface = "asphalt"
     lighted: bool = True
+    approach_lights: ApproachLights = "auto"  # lighting system type; auto: scenes.lights.approach_type
 
     def __post_init__(self) -> None:
+        _check(
+            self.approach_lights in APPROACH_LIGHTS,
+            f"approach_lights must be one of {APPROACH_LIGHTS}, got {self.approach_lights!r}",
+        )
         _check(self.width_m > 0 and math.isfinite(self.width_m), f"width_m must be > 0, got {self.width_m}")
         _check(self.length_m > 0 and math.isfinite(self.length_m), f"length_m must be > 0, got {self.length_m}")
         _check(
@@ -135,6 +142,7 @@ class Airport:
     assets: tuple[Asset, ...] = ()
     terrain: TerrainGrid | None = None  # None: flat ground at the threshold's elevation to the horizon
     imagery: Orthophoto | None = None  # None: procedural ground only
+    lamps: bool = True  # False: the lamps are not lit (fittings, surroundings and all else unchanged)
 
     def __post_init__(self) -> None:
         from scenes.assets import Asset  # scenes.assets imports this module
