@@ -35,7 +35,7 @@ CONCRETE_ALBEDO = (0.30, 0.29, 0.27)
 SHOULDER_ALBEDO = (0.12, 0.12, 0.12)  # lighter, less-used asphalt than the runway
 PAD_ALBEDO = (0.11, 0.105, 0.10)
 CHEVRON_ALBEDO = (0.55, 0.42, 0.08)  # yellow paint
-RESA_ALBEDO = (0.10, 0.15, 0.06)  # mown grass, a little lighter than the fields
+RESA_ALBEDO = (0.27, 0.38, 0.14)  # mown grass, a little lighter than the airfield grass (0.24, 0.36, 0.12)
 
 SHOULDERED_MIN_WIDTH_M = 45.0
 SHOULDERED_TOTAL_M = 60.0

@@ -208,9 +208,12 @@ def airport_for(
 ) -> Airport:
     """The whole airport of ``world`` for the renderer; ``seed`` places the procedural surroundings,
     ``scene`` (the scenario's block, paths relative to the scenario file ``source``) adds assets."""
+    landing = landing_runway(world, runway_surface)
+    if scene is not None and scene.approach_lights != "auto":
+        landing = replace(landing, approach_lights=scene.approach_lights)
     return Airport(
         world.runway.airport,
-        landing_runway(world, runway_surface),
+        landing,
         other_runways(world),
         seed=int(seed),
         assets=assets_for(scene, source),

@@ -181,6 +181,11 @@ class Scene(_Model):
     """What the renderer draws besides the runways and the procedural surroundings."""
 
     assets: tuple[SceneAsset, ...] = Field(default=(), max_length=64)
+    approach_lights: Literal["auto", "none", "simple", "cat1", "cat2"] = Field(
+        default="auto",
+        description="the landing runway's approach lighting system; auto: from its length, width and "
+        "lighting (scenes.lights.approach_type)",
+    )
 
 
 class Limits(_Model):

@@ -19,6 +19,12 @@ ground-truth boundaries are where ids change (``vision.sf.evaluate.boundaries``)
   draw of the same pose with the runways unlit (``lighted=False`` removes the lamps and nothing
   else), and the image from the lit draw. ``segmentation_from_ids`` also fills any sprite pixel
   left (every 255; SKY with non-sky within 2 rows above and below) from the nearest other pixel.
+  The ids draw keeps the lamps' fittings and every surrounding (``Airport.lamps=False`` only puts
+  the lamps out), so both draws show the same scene.
+- Runway furniture and paint have their own ids (SHOULDER, PAD, TAXIWAY_PAINT; LIGHT for lamps
+  when they are drawn): ``relabel`` merges any of them into another class, e.g.
+  ``(("SHOULDER", "RUNWAY"), ("PAD", "RUNWAY"), ("TAXIWAY_PAINT", "TAXIWAY"))`` to count only the
+  paved outline; by default each is its own class, so its outline is a boundary.
 - The airframe is not drawn (belly mount), as in the LARD datasets.
 
 Poses, weather and crops are all drawn from one ``SeedSequence(seed)``; the same config gives the
@@ -79,6 +85,7 @@ class EdgeDataConfig:
     noise_sigma: tuple[float, float] = (0.0, 2.5)  # sensor noise, grey levels
     work_size_px: int = 256
     merge_markings: bool = True
+    relabel: tuple[tuple[str, str], ...] = ()  # (from, to) SurfaceId names merged in the segmentation
     runways_per_airport: int = 2  # runway ends flown per airport (each is a scene to build)
     scene_seed: int = 1  # places the procedural surroundings; fixed, so a new seed reuses built scenes
 
@@ -91,6 +98,11 @@ class EdgeDataConfig:
             raise InputError("edges data", "weather", "frame counts must be >= 0, scale and runways >= 1")
         if not self.airports:
             raise InputError("edges data", "airports", "no airport given")
+        names = set(SurfaceId.__members__)
+        bad = [p for p in self.relabel if len(p) != 2 or not set(p) <= names]
+        if bad:
+            raise InputError("edges data", "relabel", f"pairs of surface names expected, got {bad}; "
+                             f"names: {', '.join(names)}")
         if not 0.0 <= self.full_frame_frac <= 1.0:
             raise InputError("edges data", "full_frame_frac", f"must be in [0, 1], got {self.full_frame_frac}")
 
@@ -138,27 +150,34 @@ def runway_ends(icao: str) -> list[str]:
     return sorted(ends)
 
 
-def segmentation_from_ids(ids: np.ndarray, merge_markings: bool = True) -> np.ndarray:
+def segmentation_from_ids(ids: np.ndarray, merge_markings: bool = True,
+                          relabel: tuple[tuple[str, str], ...] = ()) -> np.ndarray:
     """``(H, W)`` uint8 id buffer -> ``(H, W)`` int32 segmentation: light pixels take the nearest
-    surface id; with ``merge_markings`` runway paint counts as runway."""
+    surface id; with ``merge_markings`` runway paint counts as runway; ``relabel`` (from, to)
+    SurfaceId names merges classes (LIGHT kept as a class when relabelled to itself)."""
+    keep_lights = ("LIGHT", "LIGHT") in relabel
     seg = ids.astype(np.int32)
     # a sprite's square keeps the surface id on some rows and writes 0 (a false SKY) or 255 on
     # others: sky rows with non-sky within 2 rows above and below, and every 255, are unknown
     nonsky = (ids != SurfaceId.SKY).astype(np.uint8)
     sandwiched = cv2.morphologyEx(nonsky, cv2.MORPH_CLOSE, np.ones((5, 1), np.uint8)) > 0
     unknown = (ids == LIGHT_ID) | ((ids == SurfaceId.SKY) & sandwiched)
+    if not keep_lights:
+        unknown |= ids == SurfaceId.LIGHT
     if unknown.any() and not unknown.all():
         _, (ri, ci) = ndimage.distance_transform_edt(unknown, return_indices=True)
         seg = seg[ri, ci]
     if merge_markings:
         seg[seg == SurfaceId.MARKING] = SurfaceId.RUNWAY
+    for src, dst in relabel:
+        seg[seg == SurfaceId[src]] = SurfaceId[dst]
     return seg
 
 
 def unlit(airport: Airport) -> Airport:
-    """The same airport with every runway unlit: no lamp sprites over the id buffer."""
-    return replace(airport, runway=replace(airport.runway, lighted=False),
-                   other_runways=tuple(replace(r, lighted=False) for r in airport.other_runways))
+    """The same airport with its lamps out: no lamp sprites over the id buffer. (Not the runways'
+    ``lighted``: that also chooses the airport's size class, hence its surroundings.)"""
+    return replace(airport, lamps=False)
 
 
 def cut(rgb: np.ndarray, seg: np.ndarray, box: tuple[int, int, int, int], long_px: int,
@@ -258,7 +277,7 @@ def _samples(cfg: EdgeDataConfig, renderer: Renderer, airport: Airport, intr: Ca
     ids = renderer.draw(unlit(airport), im.pose, intr, im.weather, CameraModel(mount="belly"), ids=True,
                         seed=im.render_seed).ids
     assert ids is not None
-    seg = segmentation_from_ids(ids, cfg.merge_markings)
+    seg = segmentation_from_ids(ids, cfg.merge_markings, cfg.relabel)
     out = []
     got = roi_crop(frame.rgb, seg, im.truth.corners_px, rng, cfg)
     if got is not None:
