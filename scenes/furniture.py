@@ -42,7 +42,7 @@ SHOULDERED_TOTAL_M = 60.0
 JET_MIN_LENGTH_M = 1800.0
 STOPWAY_MIN_LENGTH_M = 2400.0
 PRE_THRESHOLD_CHEVRON_M = 60.0  # chevrons only over paved areas longer than this
-TURN_PAD_MIN_WIDTH_M = 23.0
+TURN_PAD_MIN_WIDTH_M = 30.0  # code letter C and wider: smaller aircraft turn on the runway
 
 
 @dataclass(frozen=True)
@@ -147,7 +147,7 @@ def pads(rwy: RunwayGeometry) -> list[FlatQuad]:
 
 def turn_pad(rwy: RunwayGeometry, far_end: bool) -> list[FlatQuad]:
     """A turn pad at one end of ``rwy`` (far_end: the end the landing runs towards), left of the
-    direction of travel towards that end; runways narrower than 23 m get none (small aircraft turn
+    direction of travel towards that end; runways narrower than 30 m get none (small aircraft turn
     on the runway)."""
     if rwy.width_m < TURN_PAD_MIN_WIDTH_M:
         return []

@@ -147,7 +147,8 @@ def _strip(airport: Airport, rng: np.random.Generator) -> Surroundings:
     if airport.buildings:
         solids.append(_hangar(rwy, rng, s0 + rng.uniform(0.2, 0.5) * (s1 - s0), side * (rwy.width_m / 2 + 45.0)))
         solids += windsock(rwy, s0 + 60.0, side * (rwy.width_m / 2 + 25.0))
-    return Surroundings([], solids, {i: (True, True) for i in range(1 + len(airport.other_runways))})
+    # no taxiway reaches the ends (a strip wide enough gets turn pads there)
+    return Surroundings([], solids, {i: (False, False) for i in range(1 + len(airport.other_runways))})
 
 
 def _regional(airport: Airport, rng: np.random.Generator) -> Surroundings:

@@ -15,7 +15,7 @@ import numpy as np
 
 from scenes.camera import nose_coverage_at
 from scenes.geometry import NEAR_M, project_points, world_to_camera
-from scenes.types import CameraIntrinsics, CameraModel, CameraPose, RunwayGeometry
+from scenes.types import CameraIntrinsics, CameraModel, CameraPose, RunwayGeometry, SurfaceId
 
 CORNER_NAMES = ("A", "B", "C", "D")
 
@@ -193,3 +193,25 @@ def runway_truth(
         threshold_azimuth_deg=math.degrees(math.atan2(cam_thr[0], cam_thr[2])),
         threshold_elevation_deg=math.degrees(math.atan2(-cam_thr[1], math.hypot(cam_thr[0], cam_thr[2]))),
     )
+
+
+# What each id counts as when edges are trained or scored (``surface_table``): the runway's own
+# surface, the furniture beside and beyond it, paint, lamps, and everything else.
+SURFACE_GROUPS: dict[str, tuple[SurfaceId, ...]] = {
+    "runway": (SurfaceId.RUNWAY,),
+    "runway_paint": (SurfaceId.MARKING,),
+    "furniture": (SurfaceId.SHOULDER, SurfaceId.PAD),
+    "taxiway_paint": (SurfaceId.TAXIWAY_PAINT,),
+    "lights": (SurfaceId.LIGHT,),
+}
+
+
+def surface_table(ids: np.ndarray) -> dict[str, float]:
+    """Share of the image per surface class, by ``SurfaceId`` name (lower case), from an id buffer;
+    classes absent from the image are left out. ``(H, W)`` uint8 in, fractions summing to 1 out."""
+    a = np.asarray(ids)
+    if a.ndim != 2 or a.size == 0:
+        raise ValueError(f"ids must be a non-empty (H, W) array, got shape {a.shape}")
+    values, counts = np.unique(a, return_counts=True)
+    names = {int(s): s.name.lower() for s in SurfaceId}
+    return {names.get(int(v), f"id_{int(v)}"): float(c) / a.size for v, c in zip(values, counts, strict=True)}

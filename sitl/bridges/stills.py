@@ -76,7 +76,9 @@ def check_still_options(args: StillOptions) -> None:
 def render_still(prep: Prepared, args: StillOptions) -> tuple[Path, Path, Path | None, float]:
     """Render and write the PNG, ``<out>.truth.json`` and optionally the id buffer, each atomically.
     Returns the three paths and the fraction of the runway in view."""
-    from scenes.truth import runway_truth
+    from scenes.lights import approach_type
+    from scenes.surroundings import airport_size
+    from scenes.truth import runway_truth, surface_table
     from sitl.bridges.frames import truth_dict
 
     check_still_options(args)
@@ -126,7 +128,11 @@ def render_still(prep: Prepared, args: StillOptions) -> tuple[Path, Path, Path |
             "roll_deg": math.degrees(state.roll_rad),
         },
         "truth": truth_dict(truth),
+        "airport_size": airport_size(airport),
+        "approach_lights": approach_type(airport.runway),
     }
+    if frame.ids is not None:
+        doc["surfaces"] = {k: round(v, 6) for k, v in surface_table(frame.ids).items()}
     atomic_write(out, _encode_png(frame.rgb[..., ::-1]))
     atomic_write(truth_path, dumps_json(doc))
     if ids_out is not None:

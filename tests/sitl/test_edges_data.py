@@ -18,6 +18,7 @@ from sitl.bridges import scenes as bridge
 from sitl.bridges.renderer import shared_renderer
 from sitl.datasets import edges as ED
 from sitl.datasets.lard import DatasetConfig, plan
+from sitl.errors import InputError
 from sitl.world.model import World, runway_from_ourairports
 from vision.edges import EdgeConfig, crop_roi
 from vision.geometry import polygon_bbox
@@ -76,19 +77,34 @@ def test_samples_are_runway_crops_with_surface_labels(small: list[ED.EdgeSample]
 
 def test_segmentation_is_the_id_buffer(night_frame) -> None:
     _, ids, dark, _ = night_frame
-    assert (ids == ED.LIGHT_ID).sum() > 100  # the lamps really spoil the lit id buffer
-    # unlit, the same pose gives the same ids but under the lamp sprites, and no sprite at all
-    assert ED.LIGHT_ID not in dark
-    assert 0.97 < ((dark == ids) | (ids == ED.LIGHT_ID)).mean() < 1.0
+    assert (ids == SurfaceId.LIGHT).sum() > 50  # the lamps write their own id where they shine
+    assert ED.LIGHT_ID not in ids  # their glow no longer leaves 255 (or false SKY) rows
+    # unlit, the same pose gives the same ids but under the lamps, and no lamp at all
+    assert SurfaceId.LIGHT not in dark
+    assert ((dark == ids) | (ids == SurfaceId.LIGHT)).all()
     seg = ED.segmentation_from_ids(dark, merge_markings=False)
     assert np.array_equal(seg, dark.astype(np.int32))  # a clean buffer is the segmentation itself
     merged = ED.segmentation_from_ids(dark, merge_markings=True)
     assert SurfaceId.MARKING in seg and SurfaceId.MARKING not in merged
     assert np.array_equal(merged == SurfaceId.RUNWAY, (seg == SurfaceId.RUNWAY) | (seg == SurfaceId.MARKING))
-    # a lit buffer: every id but the sprites' 255 and false SKY is kept, and no 255 is left
+    # a lit buffer: lamps take the surface around them, unless they are kept as a class
     lit = ED.segmentation_from_ids(ids, merge_markings=False)
-    kept = (ids != ED.LIGHT_ID) & (ids != SurfaceId.SKY)
-    assert np.array_equal(lit[kept], ids[kept]) and ED.LIGHT_ID not in lit
+    kept = ids != SurfaceId.LIGHT
+    assert np.array_equal(lit[kept], ids[kept]) and SurfaceId.LIGHT not in lit
+    lamps = ED.segmentation_from_ids(ids, merge_markings=False, relabel=(("LIGHT", "LIGHT"),))
+    assert np.array_equal(lamps, ids.astype(np.int32))
+
+
+def test_furniture_classes_merge_on_request(night_frame) -> None:
+    _, _, dark, _ = night_frame
+    assert SurfaceId.SHOULDER in dark  # EGFD 05/23 is 46 m wide: shoulders to 60 m
+    paved = (("SHOULDER", "RUNWAY"), ("PAD", "RUNWAY"), ("TAXIWAY_PAINT", "TAXIWAY"))
+    seg = ED.segmentation_from_ids(dark, relabel=paved)
+    assert SurfaceId.SHOULDER not in seg and SurfaceId.PAD not in seg
+    assert np.array_equal(seg == SurfaceId.RUNWAY, np.isin(dark, (SurfaceId.RUNWAY, SurfaceId.MARKING,
+                                                                    SurfaceId.SHOULDER, SurfaceId.PAD)))
+    with pytest.raises(InputError, match="relabel"):
+        replace(SMALL, relabel=(("SHOULDER", "TARMAC"),))
 
 
 def test_roi_crop_cuts_image_and_labels_alike(night_frame) -> None:

@@ -163,3 +163,17 @@ def test_motion_blur_follows_the_body_rates(egfd):
     assert model.motion_blur_px == pytest.approx(fy * 0.2 * 0.5 / 25.0)
     assert abs(model.motion_blur_angle_deg) == pytest.approx(90.0)
     assert bridge.camera_model_for(Camera(), s).motion_blur_px == 0.0  # motion_blur off
+
+
+def test_scene_approach_lights_reach_the_landing_runway(egfd):
+    from pydantic import ValidationError
+
+    from scenes.lights import approach_type
+    from sitl.config.scenario import Scene
+
+    assert approach_type(bridge.airport_for(egfd, 0).runway) == "cat1"  # 2286 x 46 m, lighted: by the rule
+    airport = bridge.airport_for(egfd, 0, scene=Scene(approach_lights="simple"))
+    assert airport.runway.approach_lights == "simple" and approach_type(airport.runway) == "simple"
+    assert all(r.approach_lights == "auto" for r in airport.other_runways)
+    with pytest.raises(ValidationError, match="approach_lights"):
+        Scene(approach_lights="cat3")
