@@ -42,6 +42,7 @@ SHOULDERED_TOTAL_M = 60.0
 JET_MIN_LENGTH_M = 1800.0
 STOPWAY_MIN_LENGTH_M = 2400.0
 PRE_THRESHOLD_CHEVRON_M = 60.0  # chevrons only over paved areas longer than this
+UNPAVED_PREFIXES = ("grass", "turf", "gravel", "dirt")
 TURN_PAD_MIN_WIDTH_M = 30.0  # code letter C and wider: smaller aircraft turn on the runway
 
 
@@ -86,12 +87,18 @@ def rect_on(rwy: RunwayGeometry, s0: float, s1: float, t0: float, t1: float, sid
     return quad_on(rwy, [(s0, t0), (s1, t0), (s1, t1), (s0, t1)], sid, albedo)
 
 
+def is_paved(rwy: RunwayGeometry) -> bool:
+    """Grass, turf, gravel and dirt runways get no paved furniture ("grass-edge" is asphalt)."""
+    s = str(rwy.surface)
+    return s == "grass-edge" or not s.startswith(UNPAVED_PREFIXES)
+
+
 def has_shoulders(rwy: RunwayGeometry) -> bool:
-    return SHOULDERED_MIN_WIDTH_M <= rwy.width_m < SHOULDERED_TOTAL_M
+    return is_paved(rwy) and SHOULDERED_MIN_WIDTH_M <= rwy.width_m < SHOULDERED_TOTAL_M
 
 
 def is_jet_runway(rwy: RunwayGeometry) -> bool:
-    return rwy.lighted and rwy.length_m >= JET_MIN_LENGTH_M and rwy.width_m >= 30.0
+    return is_paved(rwy) and rwy.lighted and rwy.length_m >= JET_MIN_LENGTH_M and rwy.width_m >= 30.0
 
 
 def pad_length_m(rwy: RunwayGeometry) -> float:
@@ -149,7 +156,7 @@ def turn_pad(rwy: RunwayGeometry, far_end: bool) -> list[FlatQuad]:
     """A turn pad at one end of ``rwy`` (far_end: the end the landing runs towards), left of the
     direction of travel towards that end; runways narrower than 30 m get none (small aircraft turn
     on the runway)."""
-    if rwy.width_m < TURN_PAD_MIN_WIDTH_M:
+    if rwy.width_m < TURN_PAD_MIN_WIDTH_M or not is_paved(rwy):
         return []
     s0, s1 = paved_span(rwy)
     h = rwy.width_m / 2

@@ -177,3 +177,51 @@ def test_lamps_write_light_ids_at_night(renderer):
     other = night.ids != SurfaceId.LIGHT
     assert np.array_equal(night.ids[other], dark.ids[other])
     assert night.rgb.astype(int).sum() > dark.rgb.astype(int).sum()
+
+
+def test_regional_airport_has_a_terminal_no_tower_and_turn_pads():
+    a = Airport("EGFD", EGFD_17, seed=1, trees=False)
+    assert airport_size(a) == "regional"
+    geo = build_geometry(a)
+    near = [b for b in _solid_boxes(geo.solids) if b[0, 9] == SurfaceId.BUILDING
+            and np.abs(_local(EGFD_17, b)[:, 1]).max() < 600.0]
+    heights = sorted(float(b[:, 2].max()) for b in near)
+    assert heights and heights[-1] <= 9.0 + 1e-4  # a low terminal and hangars, no tower
+    ids = [q.surface_id for q in geo.pavements]
+    assert SurfaceId.APRON in ids and SurfaceId.TAXIWAY in ids
+    pads = [q for q in geo.pavements if q.surface_id == SurfaceId.PAD]
+    s0, s1 = -EGFD_17.displaced_threshold_m, EGFD_17.length_m - EGFD_17.displaced_threshold_m
+    # turn pads at both ends (no parallel taxiway reaches them), beside the runway
+    beside = [q for q in pads if q.local[:, 1].__abs__().max() > 30.0 + 1.0]
+    assert any(q.local[:, 0].min() >= s0 - 1e-6 and q.local[:, 0].max() <= s0 + 110 + 1e-6 for q in beside)
+    assert any(q.local[:, 0].max() <= s1 + 1e-6 and q.local[:, 0].min() >= s1 - 110 - 1e-6 for q in beside)
+
+
+def test_unpaved_runways_get_no_paved_furniture():
+    from types import SimpleNamespace
+
+    from scenes.furniture import is_paved
+    from scenes.types import SURFACES
+
+    assert all(is_paved(RunwayGeometry("09", "27", 46.0, 2000.0, surface=s)) for s in SURFACES)
+    assert runway_furniture(RunwayGeometry("09", "27", 46.0, 2000.0, surface="grass-edge"), (False, False))
+    # the surfaces from the data (grass, gravel, dirt) are another change's; the rule reads the name only
+    for name in ("grass", "turf", "gravel", "dirt"):
+        assert not is_paved(SimpleNamespace(surface=name))
+
+
+def test_land_use_follows_the_region():
+    def trees(icao: str) -> int:
+        g = build_geometry(Airport(icao, EGFD_17, seed=2, buildings=False))
+        return int((g.solids[:, 9] == SurfaceId.TREE).sum())
+
+    assert trees("CYXX") > trees("LXXX")  # Canada: more forest than southern Europe
+
+
+def test_large_airport_at_night_renders_the_same_bytes(renderer):
+    intr = CameraIntrinsics.from_fov(320, 180, 60.0)
+    pose = approach_pose(KSEA_16L, 1500.0, 3.0)
+    a = renderer.draw(LARGE, pose, intr, Weather(night=True), ids=True)
+    b = renderer.draw(LARGE, pose, intr, Weather(night=True), ids=True)
+    assert a.rgb.tobytes() == b.rgb.tobytes() and a.ids.tobytes() == b.ids.tobytes()
+    assert (a.ids == SurfaceId.LIGHT).sum() > 20
