@@ -45,8 +45,9 @@ def build_geometry(airport: Airport) -> AirportGeometry:
     around = surroundings(airport, rng)
     runways = (airport.runway, *airport.other_runways)
     pavements = list(around.pavements)
+    heavy = airport_size(airport) == "large" if airport.shoulders is None else airport.shoulders
     for i, rwy in enumerate(runways):
-        pavements += runway_furniture(rwy, around.served_ends.get(i, (True, True)))
+        pavements += runway_furniture(rwy, around.served_ends.get(i, (True, True)), heavy)
     lights = [runway_lights(r) for r in runways] if airport.lamps else []
     solid = np.concatenate(around.solids) if around.solids else np.zeros((0, 10), np.float32)
     lamp_rows = np.concatenate(lights) if lights else np.zeros((0, 11), np.float32)

@@ -4,8 +4,10 @@ Facts from ICAO Annex 14 Vol I (design figures carried over, code numbers inferr
 runway's length and width because the data carry neither):
 
 - Shoulders (3.2): a runway of code letter D or E narrower than 60 m gets shoulders so that
-  runway and shoulders are 60 m wide overall. We give them to every runway from 45 m wide up to
-  60 m (45 m is the width of code letter D/E runways at code number 3/4).
+  runway and shoulders are 60 m wide overall. We give them to paved runways from 45 m wide up to
+  60 m (45 m is the width of code letter D/E runways at code number 3/4) where code D/E aircraft
+  operate, which the data do not say: at large airports (``scenes.surroundings.airport_size``),
+  or wherever the scenario asks (``Airport.shoulders``).
 - Pre-threshold area (5.2.x, "pre-threshold marking"): paved surface before a threshold longer
   than 60 m that is not fit for normal use is marked with yellow chevrons over its whole length.
   We pave a blast pad / stopway beyond each end of the jet-class runways (lighted, >= 1800 m,
@@ -93,8 +95,10 @@ def is_paved(rwy: RunwayGeometry) -> bool:
     return s == "grass-edge" or not s.startswith(UNPAVED_PREFIXES)
 
 
-def has_shoulders(rwy: RunwayGeometry) -> bool:
-    return is_paved(rwy) and SHOULDERED_MIN_WIDTH_M <= rwy.width_m < SHOULDERED_TOTAL_M
+def has_shoulders(rwy: RunwayGeometry, heavy: bool = True) -> bool:
+    """Shoulders on a paved runway 45-60 m wide where code D/E aircraft use it (``heavy``: the
+    airport's size class says so, or the scenario)."""
+    return heavy and is_paved(rwy) and SHOULDERED_MIN_WIDTH_M <= rwy.width_m < SHOULDERED_TOTAL_M
 
 
 def is_jet_runway(rwy: RunwayGeometry) -> bool:
@@ -108,12 +112,12 @@ def pad_length_m(rwy: RunwayGeometry) -> float:
     return 120.0 if rwy.length_m >= STOPWAY_MIN_LENGTH_M else 60.0
 
 
-def overall_half_width_m(rwy: RunwayGeometry) -> float:
-    return SHOULDERED_TOTAL_M / 2 if has_shoulders(rwy) else rwy.width_m / 2
+def overall_half_width_m(rwy: RunwayGeometry, heavy: bool = True) -> float:
+    return SHOULDERED_TOTAL_M / 2 if has_shoulders(rwy, heavy) else rwy.width_m / 2
 
 
-def shoulders(rwy: RunwayGeometry) -> list[FlatQuad]:
-    if not has_shoulders(rwy):
+def shoulders(rwy: RunwayGeometry, heavy: bool = True) -> list[FlatQuad]:
+    if not has_shoulders(rwy, heavy):
         return []
     s0, s1 = paved_span(rwy)
     h, H = rwy.width_m / 2, SHOULDERED_TOTAL_M / 2
@@ -137,13 +141,13 @@ def _chevrons(rwy: RunwayGeometry, start: float, direction: float, length: float
     return quads
 
 
-def pads(rwy: RunwayGeometry) -> list[FlatQuad]:
+def pads(rwy: RunwayGeometry, heavy: bool = True) -> list[FlatQuad]:
     """Blast pads / stopways beyond both ends (with chevrons when longer than 60 m)."""
     length = pad_length_m(rwy)
     if length <= 0:
         return []
     s0, s1 = paved_span(rwy)
-    half = overall_half_width_m(rwy)
+    half = overall_half_width_m(rwy, heavy)
     quads = [rect_on(rwy, s0 - length, s0, -half, half, SurfaceId.PAD, PAD_ALBEDO),
              rect_on(rwy, s1, s1 + length, -half, half, SurfaceId.PAD, PAD_ALBEDO)]
     if length > PRE_THRESHOLD_CHEVRON_M:
@@ -198,12 +202,13 @@ def end_safety_areas(rwy: RunwayGeometry) -> list[FlatQuad]:
             rect_on(rwy, s1 + a, s1 + b, -h, h, SurfaceId.GRASS, RESA_ALBEDO)]
 
 
-def runway_furniture(rwy: RunwayGeometry, served_ends: tuple[bool, bool]) -> list[FlatQuad]:
+def runway_furniture(rwy: RunwayGeometry, served_ends: tuple[bool, bool], heavy: bool = True) -> list[FlatQuad]:
     """Everything of ``rwy`` besides its pavement, in painter's order (graded ground first, paint
-    last). ``served_ends``: whether a taxiway reaches the (near, far) end; the others get turn pads."""
-    quads = end_safety_areas(rwy) + shoulders(rwy)
+    last). ``served_ends``: whether a taxiway reaches the (near, far) end; the others get turn pads.
+    ``heavy``: code D/E aircraft use the runway (shoulders)."""
+    quads = end_safety_areas(rwy) + shoulders(rwy, heavy)
     if not served_ends[0]:
         quads += turn_pad(rwy, far_end=False)
     if not served_ends[1]:
         quads += turn_pad(rwy, far_end=True)
-    return quads + pads(rwy)
+    return quads + pads(rwy, heavy)

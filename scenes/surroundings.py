@@ -25,7 +25,7 @@ from typing import Literal
 
 import numpy as np
 
-from scenes.furniture import FlatQuad, overall_half_width_m, paved_span, rect_on
+from scenes.furniture import SHOULDERED_TOTAL_M, FlatQuad, paved_span, rect_on
 from scenes.types import Airport, RunwayGeometry, SurfaceId
 
 AirportSize = Literal["strip", "regional", "large"]
@@ -97,7 +97,7 @@ def parallel_taxiway(rwy: RunwayGeometry, side: float, s0: float, s1: float, lin
     tw = min(tw, rwy.width_m)  # never wider than the runway it serves
     lo, hi = sorted((side * (off - tw / 2), side * (off + tw / 2)))
     quads = [rect_on(rwy, s0, s1, lo, hi, SurfaceId.TAXIWAY, TAXIWAY_ALBEDO)]
-    t_in = side * overall_half_width_m(rwy)
+    t_in = side * rwy.width_m / 2  # to the runway's edge: shoulders, drawn later, lie over the connector
     for frac in links:
         s = s0 + frac * (s1 - s0)
         s = min(max(s, s0 + tw / 2), s1 - tw / 2)
@@ -172,7 +172,7 @@ def _regional(airport: Airport, rng: np.random.Generator) -> Surroundings:
                           SurfaceId.BUILDING))
         for k in range(2):
             solids.append(_hangar(rwy, rng, apron1 + 40 + 45 * k, side * (off + tw / 2 + 30)))
-        solids += windsock(rwy, s0 + 150.0, -side * (overall_half_width_m(rwy) + 40.0))
+        solids += windsock(rwy, s0 + 150.0, -side * (max(rwy.width_m, SHOULDERED_TOTAL_M) / 2 + 40.0))
     # the runway's ends are reached by backtracking: turn pads there
     return Surroundings(quads, solids, {i: (False, False) for i in range(1 + len(airport.other_runways))})
 

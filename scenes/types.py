@@ -143,6 +143,7 @@ class Airport:
     terrain: TerrainGrid | None = None  # None: flat ground at the threshold's elevation to the horizon
     imagery: Orthophoto | None = None  # None: procedural ground only
     lamps: bool = True  # False: the lamps are not lit (fittings, surroundings and all else unchanged)
+    shoulders: bool | None = None  # paved shoulders on 45-60 m runways; None: at large airports (scenes.furniture)
 
     def __post_init__(self) -> None:
         from scenes.assets import Asset  # scenes.assets imports this module

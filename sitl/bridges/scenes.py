@@ -217,6 +217,7 @@ def airport_for(
         other_runways(world),
         seed=int(seed),
         assets=assets_for(scene, source),
+        shoulders=None if scene is None or scene.shoulders == "auto" else scene.shoulders == "on",
     )
 
 

@@ -186,6 +186,9 @@ class Scene(_Model):
         description="the landing runway's approach lighting system; auto: from its length, width and "
         "lighting (scenes.lights.approach_type)",
     )
+    shoulders: Literal["auto", "on", "off"] = Field(
+        default="auto", description="paved shoulders on runways 45-60 m wide; auto: at large airports"
+    )
 
 
 class Limits(_Model):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from scene_runways import EGFD_17, KSEA_16L
@@ -149,9 +151,19 @@ def test_lamps_out_keeps_everything_else():
     assert len(b.lights) == 0 and a.solids.tobytes() == b.solids.tobytes()
 
 
+def test_shoulders_at_large_airports_or_on_request():
+    def n_shoulders(a: Airport) -> int:
+        return sum(q.surface_id == SurfaceId.SHOULDER for q in build_geometry(a).pavements)
+
+    assert n_shoulders(Airport("EGFD", EGFD_17, seed=1)) == 0  # regional: no code D/E traffic assumed
+    assert n_shoulders(Airport("EGFD", EGFD_17, seed=1, shoulders=True)) == 2
+    assert n_shoulders(LARGE) == 4  # both 45-46 m runways
+    assert n_shoulders(replace(LARGE, shoulders=False)) == 0
+
+
 def test_shoulders_in_the_id_buffer(renderer):
     intr = CameraIntrinsics.from_fov(320, 180, 60.0)
-    rwy = RunwayGeometry("17", "35", 45.0, 2400.0, heading_deg=168.0)
+    rwy = RunwayGeometry("17", "35", 45.0, 2600.0, heading_deg=168.0)  # a large airport's runway
     pose = approach_pose(rwy, 600.0, 3.0)
     frame = renderer.draw(Airport("EGXX", rwy, seed=1), pose, intr, Weather(), ids=True)
     n_sh = int((frame.ids == SurfaceId.SHOULDER).sum())

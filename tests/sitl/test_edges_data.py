@@ -95,9 +95,14 @@ def test_segmentation_is_the_id_buffer(night_frame) -> None:
     assert np.array_equal(lamps, ids.astype(np.int32))
 
 
-def test_furniture_classes_merge_on_request(night_frame) -> None:
-    _, _, dark, _ = night_frame
-    assert SurfaceId.SHOULDER in dark  # EGFD 05/23 is 46 m wide: shoulders to 60 m
+def test_furniture_classes_merge_on_request() -> None:
+    world = World(runway_from_ourairports("EGFD", "05"))
+    airport = replace(bridge.airport_for(world, 1), shoulders=True, lamps=False)  # 46 m wide: to 60 m
+    intr = CameraIntrinsics.from_fov(640, 360, 60.0)
+    im = plan(DatasetConfig(count=1, seed=3, cone=SMALL.cone, weather=("clear",)), airport, intr,
+              CameraModel(mount="belly"), SceneWeather(), "t")[0]
+    dark = shared_renderer().draw(airport, im.pose, intr, im.weather, CameraModel(mount="belly"), ids=True).ids
+    assert SurfaceId.SHOULDER in dark
     paved = (("SHOULDER", "RUNWAY"), ("PAD", "RUNWAY"), ("TAXIWAY_PAINT", "TAXIWAY"))
     seg = ED.segmentation_from_ids(dark, relabel=paved)
     assert SurfaceId.SHOULDER not in seg and SurfaceId.PAD not in seg

@@ -177,3 +177,6 @@ def test_scene_approach_lights_reach_the_landing_runway(egfd):
     assert all(r.approach_lights == "auto" for r in airport.other_runways)
     with pytest.raises(ValidationError, match="approach_lights"):
         Scene(approach_lights="cat3")
+    assert bridge.airport_for(egfd, 0).shoulders is None
+    assert bridge.airport_for(egfd, 0, scene=Scene(shoulders="on")).shoulders is True
+    assert bridge.airport_for(egfd, 0, scene=Scene(shoulders="off")).shoulders is False
