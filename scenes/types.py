@@ -153,6 +153,8 @@ class Airport:
             all(isinstance(a, Asset) for a in self.assets),
             "assets must hold scenes.assets.Asset values",
         )
+        _check(self.shoulders in (None, True, False), f"shoulders must be None, True or False, got {self.shoulders!r}")
+        _check(isinstance(self.lamps, bool), f"lamps must be True or False, got {self.lamps!r}")
         _check(
             tuple(self.runway.threshold_enu_m) == (0.0, 0.0, 0.0),
             f"the landing runway's threshold must be the ENU origin, got {self.runway.threshold_enu_m}",
