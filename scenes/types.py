@@ -38,6 +38,8 @@ UNPAVED_SURFACES: tuple[str, ...] = ("grass", "gravel", "dirt")
 RunwayClass = Literal["non-instrument", "non-precision", "precision"]
 RUNWAY_CLASSES: tuple[str, ...] = ("non-instrument", "non-precision", "precision")
 Mount = Literal["nose", "belly"]
+ApproachLights = Literal["auto", "none", "simple", "cat1", "cat2"]
+APPROACH_LIGHTS: tuple[str, ...] = ("auto", "none", "simple", "cat1", "cat2")
 
 
 class SurfaceId(IntEnum):
@@ -87,8 +89,13 @@ class RunwayGeometry:
     surface: Surface = "asphalt"
     lighted: bool = True
     runway_class: RunwayClass | None = None  # None: inferred (scenes.runway_class.infer_runway_class)
+    approach_lights: ApproachLights = "auto"  # lighting system type; auto: scenes.lights.approach_type
 
     def __post_init__(self) -> None:
+        _check(
+            self.approach_lights in APPROACH_LIGHTS,
+            f"approach_lights must be one of {APPROACH_LIGHTS}, got {self.approach_lights!r}",
+        )
         _check(self.width_m > 0 and math.isfinite(self.width_m), f"width_m must be > 0, got {self.width_m}")
         _check(self.length_m > 0 and math.isfinite(self.length_m), f"length_m must be > 0, got {self.length_m}")
         _check(
@@ -156,6 +163,8 @@ class Airport:
     terrain: TerrainGrid | None = None  # None: flat ground at the threshold's elevation to the horizon
     imagery: Orthophoto | None = None  # None: procedural ground only
     imagery_runways: bool = False  # the imagery shows the runways: draw their ids, not their colour
+    lamps: bool = True  # False: the lamps are not lit (fittings, surroundings and all else unchanged)
+    shoulders: bool | None = None  # paved shoulders on 45-60 m runways; None: at large airports (scenes.furniture)
 
     def __post_init__(self) -> None:
         from scenes.assets import Asset  # scenes.assets imports this module
@@ -165,6 +174,8 @@ class Airport:
             all(isinstance(a, Asset) for a in self.assets),
             "assets must hold scenes.assets.Asset values",
         )
+        _check(self.shoulders in (None, True, False), f"shoulders must be None, True or False, got {self.shoulders!r}")
+        _check(isinstance(self.lamps, bool), f"lamps must be True or False, got {self.lamps!r}")
         _check(
             tuple(self.runway.threshold_enu_m) == (0.0, 0.0, 0.0),
             f"the landing runway's threshold must be the ENU origin, got {self.runway.threshold_enu_m}",

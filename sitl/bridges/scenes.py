@@ -227,19 +227,23 @@ def airport_for(
     """The whole airport of ``world`` for the renderer; ``seed`` places the procedural surroundings,
     ``scene`` (the scenario's block, paths relative to the scenario file ``source``) adds assets, the
     terrain and the orthophoto (``sitl.world.terrain``: built once per run and cached, so every call
-    gets the same grid objects), and sets the landing runway's class; ``runway_class`` sets it without
-    the rest of ``scene``."""
+    gets the same grid objects), sets the landing runway's class and approach lights, and the
+    shoulders; ``runway_class`` sets the class without the rest of ``scene``."""
     ground = ground_for(world, scene, source)
     if runway_class is None:
         runway_class = scene.runway_class if scene is not None else "auto"
+    landing = landing_runway(world, runway_surface, runway_class)
+    if scene is not None and scene.approach_lights != "auto":
+        landing = replace(landing, approach_lights=scene.approach_lights)
     return Airport(
         world.runway.airport,
-        landing_runway(world, runway_surface, runway_class),
+        landing,
         other_runways(world),
         seed=int(seed),
         assets=assets_for(scene, source),
         terrain=ground.terrain if ground is not None else None,
         imagery=ground.imagery if ground is not None else None,
+        shoulders=None if scene is None or scene.shoulders == "auto" else scene.shoulders == "on",
     )
 
 

@@ -259,6 +259,14 @@ class Scene(_Model):
         description="the landing runway's Annex 14 class, which decides its marks (aiming point, touchdown "
         "zone, side stripes); auto: inferred from the runway data (scenes.runway_class)",
     )
+    approach_lights: Literal["auto", "none", "simple", "cat1", "cat2"] = Field(
+        default="auto",
+        description="the landing runway's approach lighting system; auto: from its length, width and "
+        "lighting (scenes.lights.approach_type)",
+    )
+    shoulders: Literal["auto", "on", "off"] = Field(
+        default="auto", description="paved shoulders on runways 45-60 m wide; auto: at large airports"
+    )
     elevation: str | None = Field(default=None, min_length=1,
                                   description="elevation model: 1-band GeoTIFF (m MSL, any CRS), relative to the "
                                   "scenario file")
