@@ -44,7 +44,6 @@ SHOULDERED_TOTAL_M = 60.0
 JET_MIN_LENGTH_M = 1800.0
 STOPWAY_MIN_LENGTH_M = 2400.0
 PRE_THRESHOLD_CHEVRON_M = 60.0  # chevrons only over paved areas longer than this
-UNPAVED_PREFIXES = ("grass", "turf", "gravel", "dirt")
 TURN_PAD_MIN_WIDTH_M = 30.0  # code letter C and wider: smaller aircraft turn on the runway
 
 
@@ -90,9 +89,9 @@ def rect_on(rwy: RunwayGeometry, s0: float, s1: float, t0: float, t1: float, sid
 
 
 def is_paved(rwy: RunwayGeometry) -> bool:
-    """Grass, turf, gravel and dirt runways get no paved furniture ("grass-edge" is asphalt)."""
-    s = str(rwy.surface)
-    return s == "grass-edge" or not s.startswith(UNPAVED_PREFIXES)
+    """Grass, gravel and dirt runways get no paved furniture ("grass-edge" is asphalt with grassy
+    edges); the one rule is ``RunwayGeometry.paved``."""
+    return rwy.paved
 
 
 def has_shoulders(rwy: RunwayGeometry, heavy: bool = True) -> bool:

@@ -210,16 +210,15 @@ def test_regional_airport_has_a_terminal_no_tower_and_turn_pads():
 
 
 def test_unpaved_runways_get_no_paved_furniture():
-    from types import SimpleNamespace
-
     from scenes.furniture import is_paved
-    from scenes.types import SURFACES
+    from scenes.types import SURFACES, UNPAVED_SURFACES
 
-    assert all(is_paved(RunwayGeometry("09", "27", 46.0, 2000.0, surface=s)) for s in SURFACES)
+    for s in SURFACES:
+        rwy = RunwayGeometry("09", "27", 46.0, 2000.0, surface=s)
+        assert is_paved(rwy) == (s not in UNPAVED_SURFACES), s
+        paved = [q for q in runway_furniture(rwy, (False, False)) if q.surface_id != SurfaceId.GRASS]
+        assert bool(paved) == is_paved(rwy), s  # unpaved runways keep only graded ground (RESA)
     assert runway_furniture(RunwayGeometry("09", "27", 46.0, 2000.0, surface="grass-edge"), (False, False))
-    # the surfaces from the data (grass, gravel, dirt) are another change's; the rule reads the name only
-    for name in ("grass", "turf", "gravel", "dirt"):
-        assert not is_paved(SimpleNamespace(surface=name))
 
 
 def test_land_use_follows_the_region():
