@@ -274,6 +274,15 @@ def _subpixel_all(merged: dict[int, Line | None], crop: Crop, cfg: LinesConfig) 
                                    cfg.subpixel_iterations, cfg.refine_min_points)
 
 
+def _width_at(polygon: np.ndarray, v: float) -> float | None:
+    """Width (px) of the convex ``polygon`` on image row ``v``, or None if the row misses it."""
+    us = []
+    for (u0, v0), (u1, v1) in zip(polygon, np.roll(polygon, -1, axis=0), strict=True):
+        if (v0 - v) * (v1 - v) <= 0 and v0 != v1:
+            us.append(u0 + (v - v0) * (u1 - u0) / (v1 - v0))
+    return float(max(us) - min(us)) if len(us) >= 2 else None
+
+
 def _find_by_geometry(edges: np.ndarray, crop: Crop, roi: Roi, cfg: LinesConfig, prior_left: Line | None,
                       prior_right: Line | None, expect: Expectation) -> SidelineMeasurement:
     """Candidates gated by the expected geometry, the pair chosen by :func:`vision.selection.choose_pair`,
@@ -290,8 +299,12 @@ def _find_by_geometry(edges: np.ndarray, crop: Crop, roi: Roi, cfg: LinesConfig,
     vp = None
     if prior_left is not None and prior_right is not None:
         width_px = prior_right.u_at(v_ref) - prior_left.u_at(v_ref)
-        width_px = width_px if math.isfinite(width_px) and width_px > 0 else None
-        vp = intersect(prior_left, prior_right)
+        roi_w = _width_at(roi.polygon, v_ref)
+        # a box RoI (a tracker's) is wider than the runway it holds; a quadrilateral is the runway's outline
+        frac = cfg.select.min_prior_width_frac * (0.5 if is_box(roi.polygon) else 1.0)
+        collapsed = roi_w is not None and width_px < frac * roi_w
+        width_px = width_px if math.isfinite(width_px) and width_px > 0 and not collapsed else None
+        vp = None if collapsed else intersect(prior_left, prior_right)
         if vp is not None and not vp[1] < v_ref:
             vp = None  # parallel or diverging priors say nothing of the vanishing point
     ex = replace(expect, prior_left=prior_left, prior_right=prior_right, from_prediction=from_prediction,

@@ -261,8 +261,10 @@ class VisionPipeline:
         t = time.perf_counter()
         meas = None
         if crop is not None and edge_map is not None:
-            prior = pred
             paper = self.config.lines.angle_rule == "paper"
+            # a side unmeasured for longer than trust_frames is drawn from the filter but gates
+            # nothing: a stale prediction would reject the true sideline forever
+            prior = pred if paper else tuple(p if ok else None for p, ok in zip(pred, self._trusted(), strict=True))
             if paper and supplied and is_box(line_roi.polygon) and (pred[0] is None or pred[1] is None):
                 prior = self._seed_priors(edge_map, crop, line_roi, pred)
             meas = find_sidelines(edge_map, crop, line_roi, self.config.lines, prior[0], prior[1],

@@ -61,6 +61,10 @@ class SelectionConfig:
     angle_tol_deg: float = 15.0
     max_from_vertical_deg: float = 80.0
     shoulder_frac: float = 0.35
+    # a prior pair narrower than this fraction of the RoI outline's width on the reference row (half
+    # of it for a box RoI) has collapsed (the filter overshot, or one side locked onto the other's
+    # edge): it gates neither the width nor the vanishing point, so the next measurement can recover
+    min_prior_width_frac: float = 0.5
     vp_tol_deg: float = 3.0
     horizon_tol_deg: float = 3.0
     width_tol: float = 0.2
