@@ -13,6 +13,11 @@ folder::
 Each entry's digest hashes the image pixels, the polygon, the detector, its parameters and the
 work scale: :meth:`ReferenceBank.build` with ``cache_dir`` reuses exactly the entries whose digest
 still matches and recomputes the rest.
+
+A bank also fixes the contrast normalisation applied to the grey image before detection
+(``contrast``: ``"none"`` or ``"clahe"``, see :func:`normalise_contrast`). It belongs to the bank, not
+to the matcher, because descriptors only match when the reference and the live frame were
+normalised the same way: :class:`vision.roi.RoiDetector` applies the bank's setting to each frame.
 """
 
 from __future__ import annotations
@@ -31,7 +36,8 @@ from vision.features import DETECTORS, Detector, create_detector
 from vision.geometry import polygon_area
 from vision.surf import as_gray_u8
 
-__all__ = ["DEFAULT_PARAMS", "BankError", "Reference", "ReferenceBank", "check_polygon"]
+__all__ = ["CONTRASTS", "DEFAULT_PARAMS", "BankError", "Reference", "ReferenceBank", "check_polygon",
+           "normalise_contrast"]
 
 FORMAT_VERSION = 1
 MANIFEST = "manifest.json"
@@ -44,6 +50,27 @@ DEFAULT_PARAMS: dict[str, dict[str, object]] = {
     "sift": {"nfeatures": 600},
     "orb": {"nfeatures": 1000},
 }
+
+
+# Contrast normalisation before detection. CLAHE (contrast-limited adaptive histogram equalisation)
+# stretches each 8x8 tile of the grey image to its own histogram, with the clip limit bounding how
+# much noise is amplified: in fog the runway keeps only a few grey levels of contrast and at night
+# the scene sits in the bottom few levels, and both are lifted back into the range SURF's
+# Hessian threshold was tuned for. Tiles are sized to the (work-scale) image, so the result does not
+# depend on the frame size.
+CONTRASTS = ("none", "clahe")
+CLAHE_CLIP = 3.0
+CLAHE_TILES = (8, 8)
+
+
+def normalise_contrast(gray: np.ndarray, contrast: str) -> np.ndarray:
+    """``gray`` (uint8 ``(H, W)``) with the named contrast normalisation applied (a new array for
+    ``"clahe"``, the same one for ``"none"``)."""
+    if contrast == "none":
+        return gray
+    if contrast == "clahe":
+        return cv2.createCLAHE(clipLimit=CLAHE_CLIP, tileGridSize=CLAHE_TILES).apply(gray)
+    raise ValueError(f"contrast must be one of {', '.join(CONTRASTS)}, got {contrast!r}")
 
 
 class BankError(ValueError):
@@ -78,9 +105,11 @@ def _canonical_params(name: str, params: Mapping[str, object] | None) -> dict[st
 
 
 def _digest(gray: np.ndarray, polygon: np.ndarray, detector: str, params: Mapping[str, object],
-            work_scale: float) -> str:
+            work_scale: float, contrast: str = "none") -> str:
     h = hashlib.sha256()
     h.update(f"v{FORMAT_VERSION}|{detector}|{json.dumps(params, sort_keys=True)}|{work_scale!r}|".encode())
+    if contrast != "none":  # banks without normalisation keep the digests they always had
+        h.update(f"contrast={contrast}|".encode())
     h.update(f"{gray.shape}".encode())
     h.update(np.ascontiguousarray(gray).tobytes())
     h.update(np.asarray(polygon, dtype=np.float64).tobytes())
@@ -98,13 +127,16 @@ def keypoints_to_array(kps: Sequence[cv2.KeyPoint], scale: float = 1.0) -> np.nd
     return a.astype(np.float32)
 
 
-def detect_features(detector: Detector, image: np.ndarray, work_scale: float) -> tuple[np.ndarray, np.ndarray]:
+def detect_features(detector: Detector, image: np.ndarray, work_scale: float,
+                    contrast: str = "none") -> tuple[np.ndarray, np.ndarray]:
     """Keypoint array ``(N, 7)`` (full-image coordinates) and descriptors ``(N, D)`` of an image,
-    detected on a copy area-resized by ``work_scale``."""
+    detected on a copy area-resized by ``work_scale`` and contrast-normalised (``contrast``, after
+    the resize: the tiles then cover the same part of the view at any frame size)."""
     gray = as_gray_u8(image)
     if work_scale != 1.0:
         size = (max(8, round(gray.shape[1] * work_scale)), max(8, round(gray.shape[0] * work_scale)))
         gray = cv2.resize(gray, size, interpolation=cv2.INTER_AREA)
+    gray = normalise_contrast(gray, contrast)
     kps, desc = detector.detect_and_compute(gray, None)
     return keypoints_to_array(kps, work_scale), desc
 
@@ -138,6 +170,7 @@ class ReferenceBank:
     work_scale: float
     references: list[Reference] = field(default_factory=list)
     meta: dict[str, object] = field(default_factory=dict)
+    contrast: str = "none"
     _detector: Detector | None = field(default=None, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -146,6 +179,8 @@ class ReferenceBank:
         if not (isinstance(self.work_scale, (int, float)) and 0 < self.work_scale <= 1):
             raise BankError(f"work_scale must be in (0, 1], got {self.work_scale!r}")
         self.work_scale = float(self.work_scale)
+        if self.contrast not in CONTRASTS:
+            raise BankError(f"contrast must be one of {', '.join(CONTRASTS)}, got {self.contrast!r}")
         self.detector_params = _canonical_params(self.detector_name, self.detector_params)
 
     def __len__(self) -> int:
@@ -171,6 +206,7 @@ class ReferenceBank:
         names: Sequence[str] | None = None,
         meta: Mapping[str, object] | None = None,
         cache_dir: str | Path | None = None,
+        contrast: str = "none",
     ) -> ReferenceBank:
         """Compute (or reuse from ``cache_dir``) features of every reference image.
 
@@ -184,6 +220,8 @@ class ReferenceBank:
                 (airport, runway, source of the images).
             cache_dir: a bank folder; entries whose digest matches are loaded instead of recomputed,
                 and the result is saved there.
+            contrast: normalisation before detection, ``"none"`` or ``"clahe"`` (the live frame gets
+                the same).
 
         Raises:
             BankError: no images, counts differ, a bad polygon, or a bad detector/parameters.
@@ -194,7 +232,7 @@ class ReferenceBank:
             raise BankError(f"build: {len(images)} images but {len(polygons)} polygons; give one polygon per image")
         if names is not None and len(names) != len(images):
             raise BankError(f"build: {len(images)} images but {len(names)} names")
-        bank = cls(detector, dict(params or {}), work_scale, meta=dict(meta or {}))
+        bank = cls(detector, dict(params or {}), work_scale, meta=dict(meta or {}), contrast=contrast)
         try:
             bank.detector  # noqa: B018 -- fail now on bad parameters, naming the detector
         except ValueError as exc:
@@ -223,12 +261,12 @@ class ReferenceBank:
         except ValueError as exc:
             raise BankError(str(exc)) from exc
         poly = check_polygon(polygon, gray.shape, f"{where} polygon")
-        digest = _digest(gray, poly, self.detector_name, self.detector_params, self.work_scale)
+        digest = _digest(gray, poly, self.detector_name, self.detector_params, self.work_scale, self.contrast)
         if digest in cached:
             ref = cached[digest]
             ref = Reference(name, ref.shape, ref.polygon, ref.keypoints, ref.descriptors, digest)
         else:
-            kp, desc = detect_features(self.detector, gray, self.work_scale)
+            kp, desc = detect_features(self.detector, gray, self.work_scale, self.contrast)
             ref = Reference(name, (int(gray.shape[0]), int(gray.shape[1])), poly, kp, desc, digest)
         if len(ref.keypoints) < 8:
             raise BankError(f"{where}: only {len(ref.keypoints)} keypoints with {self.detector_name} "
@@ -255,6 +293,8 @@ class ReferenceBank:
                     "params": self.detector_params, "work_scale": self.work_scale,
                     "descriptor_size": int(self.references[0].descriptors.shape[1]),
                     "meta": self.meta, "entries": entries}
+        if self.contrast != "none":  # absent means "none": banks saved before the option still load
+            manifest["contrast"] = self.contrast
         tmp = d / (FEATURES + ".tmp.npz")
         np.savez(tmp, **arrays)
         tmp.replace(d / FEATURES)  # the manifest is written last: a half-written bank has none
@@ -268,6 +308,7 @@ class ReferenceBank:
         detector: str | None = None,
         params: Mapping[str, object] | None = None,
         work_scale: float | None = None,
+        contrast: str | None = None,
     ) -> ReferenceBank:
         """Read a bank folder, checking it is complete and, if given, built as expected.
 
@@ -294,10 +335,14 @@ class ReferenceBank:
         if not m["entries"]:
             raise BankError(f"reference bank {d} is empty (0 entries in {MANIFEST}); add 10-15 reference images")
         try:
-            bank = cls(m["detector"], m["params"], m["work_scale"], meta=m.get("meta", {}))
+            bank = cls(m["detector"], m["params"], m["work_scale"], meta=m.get("meta", {}),
+                       contrast=m.get("contrast", "none"))
         except BankError as exc:
             raise BankError(f"{mpath}: {exc}") from exc
         _check_expected(bank, d, detector, params, work_scale)
+        if contrast is not None and contrast != bank.contrast:
+            raise BankError(f"reference bank {d} was built with contrast {bank.contrast!r}, asked for {contrast!r}; "
+                            "rebuild it")
         if not fpath.exists():
             raise BankError(f"reference bank {d} has a manifest but no {FEATURES}")
         try:

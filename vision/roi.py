@@ -104,7 +104,7 @@ class RoiDetector:
         """Find the runway in ``frame`` (``(H, W)`` or ``(H, W, 3)`` uint8)."""
         cfg = self.config
         t0 = time.perf_counter()
-        kp, desc = detect_features(self.bank.detector, frame, self.bank.work_scale)
+        kp, desc = detect_features(self.bank.detector, frame, self.bank.work_scale, self.bank.contrast)
         t1 = time.perf_counter()
         n_refs = len(self.bank)
         matches: list[tuple[np.ndarray, np.ndarray]] = []

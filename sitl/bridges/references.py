@@ -14,9 +14,14 @@ operator from a real video.
   included), so a bank is built once per airport, runway and camera; sweep workers that need the
   same bank at once wait on a lock while one of them builds it, and a half-built bank is never read.
 
-References are rendered in clear daylight whatever the scenario's weather (they stand for the
-survey images taken before the flight), with the scenario's seed, so the procedural
-surroundings match what the camera sees in the run.
+References are rendered in clear daylight by default whatever the scenario's weather (they stand
+for the survey images taken before the flight), with the scenario's seed, so the procedural
+surroundings match what the camera sees in the run. ``vision.bank_conditions`` renders each view
+once per listed condition instead (:data:`CONDITIONS`: clear, fog, night, rain, or the scenario's
+own weather), so the bank holds the runway as it looks in the weather the module expects; a view
+farther out than a condition's visibility is left out of that condition (it would show only fog).
+``vision.contrast`` sets the bank's contrast normalisation (vision.references.normalise_contrast).
+Both are in the cache key.
 """
 
 from __future__ import annotations
@@ -51,8 +56,29 @@ from vision.references import BankError, ReferenceBank, check_polygon
 __all__ = ["ReferenceView", "add_video_frame", "bank_cache_key", "build_bank", "build_reference_bank", "check_views",
            "layout_meta", "reference_views", "render_references"]
 
-CACHE_VERSION = 2  # bump when the bank format changes (code changes are hashed in by code_version)
+CACHE_VERSION = 3  # bump when the bank format changes (code changes are hashed in by code_version)
 DEFAULT_NEAR_M, DEFAULT_FAR_M = BANK_NEAR_M, BANK_FAR_M
+
+
+# The weathers a bank can be rendered in. fog: the 1.2 km fog of the paper-tables sweep; night: the
+# scenario's sky at night (runway lights on); rain: moderate rain under cloud. Each is a complete
+# Weather (the scenario's runway surface is kept) so the bank does not change with unrelated fields.
+CONDITIONS: dict[str, dict[str, object]] = {
+    "clear": {},
+    "fog": {"visibility_m": 1200.0, "overcast": 0.6},
+    "night": {"night": True},
+    "rain": {"rain": 0.6, "overcast": 0.8, "visibility_m": 5000.0},
+}
+
+
+def condition_weather(scenario: Scenario, condition: str) -> Weather:
+    """The weather references of ``condition`` are rendered in (``"scenario"``: the scenario's own)."""
+    if condition == "scenario":
+        return scenario.weather
+    if condition not in CONDITIONS:
+        raise InputError("vision.bank_conditions", condition,
+                         f"unknown condition; choose from {', '.join([*CONDITIONS, 'scenario'])}")
+    return Weather(runway_surface=scenario.weather.runway_surface, **CONDITIONS[condition])
 
 
 @dataclass(frozen=True)
@@ -102,11 +128,12 @@ def _polygon_px(world: World, scenario: Scenario, state) -> np.ndarray:
 
 
 def render_references(world: World, scenario: Scenario, views: list[ReferenceView],
-                      renderer: Renderer) -> tuple[list[np.ndarray], list[np.ndarray]]:
-    """BGR images and polygons of the views (clear daylight, the scenario's seed and camera)."""
+                      renderer: Renderer, weather: Weather | None = None) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """BGR images and polygons of the views (``weather``, default clear daylight; the scenario's seed
+    and camera)."""
     airport = bridge.airport_for(world, scenario.seed, scenario.weather.runway_surface)
     intr = bridge.intrinsics_for(scenario.camera)
-    weather = bridge.weather_for(Weather(), scenario.seed)
+    weather = bridge.weather_for(weather or Weather(), scenario.seed)
     images, polygons = [], []
     for i, v in enumerate(views):
         state = bridge.state_at(world, v.along_m, v.cross_m, v.height_m, pitch_deg=v.pitch_deg,
@@ -165,6 +192,10 @@ def bank_cache_key(world: World, scenario: Scenario, count: int, detector: str, 
         "seed": int(scenario.seed),
         "count": int(count), "detector": detector, "range": [float(near_m), float(far_m)],
     }
+    v = scenario.vision
+    if v.contrast != "none" or tuple(v.bank_conditions) != ("clear",):  # the default keeps its old keys
+        doc["contrast"] = v.contrast
+        doc["conditions"] = [[c, condition_weather(scenario, c).model_dump(mode="json")] for c in v.bank_conditions]
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -185,11 +216,11 @@ def _locked(lock_path: Path):  # noqa: ANN202 - a context manager
             fcntl.flock(fh, fcntl.LOCK_UN)
 
 
-def _load_cached(target: Path, detector: str) -> ReferenceBank | None:
+def _load_cached(target: Path, detector: str, contrast: str = "none") -> ReferenceBank | None:
     if not (target / "manifest.json").exists():
         return None
     try:
-        return ReferenceBank.load(target, detector=detector)
+        return ReferenceBank.load(target, detector=detector, contrast=contrast)
     except BankError:
         shutil.rmtree(target, ignore_errors=True)  # a broken cache is rebuilt, not trusted
         return None
@@ -216,11 +247,12 @@ def build_reference_bank(
     key = bank_cache_key(world, scenario, count, detector, near_m, far_m)
     root = Path(cache_dir) if cache_dir is not None else default_cache_dir()
     target = root / key
-    bank = _load_cached(target, detector)  # the common case: no lock needed to read a finished bank
+    contrast = scenario.vision.contrast
+    bank = _load_cached(target, detector, contrast)  # the common case: no lock needed to read a finished bank
     if bank is not None:
         return bank
     with _locked(root.with_name(f"{root.name}.locks") / f"{key}.lock"):  # beside the banks, not among them
-        bank = _load_cached(target, detector)  # built by another process while we waited
+        bank = _load_cached(target, detector, contrast)  # built by another process while we waited
         if bank is not None:
             return bank
         bank, images = _render_bank(world, scenario, count, detector, near_m, far_m, renderer, key)
@@ -237,16 +269,29 @@ def bank_dir_for(prep: Prepared, count: int, detector: str, cache_dir: str | Pat
 def _render_bank(world: World, scenario: Scenario, count: int, detector: str, near_m: float, far_m: float,
                  renderer: Renderer | None, key: str | None) -> tuple[ReferenceBank, dict[str, np.ndarray]]:
     views = reference_views(scenario, count, near_m, far_m)
-    images, polygons = render_references(world, scenario, views, renderer or _shared_renderer())
+    conditions = tuple(scenario.vision.bank_conditions)
+    images, polygons, names, kept = [], [], [], []
+    for cond in conditions:
+        weather = condition_weather(scenario, cond)
+        # a view beyond the visibility shows fog only: no features of the runway to match
+        cview = [v for v in views if -v.along_m <= weather.visibility_m] or views[-1:]
+        imgs, polys = render_references(world, scenario, cview, renderer or _shared_renderer(), weather)
+        images += imgs
+        polygons += polys
+        tag = "" if conditions == ("clear",) else f"_{cond}"
+        names += [f"ref{len(kept) + i:02d}_{-v.along_m:.0f}m{tag}" for i, v in enumerate(cview)]
+        kept += [(v, cond) for v in cview]
     rw = world.runway
     meta = {"airport": rw.airport, "runway": rw.designator, "source": "rendered", "scenario": scenario.name,
             "width_px": scenario.camera.width_px, "height_px": scenario.camera.height_px,
             "hfov_deg": scenario.camera.hfov_deg, "cache_key": key, "build_id": uuid.uuid4().hex,
-            "views": [[v.along_m, v.cross_m, v.height_m] for v in views], **layout_meta(world)}
-    names = [f"ref{i:02d}_{-v.along_m:.0f}m" for i, v in enumerate(views)]
+            "views": [[v.along_m, v.cross_m, v.height_m] for v, _ in kept], **layout_meta(world)}
+    if conditions != ("clear",):
+        meta["conditions"] = [c for _, c in kept]
     try:
         bank = ReferenceBank.build(images, polygons, detector=detector, names=names, meta=meta,
-                                   work_scale=work_scale_for(scenario.camera.width_px))
+                                   work_scale=work_scale_for(scenario.camera.width_px),
+                                   contrast=scenario.vision.contrast)
     except BankError as exc:
         raise InputError(scenario.name, "references", str(exc)) from None
     return bank, dict(zip(names, images, strict=True))

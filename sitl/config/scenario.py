@@ -145,6 +145,13 @@ class Vision(_Model):
         default="detect", description="detect: SURF + homography + CSRT (the pipeline); truth: the runway "
         "polygon from the ground truth each frame, to evaluate the edge, Hough and Kalman stages alone")
     references: int = Field(default=12, ge=1, le=30, description="reference images in the bank")
+    contrast: Literal["none", "clahe"] = Field(
+        default="none", description="contrast normalisation of the grey image before feature detection, in the "
+        "bank and in every frame (clahe: for fog and night)")
+    bank_conditions: tuple[Literal["clear", "fog", "night", "rain", "scenario"], ...] = Field(
+        default=("clear",), min_length=1, max_length=5,
+        description="the weathers the references are rendered in (each view once per condition); scenario: "
+        "the scenario's own weather")
     redetect_every: int = Field(default=10, ge=1, le=1000, description="frames between feature re-detections")
     redetect_after_decision_every: int = Field(
         default=10, ge=1, le=1000, description="after the land/abort decision, a lost runway is re-detected "
@@ -152,6 +159,12 @@ class Vision(_Model):
     start_distance_m: float = Field(default=2500.0, ge=100.0, le=20000.0,
                                     description="camera and vision run once this close to the threshold")
     decision: VisionDecision = VisionDecision()
+
+    @model_validator(mode="after")
+    def _distinct_conditions(self) -> Vision:
+        if len(set(self.bank_conditions)) != len(self.bank_conditions):
+            raise ValueError(f"bank_conditions lists a condition twice: {list(self.bank_conditions)}")
+        return self
 
 
 class SceneAsset(_Model):

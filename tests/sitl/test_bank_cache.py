@@ -59,3 +59,34 @@ def test_the_key_follows_the_code_that_draws_the_bank(monkeypatch) -> None:
     other = prepare("flight-only", {**SMALL, "camera.hfov_deg": 50.0})
     monkeypatch.undo()
     assert refs.bank_cache_key(other.world, other.scenario, 3, "orb") != a
+
+
+def test_contrast_and_conditions_are_in_the_key_and_the_bank(tmp_path: Path) -> None:
+    from sitl.world.setup import prepare
+
+    base = prepare("flight-only", SMALL)
+    key = refs.bank_cache_key(base.world, base.scenario, 3, "orb")
+    keys = {key}
+    for extra in ({"vision.contrast": "clahe"}, {"vision.bank_conditions": ["clear", "fog"]},
+                  {"vision.bank_conditions": ["scenario"], "weather.visibility_m": 900}):
+        p = prepare("flight-only", {**SMALL, **extra})
+        keys.add(refs.bank_cache_key(p.world, p.scenario, 3, "orb"))
+    assert len(keys) == 4
+    prep = prepare("flight-only", {**SMALL, "vision.contrast": "clahe", "vision.bank_conditions": ["clear", "fog"]})
+    bank = refs.build_reference_bank(prep, count=3, detector="orb", cache_dir=tmp_path, near_m=400, far_m=1500)
+    # fog (1.2 km) drops the 1500 m view: 3 clear + 2 fog references
+    assert bank.meta["conditions"] == ["clear"] * 3 + ["fog"] * 2
+    assert [r.name.rsplit("_", 1)[1] for r in bank.references] == ["clear"] * 3 + ["fog"] * 2
+    assert bank.contrast == "clahe"
+    again = refs.build_reference_bank(prep, count=3, detector="orb", cache_dir=tmp_path, near_m=400, far_m=1500)
+    assert again.meta["build_id"] == bank.meta["build_id"]  # loaded from the cache, not rebuilt
+
+
+def test_a_condition_listed_twice_is_refused() -> None:
+    import pytest
+
+    from sitl.errors import InputError
+    from sitl.world.setup import prepare
+
+    with pytest.raises(InputError, match="bank_conditions lists a condition twice"):
+        prepare("flight-only", {"vision.bank_conditions": ["fog", "fog"]})
