@@ -78,7 +78,7 @@ def evaluate(scenario: str, weather: str, variants: list[str], frames: int, near
     from sitl.bridges.references import build_reference_bank
     from sitl.config.overrides import parse_set
     from sitl.world.setup import prepare
-    from vision.roi import RoiDetector
+    from vision.roi import RoiConfig, RoiDetector
 
     sets = {**WEATHERS[weather], **parse_set(extra or [])}
     prep = prepare(scenario, sets)
@@ -91,18 +91,13 @@ def evaluate(scenario: str, weather: str, variants: list[str], frames: int, near
         with tempfile.TemporaryDirectory() as cache:
             bank = build_reference_bank(bprep, count=bprep.scenario.vision.references,
                                         detector=bprep.scenario.vision.detector, cache_dir=cache)
-        det = RoiDetector(bank)
+        det = RoiDetector(bank, RoiConfig(lights=lights))
         s = out[label] = Score()
         for img, truth in zip(images, truths, strict=True):
             s.frames += 1
             res = det.detect(img)
             poly = res.roi.polygon if res.roi is not None else None
-            from_lights = False
-            if poly is None and lights:
-                from vision.lights_roi import LightsRoiConfig, find_runway_lights
-
-                lr = find_runway_lights(img, LightsRoiConfig())
-                poly, from_lights = (lr.polygon, True) if lr.polygon is not None else (None, False)
+            from_lights = res.roi is not None and res.roi.reference == -1
             iou = _iou(poly, truth) if poly is not None else 0.0
             if iou >= 0.5:
                 s.found += 1

@@ -15,6 +15,10 @@ with fewer matches than the best fit's inliers are not fitted (they cannot win).
 
 A result is rejected as "not found" when it is degenerate: too few inliers, a polygon that is
 not convex, flipped (a mirror homography), of implausible area or outside the frame.
+
+With ``RoiConfig.lights`` a frame where matching finds nothing is searched for the runway's light
+pattern (vision.lights_roi: two converging rows of edge lights, dark frames only); such a RoI has
+no reference (-1) and no homography, and its ``inliers`` are the lights on the two rows.
 """
 
 from __future__ import annotations
@@ -47,7 +51,8 @@ class RoiConfig:
     the match is chance. min_area_frac / max_area_frac: polygon area as a fraction of the frame.
     min_visible_frac: fraction of the polygon's area that must lie inside the frame.
     ransac_iters: the most iterations of one fit (fewer when fewer suffice, see the module
-    docstring); confidence: of finding an acceptable model when there is one.
+    docstring); confidence: of finding an acceptable model when there is one. lights: when no
+    reference matches, look for the runway's edge-light rows (night; see the module docstring).
     """
 
     ratio: float = 0.75
@@ -61,6 +66,7 @@ class RoiConfig:
     min_visible_frac: float = 0.3
     ransac_iters: int = 2000
     confidence: float = 0.995
+    lights: bool = False
 
     def __post_init__(self) -> None:
         if not 0 < self.ratio < 1:
@@ -135,10 +141,31 @@ class RoiDetector:
         timings = {"features": (t1 - t0) * 1e3, "match": (t2 - t1) * 1e3, "homography": (t3 - t2) * 1e3}
         h, w = frame.shape[:2]
         if best is None:
-            return RoiResult(None, self._why_no_fit(counts, inliers), tuple(counts), tuple(inliers), len(kp), timings)
-        i, H = best
-        roi, why = self.check_homography(H, i, inliers[i], counts[i], w, h)
+            roi, why = None, self._why_no_fit(counts, inliers)
+        else:
+            i, H = best
+            roi, why = self.check_homography(H, i, inliers[i], counts[i], w, h)
+        if roi is None and cfg.lights:
+            t4 = time.perf_counter()
+            roi, why = self._from_lights(frame, why)
+            timings["lights"] = (time.perf_counter() - t4) * 1e3
         return RoiResult(roi, why, tuple(counts), tuple(inliers), len(kp), timings)
+
+    def _from_lights(self, frame: np.ndarray, why_not: str) -> tuple[Roi | None, str]:
+        """The RoI from the runway's light pattern, or ``(None, why)`` naming both failures."""
+        from vision.lights_roi import find_runway_lights
+
+        found = find_runway_lights(frame)
+        h, w = frame.shape[:2]
+        if found.polygon is None or found.edges is None:
+            return None, f"{why_not}; runway lights: {found.reason}"
+        poly = found.polygon
+        frac = polygon_area(poly) / (w * h)
+        bbox = polygon_bbox(poly, w, h)
+        if bbox is None or not self.config.min_area_frac <= frac <= self.config.max_area_frac:
+            return None, f"{why_not}; runway lights: polygon covers {frac:.2e} of the frame"
+        n = int(sum(len(r.lights) for r in found.edges))
+        return Roi(poly, bbox, -1, n, None), f"ok (runway lights: {n} edge lights, feature match: {why_not})"
 
     def _why_no_fit(self, counts: list[int], inliers: list[int]) -> str:
         """Why no homography came out: too few matches everywhere, or every fit tried failed."""

@@ -47,7 +47,7 @@ def pipeline_config(prep: Prepared) -> PipelineConfig:
     v = sc.vision
     # The feature detector is the reference bank's (built for sc.vision.detector).
     cfg = PipelineConfig(
-        roi=RoiConfig(),
+        roi=RoiConfig(lights=v.lights),
         tracker=replace(TrackerConfig(), redetect_every=v.redetect_every),
         edges=EdgeConfig(method=v.edges, sf_trees=v.sf_trees),
         mount_pitch_deg=-sc.camera.pitch_deg,

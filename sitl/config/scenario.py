@@ -148,6 +148,8 @@ class Vision(_Model):
     contrast: Literal["none", "clahe"] = Field(
         default="none", description="contrast normalisation of the grey image before feature detection, in the "
         "bank and in every frame (clahe: for fog and night)")
+    lights: bool = Field(default=False, description="when no reference matches, find the runway from its "
+                         "edge-light rows (dark frames only)")
     bank_conditions: tuple[Literal["clear", "fog", "night", "rain", "scenario"], ...] = Field(
         default=("clear",), min_length=1, max_length=5,
         description="the weathers the references are rendered in (each view once per condition); scenario: "

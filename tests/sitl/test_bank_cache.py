@@ -90,3 +90,11 @@ def test_a_condition_listed_twice_is_refused() -> None:
 
     with pytest.raises(InputError, match="bank_conditions lists a condition twice"):
         prepare("flight-only", {"vision.bank_conditions": ["fog", "fog"]})
+
+
+def test_the_lights_option_reaches_the_pipelines_roi_stage() -> None:
+    from sitl.bridges.vision_seat import pipeline_config
+    from sitl.world.setup import prepare
+
+    assert pipeline_config(prepare("flight-only", SMALL)).roi.lights is False
+    assert pipeline_config(prepare("flight-only", {**SMALL, "vision.lights": True})).roi.lights is True
