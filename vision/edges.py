@@ -23,6 +23,13 @@ high = the ``canny_high_percentile`` of |Sobel gradient|, low = ``canny_low_rati
 percentile of the gradient (rather than of intensity, as "median auto-Canny" does) keeps a
 fixed fraction of the strongest gradients whatever the contrast of the day, with a floor
 (``canny_min_high``) so a flat crop yields no edges rather than amplified noise.
+
+``canny_stats="roi"`` takes those statistics over the runway polygon (grown by ``mask_margin_px``)
+instead of the whole crop, when the polygon is given: the grass, sky and apron around the RoI then
+do not set the thresholds of the runway's own edges. ``canny_noise_k`` > 0 adds a noise floor: high
+is at least ``canny_noise_k`` times the median gradient magnitude of those pixels (most pixels are
+not on an edge, so the median gradient measures the sensor noise after the blur), and low at
+least ``canny_noise_k / 2`` times it, so a noisy or compressed frame does not turn its noise into edges.
 """
 
 from __future__ import annotations
@@ -58,6 +65,8 @@ class EdgeConfig:
     canny_high_percentile: float = 92.0
     canny_low_ratio: float = 0.4
     canny_min_high: float = 40.0
+    canny_stats: str = "crop"  # "crop" or "roi": where the automatic thresholds' statistics come from
+    canny_noise_k: float = 0.0  # >0: high >= k * median gradient (a noise floor), low >= k/2 * median
     sf_threshold: float = 0.1  # on the NMS'd Structured Forests edge strength
     sf_trees: int | None = 2  # trees evaluated per location; None: the model file's numberOfTreesToEvaluate
     sf_backend: str = "fast"  # "fast" (vision.sf.fast: OpenCV's output, faster) or "opencv" (cv2.ximgproc)
@@ -68,6 +77,10 @@ class EdgeConfig:
     def __post_init__(self) -> None:
         if self.method not in ("canny", "sf"):
             raise ValueError(f"method must be 'canny' or 'sf', got {self.method!r}")
+        if self.canny_stats not in ("crop", "roi"):
+            raise ValueError(f"canny_stats must be 'crop' or 'roi', got {self.canny_stats!r}")
+        if not self.canny_noise_k >= 0:
+            raise ValueError(f"canny_noise_k must be >= 0, got {self.canny_noise_k}")
         if self.sf_backend not in ("fast", "opencv"):
             raise ValueError(f"sf_backend must be 'fast' or 'opencv', got {self.sf_backend!r}")
         if self.sf_trees is not None and self.sf_trees < 1:
@@ -174,16 +187,26 @@ class EdgeDetector:
                              gate=c.sf_threshold if c.sf_threshold >= 0 else None)
         return (nms > c.sf_threshold).astype(np.uint8) * 255
 
-    def canny_thresholds(self, gray: np.ndarray) -> tuple[float, float]:
-        """(low, high) Canny thresholds for a blurred grey crop (see the module docstring)."""
+    def canny_thresholds(self, gray: np.ndarray, region: np.ndarray | None = None) -> tuple[float, float]:
+        """(low, high) Canny thresholds for a blurred grey crop, from the gradient statistics of
+        the pixels where ``region`` (uint8/bool, the crop's shape) is set, or of all of them
+        (see the module docstring)."""
         c = self.config
         if c.canny_low is not None and c.canny_high is not None:
             return float(c.canny_low), float(c.canny_high)
         gx = cv2.Sobel(gray, cv2.CV_32F, 1, 0, ksize=3)
         gy = cv2.Sobel(gray, cv2.CV_32F, 0, 1, ksize=3)
         mag = cv2.magnitude(gx, gy)
+        if region is not None:
+            inside = mag[region > 0]
+            mag = inside if inside.size >= 64 else mag  # too few pixels for statistics: the crop's
         high = max(float(np.percentile(mag, c.canny_high_percentile)), c.canny_min_high)
-        return c.canny_low_ratio * high, high
+        low = c.canny_low_ratio * high
+        if c.canny_noise_k > 0:
+            med = float(np.median(mag))
+            high = max(high, c.canny_noise_k * med)
+            low = min(high, max(low, 0.5 * c.canny_noise_k * med))
+        return low, high
 
     def detect(self, image: np.ndarray, polygon: np.ndarray | None = None) -> np.ndarray:
         """``(h, w)`` uint8 edge map (0 / 255) of a ``(h, w, 3)`` uint8 BGR crop, masked to the
@@ -200,13 +223,22 @@ class EdgeDetector:
             gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
             if c.blur_sigma > 0:
                 gray = cv2.GaussianBlur(gray, (5, 5), c.blur_sigma)
-            lo, hi = self.canny_thresholds(gray)
+            mask = self._mask(image.shape[:2], polygon) if polygon is not None else None
+            lo, hi = self.canny_thresholds(gray, mask if c.canny_stats == "roi" else None)
             edges = cv2.Canny(gray, lo, hi, L2gradient=True)
+            if mask is not None:
+                edges &= mask
+            return edges
         if polygon is not None:
-            mask = np.zeros(edges.shape, np.uint8)
-            cv2.fillConvexPoly(mask, np.round(polygon).astype(np.int32), 255)
-            if c.mask_margin_px > 0:
-                k = 2 * c.mask_margin_px + 1
-                mask = cv2.dilate(mask, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
-            edges &= mask
+            edges &= self._mask(edges.shape, polygon)
         return edges
+
+    def _mask(self, shape: tuple[int, int], polygon: np.ndarray) -> np.ndarray:
+        """The convex polygon grown by ``mask_margin_px``, 255 inside."""
+        c = self.config
+        mask = np.zeros(shape, np.uint8)
+        cv2.fillConvexPoly(mask, np.round(polygon).astype(np.int32), 255)
+        if c.mask_margin_px > 0:
+            k = 2 * c.mask_margin_px + 1
+            mask = cv2.dilate(mask, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
+        return mask

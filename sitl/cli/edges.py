@@ -68,6 +68,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="trees evaluated per location (default: the model file's; the pipeline uses 2)")
     e.add_argument("--quick", action="store_true", help="one airport, and time on a crop")
     e.add_argument("--no-timing", action="store_true", dest="no_timing", help="skip the timings")
+    e.add_argument("--augment", default="none", metavar="CLASSES",
+                   help="also score on the crops degraded by these classes: all, or a comma list of noise, "
+                   "motion_blur, defocus, jpeg, h264, grey, vignetting, low_res, haze, glare, lens_dirt, streaks")
     e.add_argument("--quiet", action="store_true", help="print nothing on success")
     e.set_defaults(func=cmd_eval_edges)
 

@@ -10,7 +10,16 @@ tolerance 0.0075 of the crop diagonal): ODS and OIS per weather class and over a
 as PNG, and time per frame at 320x240, 640x480, 1280x720. Structured Forests maps are non-max
 suppressed as the pipeline does (``edgesNms`` r=2, s=0, m=1) before the threshold sweep. Canny
 is swept over its high threshold (low = 0.4 high) on the grey crop, raw and after the
-pipeline's 5x5 sigma-1 Gaussian; each gets its best fixed threshold per class.
+pipeline's 5x5 sigma-1 Gaussian; each gets its best fixed threshold per class. Two operating
+points of the pipeline's own Canny (one threshold each, no sweep) are scored too: ``canny_auto``
+(thresholds from the crop's gradient percentile, ``EdgeConfig`` default) and ``canny_roi``
+(from the runway region's gradients with a noise floor: ``canny_stats="roi"``, ``canny_noise_k``);
+and ``sf_pipe``, the forest at the pipeline's threshold.
+
+``--augment`` (``all`` or a comma list of :data:`sitl.datasets.augment.AUGMENTATIONS`) scores
+every method again on the same crops degraded by each class (sensor noise, blur, JPEG, H.264,
+greyscale, vignetting, low resolution, haze, glare, lens dirt, windscreen streaks), seeded per
+crop and class; their rows are labelled ``+<class>`` (all weather classes pooled).
 
 ``sitl.cli.main.build_parser`` registers both with ``add_subcommands(sub)``; ``main`` here runs them
 on their own (``python -m sitl.cli.edges``).
@@ -79,6 +88,7 @@ class EvalEdgesOptions:
     quick: bool = False
     no_timing: bool = False
     quiet: bool = False
+    augment: str = "none"  # "none", "all" or a comma list of sitl.datasets.augment.AUGMENTATIONS
 
 
 def _progress(label: str, quiet: bool):
@@ -238,18 +248,83 @@ def evaluate_methods(model_path: Path, samples: list[ED.EdgeSample],
     """Per-image, per-threshold counts ``(N, T, 4)`` and thresholds, for each method."""
     from skimage.morphology import thin
 
+    from vision.edges import EdgeConfig, EdgeDetector
     from vision.sf.evaluate import boundaries
 
     gts = [boundaries(s.segmentation) for s in samples]
     maps = _sf_maps(model_path, [s.image for s in samples], trees)
     greys = [cv2.cvtColor(s.image, cv2.COLOR_RGB2GRAY) for s in samples]
     blurred = [cv2.GaussianBlur(g, (5, 5), 1.0) for g in greys]
+    auto, roi = EdgeDetector(EdgeConfig()), EdgeDetector(EdgeConfig(canny_stats="roi", canny_noise_k=ROI_NOISE_K,
+                                                                        canny_min_high=ROI_MIN_HIGH))
+    regions = [runway_region(s.segmentation, roi.config.mask_margin_px) for s in samples]
+    one = np.array([0.0])
+
+    def operating(det: EdgeDetector, region: bool):  # noqa: ANN202 - a binarize callback
+        def binarize(i: int, _t: float) -> np.ndarray:
+            lo, hi = det.canny_thresholds(blurred[i], regions[i] if region else None)
+            return cv2.Canny(blurred[i], lo, hi, L2gradient=True) > 0
+        return binarize
+
+    sf_t = EdgeConfig().sf_threshold
     return {
+        "canny_auto": (_counts(operating(auto, False), gts, one), one),
+        "canny_roi": (_counts(operating(roi, True), gts, one), one),
+        "sf_pipe": (_counts(lambda i, t: thin(maps[i] > sf_t), gts, one), one),
         "sf": (_counts(lambda i, t: thin(maps[i] >= t), gts, SF_THRESHOLDS), SF_THRESHOLDS),
         "canny": (_counts(lambda i, t: cv2.Canny(greys[i], 0.4 * t, t) > 0, gts, CANNY_HIGHS), CANNY_HIGHS),
         "canny_blur": (_counts(lambda i, t: cv2.Canny(blurred[i], 0.4 * t, t, L2gradient=True) > 0, gts,
                                CANNY_HIGHS), CANNY_HIGHS),
     }
+
+
+# canny_roi in eval-edges: the runway region's statistics, a noise floor of 3 median gradients and a
+# lower fixed floor than the default (which silences low-contrast crops); bench/bench_canny_stats.py
+ROI_NOISE_K, ROI_MIN_HIGH = 3.0, 10.0
+
+
+def runway_region(segmentation: np.ndarray, grow_px: int) -> np.ndarray:
+    """uint8 mask of the runway's convex hull in a crop's segmentation, grown by ``grow_px`` (what
+    the pipeline's RoI polygon covers); all ones when the crop shows no runway."""
+    from scenes.types import SurfaceId
+
+    ys, xs = np.nonzero(segmentation == SurfaceId.RUNWAY)
+    mask = np.zeros(segmentation.shape, np.uint8)
+    if len(xs) < 3:
+        return mask + 255
+    hull = cv2.convexHull(np.stack([xs, ys], axis=1).astype(np.int32))
+    cv2.fillConvexPoly(mask, hull, 255)
+    if grow_px > 0:
+        k = 2 * grow_px + 1
+        mask = cv2.dilate(mask, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
+    return mask
+
+
+def augmentation_classes(spec: str) -> list[str]:
+    """``--augment`` -> class names (InputError naming the unknown ones)."""
+    from sitl.datasets.augment import AUGMENTATIONS
+
+    if spec in ("", "none"):
+        return []
+    names = list(AUGMENTATIONS) if spec == "all" else [n.strip() for n in spec.split(",") if n.strip()]
+    bad = [n for n in names if n not in AUGMENTATIONS]
+    if bad:
+        raise InputError("--augment", ",".join(bad), f"unknown class; choose all or from {', '.join(AUGMENTATIONS)}")
+    return names
+
+
+def augmented_rows(model_path: Path, samples: list[ED.EdgeSample], classes: list[str], seed: int,
+                   trees: int | None = None) -> list[dict]:
+    """Every method on the samples degraded by each class (rows ``+<class>``, weather pooled)."""
+    from sitl.datasets.augment import augment
+
+    rows = []
+    for k, name in enumerate(classes):
+        aug = [replace(s, image=augment(s.image, name, np.random.default_rng([seed, k, i])))
+               for i, s in enumerate(samples)]
+        res = evaluate_methods(model_path, aug, trees)
+        rows += [dict(r, weather=f"+{name}") for r in _table(aug, res)[0] if r["weather"] == "all"]
+    return rows
 
 
 def _table(samples: list[ED.EdgeSample], results: dict[str, tuple[np.ndarray, np.ndarray]]) -> tuple[list[dict], dict]:
@@ -369,6 +444,12 @@ def markdown_table(rows: list[dict], timing: list[dict]) -> str:
         d = sf["ods_f"] - max(cn["ods_f"], cb["ods_f"])
         lines.append(f"| {c} | {sf['images']} | {sf['ods_f']:.3f} | {sf['ois_f']:.3f} | {cn['ods_f']:.3f} | "
                      f"{cn['ois_f']:.3f} | {cb['ods_f']:.3f} | {cb['ois_f']:.3f} | {d:+.3f} |")
+    lines += ["", "Pipeline operating points (one threshold each, F): SF at 0.1, Canny with the crop's automatic "
+              "thresholds, Canny with the runway region's statistics and a noise floor:", "",
+              "| weather | SF (0.1) | Canny auto | Canny RoI stats |", "|---|---:|---:|---:|"]
+    for c in dict.fromkeys(r["weather"] for r in rows):
+        lines.append(f"| {c} | {by[(c, 'sf_pipe')]['ods_f']:.3f} | {by[(c, 'canny_auto')]['ods_f']:.3f} | "
+                     f"{by[(c, 'canny_roi')]['ods_f']:.3f} |")
     if timing:
         keys = [k for k in timing[0] if k not in ("size", "threads")]
         lines += ["", f"Time per frame, ms (median, {timing[0]['threads']} OpenCV threads; fast_*: vision.sf.fast, "
@@ -381,13 +462,15 @@ def markdown_table(rows: list[dict], timing: list[dict]) -> str:
 def _print_table(rows: list[dict]) -> None:
     by = {(r["weather"], r["method"]): r for r in rows}
     classes = list(dict.fromkeys(r["weather"] for r in rows))
-    print(f"{'weather':<10}{'n':>5}  {'SF ODS':>7} {'SF OIS':>7}  {'Canny ODS':>9} {'OIS':>6}  "
-          f"{'Canny+blur ODS':>14} {'OIS':>6}  {'SF - best Canny':>15}")
+    print(f"{'weather':<13}{'n':>5}  {'SF ODS':>7} {'SF OIS':>7}  {'Canny ODS':>9} {'OIS':>6}  "
+          f"{'Canny+blur ODS':>14} {'OIS':>6}  {'SF - best Canny':>15}  {'SF@0.1':>6} {'C auto':>6} {'C roi':>6}")
     for c in classes:
         sf, cn, cb = by[(c, "sf")], by[(c, "canny")], by[(c, "canny_blur")]
         d = sf["ods_f"] - max(cn["ods_f"], cb["ods_f"])
-        print(f"{c:<10}{sf['images']:>5}  {sf['ods_f']:>7.3f} {sf['ois_f']:>7.3f}  {cn['ods_f']:>9.3f} "
-              f"{cn['ois_f']:>6.3f}  {cb['ods_f']:>14.3f} {cb['ois_f']:>6.3f}  {d:>+15.3f}")
+        print(f"{c:<13}{sf['images']:>5}  {sf['ods_f']:>7.3f} {sf['ois_f']:>7.3f}  {cn['ods_f']:>9.3f} "
+              f"{cn['ois_f']:>6.3f}  {cb['ods_f']:>14.3f} {cb['ois_f']:>6.3f}  {d:>+15.3f}  "
+              f"{by[(c, 'sf_pipe')]['ods_f']:>6.3f} {by[(c, 'canny_auto')]['ods_f']:>6.3f} "
+              f"{by[(c, 'canny_roi')]['ods_f']:>6.3f}")
 
 
 def evaluate_edges(args: EvalEdgesOptions) -> Path:
@@ -413,8 +496,10 @@ def evaluate_edges(args: EvalEdgesOptions) -> Path:
     samples = ED.generate(cfg, shared_renderer(), _progress("render", args.quiet))
     if not samples:
         raise InputError("eval-edges", "samples", "no usable held-out sample was rendered")
+    classes = augmentation_classes(args.augment)
     results = evaluate_methods(model_path, samples, args.trees)
     rows, curves = _table(samples, results)
+    rows += augmented_rows(model_path, samples, classes, args.seed, args.trees)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     _write_csv(out / "ods_ois.csv", rows)
@@ -429,6 +514,7 @@ def evaluate_edges(args: EvalEdgesOptions) -> Path:
         "trees_evaluated": args.trees or "the model file's numberOfTreesToEvaluate",
         "eval_airports": list(cfg.airports), "config": ED.config_dict(cfg),
         "tolerance": "0.0075 x crop diagonal (vision.sf.evaluate.default_tolerance)",
+        "augment": classes, "canny_roi_noise_k": ROI_NOISE_K,
         "markings": "merge" if cfg.merge_markings else "keep",
         "rows": rows, "timing_ms": timing,
         "curves": {f"{c}/{m}": {k: ev.as_dict()[k] for k in ("thresholds", "precision", "recall", "f")}

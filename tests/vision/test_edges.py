@@ -127,3 +127,29 @@ def test_more_trees_than_the_model_has_are_refused(tmp_path) -> None:
     path = save_model(random_model(np.random.default_rng(3), n_trees=2, depth=3), tmp_path / "m.yml")
     with pytest.raises(ValueError, match="only 2 trees"):
         EdgeDetector(EdgeConfig(method="sf", model_path=str(path), sf_trees=4))
+
+
+def test_canny_noise_floor_and_roi_statistics() -> None:
+    import cv2
+
+    rng = np.random.default_rng(0)
+    flat = np.clip(120 + rng.normal(0, 12, (120, 160)), 0, 255).astype(np.uint8)
+    gray = cv2.GaussianBlur(flat, (5, 5), 1.0)
+    plain = EdgeDetector(EdgeConfig(canny_min_high=10))
+    floored = EdgeDetector(EdgeConfig(canny_min_high=10, canny_noise_k=3))
+    assert floored.canny_thresholds(gray)[1] > plain.canny_thresholds(gray)[1]
+    n_plain = int((cv2.Canny(gray, *plain.canny_thresholds(gray), L2gradient=True) > 0).sum())
+    n_floor = int((cv2.Canny(gray, *floored.canny_thresholds(gray), L2gradient=True) > 0).sum())
+    assert n_floor < 0.5 * n_plain  # the noise is not turned into edges
+    # roi statistics: a strong edge outside the region no longer sets the threshold inside
+    img = gray.copy()
+    img[:, :20] = 255
+    region = np.zeros(img.shape, np.uint8)
+    region[:, 60:] = 255
+    roi = EdgeDetector(EdgeConfig(canny_stats="roi", canny_min_high=10, canny_high_percentile=99))
+    crop = EdgeDetector(EdgeConfig(canny_min_high=10, canny_high_percentile=99))
+    assert roi.canny_thresholds(img, region)[1] < crop.canny_thresholds(img)[1]
+    with pytest.raises(ValueError, match="canny_stats must be 'crop' or 'roi'"):
+        EdgeConfig(canny_stats="frame")
+    with pytest.raises(ValueError, match="canny_noise_k must be >= 0"):
+        EdgeConfig(canny_noise_k=-1)
