@@ -433,3 +433,168 @@ def add_video_frame(video: str, frame_index: int, polygon: np.ndarray, bank_dir:
     bank.meta.setdefault("source", "video")
     save_bank(bank, bank_dir, {name: frame}, keep_images=True)
     return bank, name
+
+
+# A bank from an earlier flight's video: corners marked in a CSV -------------------------------------
+
+CORNER_COLUMNS = ("frame", "x1", "y1", "x2", "y2", "x3", "y3", "x4", "y4")
+
+
+def read_corners_csv(path: str | Path) -> list[tuple[int, np.ndarray]]:
+    """``(frame, (4, 2) polygon)`` rows of a corners CSV: a header ``frame,x1,y1,x2,y2,x3,y3,x4,y4``
+    (corners near-left, near-right, far-right, far-left, px; extra columns are ignored; ``#`` starts
+    a comment line), one marked frame a row, frames increasing. InputError names the file and line."""
+    import csv
+
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(str(p), "", "does not exist or is not a file (the corners CSV)")
+    try:
+        text = p.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(str(p), "", f"unreadable ({exc})") from None
+    lines = [(n, ln) for n, ln in enumerate(text.splitlines(), 1) if ln.strip() and not ln.lstrip().startswith("#")]
+    if not lines:
+        raise InputError(str(p), "", f"is empty; expected a header {','.join(CORNER_COLUMNS)} and one row a frame")
+    reader = csv.reader([ln for _, ln in lines])
+    header = [h.strip().lower() for h in next(reader)]
+    missing = [c for c in CORNER_COLUMNS if c not in header]
+    if missing:
+        raise InputError(f"{p}:{lines[0][0]}", "header", f"lacks column(s) {', '.join(missing)}; expected "
+                         f"{','.join(CORNER_COLUMNS)}")
+    col = {c: header.index(c) for c in CORNER_COLUMNS}
+    rows: list[tuple[int, np.ndarray]] = []
+    for (n, _), rec in zip(lines[1:], reader, strict=True):
+        where = f"{p}:{n}"
+        if len(rec) < len(header):
+            raise InputError(where, "row", f"has {len(rec)} fields, the header {len(header)}")
+        try:
+            frame = int(rec[col["frame"]])
+        except ValueError:
+            raise InputError(where, "frame", f"{rec[col['frame']]!r} is not a whole frame number") from None
+        if frame < 0:
+            raise InputError(where, "frame", f"{frame} must be >= 0")
+        vals = []
+        for c in CORNER_COLUMNS[1:]:
+            try:
+                v = float(rec[col[c]])
+            except ValueError:
+                raise InputError(where, c, f"{rec[col[c]]!r} is not a number (pixels)") from None
+            if not math.isfinite(v):
+                raise InputError(where, c, f"{v} is not finite")
+            vals.append(v)
+        if rows and frame <= rows[-1][0]:
+            raise InputError(where, "frame", f"{frame} after {rows[-1][0]}: list each frame once, in increasing order")
+        rows.append((frame, np.array(vals, np.float64).reshape(4, 2)))
+    if not rows:
+        raise InputError(str(p), "", "has a header but no marked frame")
+    return rows
+
+
+def bank_from_video(video: str, corners_csv: str | Path, bank_dir: Path, detector: str | None = None,
+                    contrast: str = "none") -> tuple[ReferenceBank, list[str]]:
+    """Add every frame the corners CSV marks in ``video`` to the bank at ``bank_dir`` (created when
+    missing), in one pass over the video; every row is checked before anything is written."""
+    from vision.io import FrameSourceError, open_frames
+
+    bank_dir = Path(bank_dir)
+    existing = _check_bank_folder(bank_dir, "--bank")
+    if detector is not None and detector not in DETECTORS:
+        raise InputError("--detector", detector, f"unknown detector; choose one of {', '.join(DETECTORS)}")
+    rows = read_corners_csv(corners_csv)
+    try:
+        bank = ReferenceBank.load(bank_dir) if existing else None
+    except BankError as exc:
+        raise InputError("--bank", str(bank_dir), str(exc)) from None
+    if bank is not None and detector is not None and detector != bank.detector_name:
+        raise InputError("--detector", detector, f"the bank was built with {bank.detector_name!r}")
+    wanted = dict(rows)
+    frames: dict[int, np.ndarray] = {}
+    try:
+        src = open_frames(video)
+    except FrameSourceError as exc:
+        raise InputError(video, "", str(exc)) from None
+    with src:
+        for i, frame in src:
+            if i in wanted:
+                if frame is None:
+                    raise InputError(video, f"frame {i}", "cannot be decoded (corrupt); mark another")
+                frames[i] = frame
+            if i >= rows[-1][0]:
+                break
+    absent = [f for f, _ in rows if f not in frames]
+    if absent:
+        raise InputError(str(corners_csv), "frame", f"{absent[0]}: the video has no such frame "
+                         f"({len(frames)} of {len(rows)} marked frames found)")
+    first = frames[rows[0][0]]
+    if bank is None:
+        bank = ReferenceBank(detector or "surf", {}, work_scale_for(first.shape[1]), contrast=contrast)
+    size = bank.references[0].shape if bank.references else first.shape[:2]
+    names, images = [], {}
+    for f, poly in rows:
+        img = frames[f]
+        if img.shape[:2] != tuple(size):
+            raise InputError(video, f"frame {f}", f"is {img.shape[1]}x{img.shape[0]} but the bank's references "
+                             f"are {size[1]}x{size[0]}")
+        name = f"{Path(video).stem}_f{f:05d}"
+        if any(r.name == name for r in bank.references):
+            raise InputError(str(corners_csv), "frame", f"{f}: the bank already has a reference {name!r}")
+        try:
+            check_polygon(poly, img.shape[:2], f"{corners_csv}: frame {f} corners")
+            bank.add(img, poly, name)
+        except BankError as exc:
+            raise InputError(video, f"frame {f}", str(exc)) from None
+        names.append(name)
+        images[name] = img
+    bank.meta.setdefault("source", "video")
+    bank.meta.setdefault("videos", [])
+    if str(video) not in bank.meta["videos"]:
+        bank.meta["videos"].append(str(video))
+    save_bank(bank, bank_dir, images, keep_images=True)
+    return bank, names
+
+
+def write_cross_match(bank: ReferenceBank, bank_dir: Path) -> dict:
+    """The cross-match report of ``bank`` (vision.bank_check) as ``cross_match.json`` and
+    ``cross_match.html`` in ``bank_dir``; returns the JSON document."""
+    import html
+
+    from sitl.output.atomic import atomic_write
+    from vision.bank_check import cross_match
+
+    cm = cross_match(bank)
+    doc = cm.as_dict()
+    atomic_write(Path(bank_dir) / "cross_match.json", json.dumps(doc, indent=1) + "\n")
+    n = len(cm.names)
+    cell = {(p.frame, p.reference): p for p in cm.pairs}
+    head = "".join(f"<th>{html.escape(nm)}</th>" for nm in cm.names)
+    body = []
+    for i, nm in enumerate(cm.names):
+        tds = []
+        for j in range(n):
+            if i == j:
+                tds.append("<td class=self>-</td>")
+                continue
+            p = cell[(i, j)]
+            cls = "ok" if p.accepted and (p.iou or 0) >= 0.7 else ("weak" if p.accepted else "no")
+            iou = "" if p.iou is None else f"<br>IoU {p.iou:.2f}"
+            tds.append(f"<td class={cls} title=\"{html.escape(p.reason)}\">{p.inliers}/{p.matches}{iou}</td>")
+        best = cm.leave_one_out(i)
+        found = "not found by the others" if best is None else \
+            f"{html.escape(cm.names[best.reference])}: {best.inliers} inliers, IoU {best.iou or 0:.2f}"
+        body.append(f"<tr><th>{html.escape(nm)}</th>{''.join(tds)}<td>{found}</td></tr>")
+    page = f"""<!doctype html><meta charset=utf-8><title>Cross-match: {html.escape(str(bank_dir))}</title>
+<style>body{{font:14px sans-serif}} td,th{{border:1px solid #ccc;padding:3px 6px;text-align:center}}
+table{{border-collapse:collapse}} .ok{{background:#c8f0c8}} .weak{{background:#f6e7a8}} .no{{background:#f3c4c4}}
+.self{{background:#eee}}</style>
+<h1>Reference cross-match</h1>
+<p>{cm.found} of {n} references are found by the others ({html.escape(bank.detector_name)}, leave-one-out).
+Row: the reference as a frame; column: the reference matched into it. Cell: homography inliers / ratio-test
+matches, and the IoU of the column's polygon carried into the row's view with the row's marked polygon
+(green: accepted, IoU &ge; 0.7; yellow: accepted, lower IoU; red: rejected, hover for the reason).</p>
+<table><tr><th>frame \\ reference</th>{head}<th>leave-one-out</th></tr>
+{chr(10).join(body)}
+</table>
+"""
+    atomic_write(Path(bank_dir) / "cross_match.html", page)
+    return doc

@@ -48,6 +48,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     t.add_argument("--seed", type=int, default=0, help="root seed of data and training (default 0)")
     t.add_argument("--allow-large", action="store_true", dest="allow_large",
                    help=f"write models over {MAX_MODEL_BYTES / 1e6:.0f} MB")
+    t.add_argument("--augment", type=float, default=0.0, metavar="FRACTION",
+                   help="add this share of the samples again, each degraded by a random sensor/windscreen class "
+                   "(sitl.datasets.augment; default 0)")
     t.add_argument("--quiet", action="store_true", help="print nothing on success")
     t.set_defaults(func=cmd_train_edges)
 

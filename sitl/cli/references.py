@@ -39,6 +39,46 @@ def cmd_add(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_from_video(args: argparse.Namespace) -> int:
+    from sitl.bridges.references import bank_from_video, write_cross_match
+
+    bank, names = bank_from_video(args.video, args.corners, Path(args.bank), args.detector, args.contrast)
+    doc = write_cross_match(bank, Path(args.bank)) if len(bank) >= 2 else None
+    if not args.quiet:
+        print(f"{args.bank}/: added {len(names)} frames of {args.video}; {len(bank)} references")
+        _print_cross_match(doc, args.bank)
+    return EXIT_OK
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    from sitl.bridges.references import write_cross_match
+    from sitl.errors import InputError
+    from vision.references import BankError, ReferenceBank
+
+    try:
+        bank = ReferenceBank.load(args.bank)
+    except BankError as exc:
+        raise InputError("--bank", args.bank, str(exc)) from None
+    if len(bank) < 2:
+        raise InputError("--bank", args.bank, f"has {len(bank)} reference; a cross-match needs at least 2")
+    doc = write_cross_match(bank, Path(args.bank))
+    if not args.quiet:
+        _print_cross_match(doc, args.bank)
+    return EXIT_OK
+
+
+def _print_cross_match(doc: dict | None, bank: str) -> None:
+    if doc is None:
+        print("cross-match: one reference only, nothing to match it against")
+        return
+    print(f"cross-match: {doc['found']} of {doc['count']} references found by the others (leave-one-out)")
+    for r in doc["references"]:
+        got = (f"{r['best_reference']}: {r['inliers']} inliers, IoU {r['iou']:.2f}" if r["found_by_others"]
+               else "NOT found by the others")
+        print(f"  {r['name']:<28} {got}")
+    print(f"  ({bank}/cross_match.json, cross_match.html)")
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     ref = sub.add_parser("references", help="build or extend the vision pipeline's reference bank",
                          description="Reference banks: images of one runway with its polygon marked, "
@@ -72,3 +112,24 @@ def register(sub: argparse._SubParsersAction) -> None:
     a.add_argument("--name", default=None, help="reference name (default <video>_fNNNNN)")
     add_quiet(a)
     a.set_defaults(func=cmd_add)
+    v = rsub.add_parser("from-video", help="build or extend a bank from a video and a CSV of marked runway corners",
+                        description="Add every frame listed in the corners CSV (header frame,x1,y1,x2,y2,x3,y3,x4,y4: "
+                        "frame index from 0, then the runway corners near-left, near-right, far-right, far-left in "
+                        "pixels; one row a frame, increasing) of VIDEO to the bank at --bank (created when missing), "
+                        "then match every reference against the others and write cross_match.json and "
+                        "cross_match.html there.")
+    v.add_argument("video", help="video file or folder of images")
+    v.add_argument("--corners", required=True, metavar="CSV", help="the marked corners (see above)")
+    v.add_argument("--bank", required=True, metavar="DIR", help="bank folder (created if missing)")
+    v.add_argument("--detector", default=None, choices=DETECTORS, help="detector of a new bank (default surf)")
+    v.add_argument("--contrast", default="none", choices=["none", "clahe"],
+                   help="contrast normalisation of a new bank (clahe: fog, night); default none")
+    add_quiet(v)
+    v.set_defaults(func=cmd_from_video)
+    c = rsub.add_parser("check", help="match every reference of a bank against the others (cross-match report)",
+                        description="Match each reference against the others as a live frame is matched; print "
+                        "per reference what the others find (inliers, IoU with its marked polygon) and write "
+                        "cross_match.json and cross_match.html in the bank folder.")
+    c.add_argument("--bank", required=True, metavar="DIR", help="bank folder")
+    add_quiet(c)
+    c.set_defaults(func=cmd_check)

@@ -73,6 +73,7 @@ class TrainEdgesOptions:
     seed: int = 0
     allow_large: bool = False
     quiet: bool = False
+    augment: float = 0.0  # this share of the samples is added again, degraded by a random augmentation class
 
 
 @dataclass(frozen=True)
@@ -143,6 +144,9 @@ def train_edges(args: TrainEdgesOptions) -> Path:
               f"({', '.join(dcfg.airports)})", flush=True)
     # an own renderer (None), closed before training: its scene cache holds GBs the trainer needs
     samples = ED.generate(dcfg, None, _progress("render", args.quiet))
+    if not 0.0 <= args.augment <= 1.0:
+        raise InputError("--augment", str(args.augment), "must be a fraction in [0, 1]")
+    samples += augmented_copies(samples, args.augment, args.seed)
     gc.collect()
     t_render = time.perf_counter() - t0
     if not args.quiet:
@@ -163,7 +167,8 @@ def train_edges(args: TrainEdgesOptions) -> Path:
         for s in samples:
             by_class[s.weather_class] = by_class.get(s.weather_class, 0) + 1
         meta.update({
-            "command": "runway-sitl train-edges" + (" --quick" if args.quick else ""),
+            "command": "runway-sitl train-edges" + (" --quick" if args.quick else "")
+            + (f" --augment {args.augment}" if args.augment else ""),
             "edges_data": ED.config_dict(dcfg),
             "eval_airports": list(ED.EVAL_AIRPORTS),
             "samples_by_weather": by_class,
@@ -298,6 +303,24 @@ def runway_region(segmentation: np.ndarray, grow_px: int) -> np.ndarray:
         k = 2 * grow_px + 1
         mask = cv2.dilate(mask, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
     return mask
+
+
+def augmented_copies(samples: list[ED.EdgeSample], fraction: float, seed: int) -> list[ED.EdgeSample]:
+    """Degraded copies of a seeded ``fraction`` of ``samples``, each by one class drawn for it
+    (domain randomisation for training: the clean sample stays too)."""
+    from sitl.datasets.augment import AUGMENTATIONS, augment
+
+    if fraction <= 0:
+        return []
+    names = list(AUGMENTATIONS)
+    rng = np.random.default_rng([seed, 0xA06])
+    out = []
+    for i, s in enumerate(samples):
+        if rng.random() < fraction:
+            name = names[int(rng.integers(len(names)))]
+            img = augment(s.image, name, np.random.default_rng([seed, 0xA06, i]))
+            out.append(replace(s, name=f"{s.name}+{name}", image=img, weather_class=f"{s.weather_class}+{name}"))
+    return out
 
 
 def augmentation_classes(spec: str) -> list[str]:
