@@ -33,6 +33,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     o.add_argument("--sf-trees", type=int, default=2, dest="sf_trees", metavar="N",
                    help="Structured Forests trees evaluated per location (default 2)")
     o.add_argument("--sf-model", metavar="FILE", dest="sf_model")
+    o.add_argument("--lights", action="store_true",
+                   help="when no reference matches a frame, find the runway from its edge-light rows (night)")
     o.add_argument("--camera-pitch", type=float, default=-8.0, metavar="DEG", dest="camera_pitch",
                    help="camera boresight above the body x axis, as the scenario's camera.pitch_deg: negative "
                    "looks down (default -8)")

@@ -47,6 +47,7 @@ class OnboardOptions:
     edges: str = "canny"
     sf_trees: int = 2
     sf_model: str | None = None
+    lights: bool = False  # fall back on the runway's light pattern when matching fails (vision.lights)
     camera_pitch: float = -8.0  # as the scenario's camera.pitch_deg: negative looks down
     decision_height: float = 30.0
     window: int = 15
@@ -106,10 +107,13 @@ def run_onboard(args: OnboardOptions) -> int:
         raise InputError("--references", args.references, f"the bank's references are not {intr.width}x{intr.height} "
                          "like the camera (rebuild it, or pass --any-bank-size)")
     key = args.signing_key
+    from vision.roi import RoiConfig
+
     sf_model = sf_model_path(args.sf_model) if args.edges == "sf" else None
     try:
         edges = EdgeConfig(method=args.edges, model_path=sf_model, sf_trees=args.sf_trees)
-        pipe = VisionPipeline(PipelineConfig(edges=edges, mount_pitch_deg=-args.camera_pitch), bank, intr)
+        pipe = VisionPipeline(PipelineConfig(edges=edges, mount_pitch_deg=-args.camera_pitch,
+                                             roi=RoiConfig(lights=args.lights)), bank, intr)
         decision = DecisionConfig(decision_height_m=args.decision_height, window_frames=args.window)
     except ValueError as exc:
         raise InputError("config", "", str(exc)) from None
