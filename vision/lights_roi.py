@@ -32,7 +32,7 @@ import numpy as np
 
 from vision.surf import as_gray_u8
 
-__all__ = ["LightRow", "LightsRoiConfig", "LightsRoiResult", "find_runway_lights", "light_blobs"]
+__all__ = ["LightRow", "LightsRoiConfig", "LightsRoiResult", "find_runway_lights", "light_blobs", "light_rows"]
 
 
 @dataclass(frozen=True)
@@ -160,8 +160,8 @@ def light_blobs(image: np.ndarray, config: LightsRoiConfig | None = None) -> np.
 
 
 def _best_line(pts: np.ndarray, cfg: LightsRoiConfig, max_gap: float) -> tuple[np.ndarray, np.ndarray] | None:
-    """The line through two of ``pts`` with the most points within tolerance (in one gap-free run):
-    ``(point, unit direction)``, refitted to its points, and the indices of those points."""
+    """The line through two of ``pts`` with the most points within tolerance: ``(indices of its
+    points in their longest gap-free run, unit normal)``, or None when no line has enough."""
     n = len(pts)
     if n < cfg.min_row_points:
         return None

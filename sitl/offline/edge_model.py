@@ -513,13 +513,13 @@ def evaluate_edges(args: EvalEdgesOptions) -> Path:
     if args.trees is not None and not 1 <= args.trees <= model_trees:
         raise InputError("--trees", str(args.trees), f"expected 1..{model_trees} (the model's trees)")
     per_class = _positive("--frames-per-class", args.frames_per_class)
+    classes = augmentation_classes(args.augment)  # bad names fail before any rendering
     cfg = ED.eval_config(frames_per_class=per_class, seed=args.seed, merge_markings=args.markings == "merge")
     if args.quick:
         cfg = replace(cfg, airports=cfg.airports[:1])
     samples = ED.generate(cfg, shared_renderer(), _progress("render", args.quiet))
     if not samples:
         raise InputError("eval-edges", "samples", "no usable held-out sample was rendered")
-    classes = augmentation_classes(args.augment)
     results = evaluate_methods(model_path, samples, args.trees)
     rows, curves = _table(samples, results)
     rows += augmented_rows(model_path, samples, classes, args.seed, args.trees)

@@ -148,7 +148,8 @@ def test_train_edges_quick_through_the_cli(tmp_path: Path) -> None:
     assert _cli("eval-edges", "--quick", "--model", str(out), "--out", str(res), "--frames-per-class", "1",
                 "--no-timing", "--quiet") == 0
     rows = list(csv.DictReader((res / "ods_ois.csv").open()))
-    assert {r["method"] for r in rows} == {"sf", "canny", "canny_blur"} and rows[-1]["weather"] == "all"
+    assert {r["method"] for r in rows} == {"sf", "canny", "canny_blur", "sf_pipe", "canny_auto", "canny_roi"}
+    assert rows[-1]["weather"] == "all"
     assert all(0.0 <= float(r["ods_f"]) <= 1.0 for r in rows) and (res / "pr_curves.png").stat().st_size > 10_000
     doc = json.loads((res / "eval.json").read_text())
     assert doc["eval_airports"] == [ED.EVAL_AIRPORTS[0]] and doc["markings"] == "merge"
@@ -160,6 +161,8 @@ def test_train_edges_quick_through_the_cli(tmp_path: Path) -> None:
     assert list(csv.DictReader((res2 / "ods_ois.csv").open())) == rows
     assert _cli("eval-edges", "--quick", "--model", str(out), "--out", str(tmp_path / "r3"), "--trees", "9",
                 "--quiet") == 2
+    assert _cli("eval-edges", "--quick", "--model", str(out), "--out", str(tmp_path / "r4"), "--augment", "vhs",
+                "--quiet") == 2 and not (tmp_path / "r4").exists()
     # bad input: exit 2, nothing written
     bad = tmp_path / "m.txt"
     assert _cli("train-edges", "--quick", "--out", str(bad), "--quiet") == 2 and not bad.exists()
