@@ -88,7 +88,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     b = rsub.add_parser("build", help="render references along a scenario's approach and save the bank",
                         description="Render COUNT frames of the scenario's runway on its approach (clear "
                         "daylight, the scenario's camera and seed), distances spread from --far to --near, and "
-                        "save the bank (manifest.json, features.npz, images/).")
+                        "save the bank (manifest.json, features.npz, images/). --set vision.bank_conditions=[clear,"
+                        "fog,night] renders each view in each of those weathers; --set vision.contrast=clahe "
+                        "normalises contrast before detection (fog, night).")
     b.add_argument("scenario", help="scenario YAML file, or the name of a shipped one")
     b.add_argument("--count", type=int, default=12, metavar="N", help="number of references (default 12)")
     b.add_argument("--out", required=True, metavar="DIR", help="bank folder to write")
