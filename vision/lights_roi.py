@@ -11,9 +11,11 @@ below it. This module needs only the frame:
 2. **Rows**: greedy RANSAC over point pairs: the line with the most points within ``line_tol_px``
    (keeping the longest run without a gap wider than ``max_gap_frac`` of the diagonal) is taken,
    its points removed, and so on.
-3. **Edge pair**: among steep rows, pairs left/right of each other that overlap in image height
-   and converge upwards (meeting at or above their far ends); the score is their point count,
-   plus a bonus when a flat row (the threshold bar) joins their near ends. The approach
+3. **Edge pair**: among steep rows, pairs left/right of each other that overlap in image height,
+   start and stop level with each other and converge upwards; the score is their point count
+   (level with each other), and a pair a flat row (the threshold bar) joins at its near ends ranks
+   above any pair without: a parallel runway's approach lights and ours also make two converging
+   rows, but no bar joins them. The approach
    centreline converges at the same point but lies below the threshold, so it fails the overlap.
    Rows between the chosen pair and converging with it (centreline lights) do not replace it.
 4. **Polygon**: each row's nearest and farthest point projected on its line give the corners,
@@ -228,6 +230,10 @@ def light_rows(points: np.ndarray, shape: tuple[int, int], config: LightsRoiConf
     return rows
 
 
+# Pairs joined by a threshold bar rank above every pair without one (scores are light counts, < 10^4).
+_BAR_BONUS = 1e4
+
+
 def _span(r: LightRow) -> float:
     return float(r.lights[:, 1].max() - r.lights[:, 1].min())
 
@@ -243,8 +249,8 @@ def _pair_score(a: LightRow, b: LightRow, flats: list[LightRow], tol: float) -> 
     if not a.x_at(hi) < b.x_at(hi) - tol:
         return None
     near_w, far_w = b.x_at(hi) - a.x_at(hi), b.x_at(lo) - a.x_at(lo)
-    if not near_w > far_w > 0:
-        return None  # parallel rows on the ground converge up the image, and do not cross on it
+    if not 0.9 * near_w > far_w > 0:
+        return None  # parallel rows on the ground converge up the image (clearly), and do not cross on it
     (na, fa), (nb, fb) = a.ends(), b.ends()
     level = 0.15 * near_w + 2 * tol  # both rows start at the threshold and stop at the far end (roll tilts a little)
     if abs(na[1] - nb[1]) > level or abs(fa[1] - fb[1]) > level:
@@ -254,8 +260,8 @@ def _pair_score(a: LightRow, b: LightRow, flats: list[LightRow], tol: float) -> 
 
     score = float(beside(a) + beside(b))
     bar = _threshold_bar(a, b, flats, tol)
-    if bar is not None:
-        score += 0.5 * len(bar.lights)
+    if bar is not None:  # a threshold bar across the near ends: a runway, not two rows of approach lights
+        score += _BAR_BONUS + len(bar.lights)
     return score
 
 
