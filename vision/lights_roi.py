@@ -215,7 +215,9 @@ def _row(pts: np.ndarray) -> LightRow:
 
 
 def light_rows(points: np.ndarray, shape: tuple[int, int], config: LightsRoiConfig | None = None) -> list[LightRow]:
-    """Straight rows of lights among ``points`` (greedy, most points first)."""
+    """Straight rows of lights among ``points`` (greedy, most points first). A row is found among
+    the points no earlier row took, then given back every point on its line: lights where two rows
+    cross (an edge row's first lights on the threshold bar) belong to both."""
     cfg = config or LightsRoiConfig()
     max_gap = cfg.max_gap_frac * float(np.hypot(*shape))
     left = points.copy()
@@ -225,7 +227,11 @@ def light_rows(points: np.ndarray, shape: tuple[int, int], config: LightsRoiConf
         if found is None:
             break
         idx, _ = found
-        rows.append(_row(left[idx]))
+        row = _row(left[idx])
+        normal = np.array([-row.direction[1], row.direction[0]])
+        on = np.flatnonzero(np.abs((points - row.point) @ normal) <= cfg.line_tol_px)
+        on = _longest_run(points, on, normal, max_gap)
+        rows.append(_row(points[on]) if len(on) >= len(idx) else row)
         left = np.delete(left, idx, axis=0)
     return rows
 
