@@ -14,9 +14,14 @@ operator from a real video.
   included), so a bank is built once per airport, runway and camera; sweep workers that need the
   same bank at once wait on a lock while one of them builds it, and a half-built bank is never read.
 
-References are rendered in clear daylight whatever the scenario's weather (they stand for the
-survey images taken before the flight), with the scenario's seed, so the procedural
-surroundings match what the camera sees in the run.
+References are rendered in clear daylight by default whatever the scenario's weather (they stand
+for the survey images taken before the flight), with the scenario's seed, so the procedural
+surroundings match what the camera sees in the run. ``vision.bank_conditions`` renders each view
+once per listed condition instead (:data:`CONDITIONS`: clear, fog, night, rain, or the scenario's
+own weather), so the bank holds the runway as it looks in the weather the module expects; a view
+farther out than a condition's visibility is left out of that condition (it would show only fog).
+``vision.contrast`` sets the bank's contrast normalisation (vision.references.normalise_contrast).
+Both are in the cache key.
 """
 
 from __future__ import annotations
@@ -41,18 +46,39 @@ from scenes.truth import runway_corners_enu
 from sitl.bridges import scenes as bridge
 from sitl.config import paths
 from sitl.config.defaults import BANK_FAR_M, BANK_NEAR_M, DETECTORS
-from sitl.config.scenario import Scenario, Weather
+from sitl.config.scenario import Scenario, Scene, Weather
 from sitl.errors import InputError
 from sitl.output.atomic import staged_folder
-from sitl.world.model import World
+from sitl.world.model import World, scenario_relative
 from sitl.world.setup import Prepared
 from vision.references import BankError, ReferenceBank, check_polygon
 
 __all__ = ["ReferenceView", "add_video_frame", "bank_cache_key", "build_bank", "build_reference_bank", "check_views",
            "layout_meta", "reference_views", "render_references"]
 
-CACHE_VERSION = 2  # bump when the bank format changes (code changes are hashed in by code_version)
+CACHE_VERSION = 3  # bump when the bank format changes (code changes are hashed in by code_version)
 DEFAULT_NEAR_M, DEFAULT_FAR_M = BANK_NEAR_M, BANK_FAR_M
+
+
+# The weathers a bank can be rendered in. fog: the 1.2 km fog of the paper-tables sweep; night: the
+# scenario's sky at night (runway lights on); rain: moderate rain under cloud. Each is a complete
+# Weather (the scenario's runway surface is kept) so the bank does not change with unrelated fields.
+CONDITIONS: dict[str, dict[str, object]] = {
+    "clear": {},
+    "fog": {"visibility_m": 1200.0, "overcast": 0.6},
+    "night": {"night": True},
+    "rain": {"rain": 0.6, "overcast": 0.8, "visibility_m": 5000.0},
+}
+
+
+def condition_weather(scenario: Scenario, condition: str) -> Weather:
+    """The weather references of ``condition`` are rendered in (``"scenario"``: the scenario's own)."""
+    if condition == "scenario":
+        return scenario.weather
+    if condition not in CONDITIONS:
+        raise InputError("vision.bank_conditions", condition,
+                         f"unknown condition; choose from {', '.join([*CONDITIONS, 'scenario'])}")
+    return Weather(runway_surface=scenario.weather.runway_surface, **CONDITIONS[condition])
 
 
 @dataclass(frozen=True)
@@ -102,12 +128,14 @@ def _polygon_px(world: World, scenario: Scenario, state) -> np.ndarray:
 
 
 def render_references(world: World, scenario: Scenario, views: list[ReferenceView],
-                      renderer: Renderer) -> tuple[list[np.ndarray], list[np.ndarray]]:
-    """BGR images and polygons of the views (clear daylight, the scenario's seed and camera)."""
+                      renderer: Renderer, weather: Weather | None = None,
+                      source: str | Path | None = None) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """BGR images and polygons of the views (``weather``, default clear daylight; the scenario's seed,
+    camera and scene: class, lights, assets, terrain and imagery, paths relative to ``source``)."""
     airport = bridge.airport_for(world, scenario.seed, scenario.weather.runway_surface,
-                                 runway_class=scenario.scene.runway_class)
+                                 scene=scenario.scene, source=source)
     intr = bridge.intrinsics_for(scenario.camera)
-    weather = bridge.weather_for(Weather(), scenario.seed)
+    weather = bridge.weather_for(weather or Weather(), scenario.seed)
     images, polygons = [], []
     for i, v in enumerate(views):
         state = bridge.state_at(world, v.along_m, v.cross_m, v.height_m, pitch_deg=v.pitch_deg,
@@ -151,10 +179,28 @@ def code_version() -> str:
     return h.hexdigest()[:16]
 
 
+def _scene_doc(scenario: Scenario, source: str | Path | None) -> dict | None:
+    """The scene block and the files it names (size and time stamp), or None for the default scene
+    (whose banks keep their earlier keys)."""
+    scene = scenario.scene
+    if scene == Scene():
+        return None
+    doc = scene.model_dump(mode="json")
+    files = {}
+    for name in (scene.elevation, scene.imagery, *(a.path for a in scene.assets)):
+        if name and source is not None:
+            path = scenario_relative(name, Path(source))
+            st = path.stat() if path.exists() else None
+            files[name] = [st.st_size, st.st_mtime_ns] if st else None
+    doc["files"] = files
+    return doc
+
+
 def bank_cache_key(world: World, scenario: Scenario, count: int, detector: str, near_m: float = DEFAULT_NEAR_M,
-                   far_m: float = DEFAULT_FAR_M) -> str:
+                   far_m: float = DEFAULT_FAR_M, source: str | Path | None = None) -> str:
     """Hash of everything a rendered bank depends on: runway, camera, seed, glide path, detector,
-    range, and the code that renders and describes it."""
+    range, the scene (with the files it names, beside ``source``), and the code that renders and
+    describes it."""
     rw = world.runway
     doc = {
         "v": CACHE_VERSION, "code": code_version(),
@@ -166,6 +212,13 @@ def bank_cache_key(world: World, scenario: Scenario, count: int, detector: str, 
         "seed": int(scenario.seed),
         "count": int(count), "detector": detector, "range": [float(near_m), float(far_m)],
     }
+    v = scenario.vision
+    if v.contrast != "none" or tuple(v.bank_conditions) != ("clear",):  # the default keeps its old keys
+        doc["contrast"] = v.contrast
+        doc["conditions"] = [[c, condition_weather(scenario, c).model_dump(mode="json")] for c in v.bank_conditions]
+    scene = _scene_doc(scenario, source)
+    if scene is not None:
+        doc["scene"] = scene
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -186,11 +239,11 @@ def _locked(lock_path: Path):  # noqa: ANN202 - a context manager
             fcntl.flock(fh, fcntl.LOCK_UN)
 
 
-def _load_cached(target: Path, detector: str) -> ReferenceBank | None:
+def _load_cached(target: Path, detector: str, contrast: str = "none") -> ReferenceBank | None:
     if not (target / "manifest.json").exists():
         return None
     try:
-        return ReferenceBank.load(target, detector=detector)
+        return ReferenceBank.load(target, detector=detector, contrast=contrast)
     except BankError:
         shutil.rmtree(target, ignore_errors=True)  # a broken cache is rebuilt, not trusted
         return None
@@ -213,18 +266,20 @@ def build_reference_bank(
     if detector not in DETECTORS:
         raise InputError("--detector", detector, f"unknown detector; choose one of {', '.join(DETECTORS)}")
     if not use_cache:
-        return _render_bank(world, scenario, count, detector, near_m, far_m, renderer, key=None)[0]
-    key = bank_cache_key(world, scenario, count, detector, near_m, far_m)
+        return _render_bank(world, scenario, count, detector, near_m, far_m, renderer, key=None,
+                            source=prep.source)[0]
+    key = bank_cache_key(world, scenario, count, detector, near_m, far_m, prep.source)
     root = Path(cache_dir) if cache_dir is not None else default_cache_dir()
     target = root / key
-    bank = _load_cached(target, detector)  # the common case: no lock needed to read a finished bank
+    contrast = scenario.vision.contrast
+    bank = _load_cached(target, detector, contrast)  # the common case: no lock needed to read a finished bank
     if bank is not None:
         return bank
     with _locked(root.with_name(f"{root.name}.locks") / f"{key}.lock"):  # beside the banks, not among them
-        bank = _load_cached(target, detector)  # built by another process while we waited
+        bank = _load_cached(target, detector, contrast)  # built by another process while we waited
         if bank is not None:
             return bank
-        bank, images = _render_bank(world, scenario, count, detector, near_m, far_m, renderer, key)
+        bank, images = _render_bank(world, scenario, count, detector, near_m, far_m, renderer, key, prep.source)
         save_bank(bank, target, images)
     return bank
 
@@ -232,22 +287,36 @@ def build_reference_bank(
 def bank_dir_for(prep: Prepared, count: int, detector: str, cache_dir: str | Path | None = None) -> Path:
     """Where :func:`build_reference_bank` keeps the scenario's bank."""
     root = Path(cache_dir) if cache_dir is not None else default_cache_dir()
-    return root / bank_cache_key(prep.world, prep.scenario, count, detector)
+    return root / bank_cache_key(prep.world, prep.scenario, count, detector, source=prep.source)
 
 
 def _render_bank(world: World, scenario: Scenario, count: int, detector: str, near_m: float, far_m: float,
-                 renderer: Renderer | None, key: str | None) -> tuple[ReferenceBank, dict[str, np.ndarray]]:
+                 renderer: Renderer | None, key: str | None,
+                 source: str | Path | None = None) -> tuple[ReferenceBank, dict[str, np.ndarray]]:
     views = reference_views(scenario, count, near_m, far_m)
-    images, polygons = render_references(world, scenario, views, renderer or _shared_renderer())
+    conditions = tuple(scenario.vision.bank_conditions)
+    images, polygons, names, kept = [], [], [], []
+    for cond in conditions:
+        weather = condition_weather(scenario, cond)
+        # a view beyond the visibility shows fog only: no features of the runway to match
+        cview = [v for v in views if -v.along_m <= weather.visibility_m] or views[-1:]
+        imgs, polys = render_references(world, scenario, cview, renderer or _shared_renderer(), weather, source)
+        images += imgs
+        polygons += polys
+        tag = "" if conditions == ("clear",) else f"_{cond}"
+        names += [f"ref{len(kept) + i:02d}_{-v.along_m:.0f}m{tag}" for i, v in enumerate(cview)]
+        kept += [(v, cond) for v in cview]
     rw = world.runway
     meta = {"airport": rw.airport, "runway": rw.designator, "source": "rendered", "scenario": scenario.name,
             "width_px": scenario.camera.width_px, "height_px": scenario.camera.height_px,
             "hfov_deg": scenario.camera.hfov_deg, "cache_key": key, "build_id": uuid.uuid4().hex,
-            "views": [[v.along_m, v.cross_m, v.height_m] for v in views], **layout_meta(world)}
-    names = [f"ref{i:02d}_{-v.along_m:.0f}m" for i, v in enumerate(views)]
+            "views": [[v.along_m, v.cross_m, v.height_m] for v, _ in kept], **layout_meta(world)}
+    if conditions != ("clear",):
+        meta["conditions"] = [c for _, c in kept]
     try:
         bank = ReferenceBank.build(images, polygons, detector=detector, names=names, meta=meta,
-                                   work_scale=work_scale_for(scenario.camera.width_px))
+                                   work_scale=work_scale_for(scenario.camera.width_px),
+                                   contrast=scenario.vision.contrast)
     except BankError as exc:
         raise InputError(scenario.name, "references", str(exc)) from None
     return bank, dict(zip(names, images, strict=True))
@@ -330,7 +399,8 @@ def build_bank(prep: Prepared, out: Path, count: int = 12, detector: str = "surf
     _check_count_range(count, near_m, far_m)
     views = reference_views(prep.scenario, count, near_m, far_m)
     check_views(prep, views, str(prep.source))
-    bank, images = _render_bank(prep.world, prep.scenario, count, detector, near_m, far_m, None, key=None)
+    bank, images = _render_bank(prep.world, prep.scenario, count, detector, near_m, far_m, None, key=None,
+                                source=prep.source)
     save_bank(bank, out, images)
     return bank, views
 
@@ -389,3 +459,168 @@ def add_video_frame(video: str, frame_index: int, polygon: np.ndarray, bank_dir:
     bank.meta.setdefault("source", "video")
     save_bank(bank, bank_dir, {name: frame}, keep_images=True)
     return bank, name
+
+
+# A bank from an earlier flight's video: corners marked in a CSV -------------------------------------
+
+CORNER_COLUMNS = ("frame", "x1", "y1", "x2", "y2", "x3", "y3", "x4", "y4")
+
+
+def read_corners_csv(path: str | Path) -> list[tuple[int, np.ndarray]]:
+    """``(frame, (4, 2) polygon)`` rows of a corners CSV: a header ``frame,x1,y1,x2,y2,x3,y3,x4,y4``
+    (corners near-left, near-right, far-right, far-left, px; extra columns are ignored; ``#`` starts
+    a comment line), one marked frame a row, frames increasing. InputError names the file and line."""
+    import csv
+
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(str(p), "", "does not exist or is not a file (the corners CSV)")
+    try:
+        text = p.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(str(p), "", f"unreadable ({exc})") from None
+    lines = [(n, ln) for n, ln in enumerate(text.splitlines(), 1) if ln.strip() and not ln.lstrip().startswith("#")]
+    if not lines:
+        raise InputError(str(p), "", f"is empty; expected a header {','.join(CORNER_COLUMNS)} and one row a frame")
+    reader = csv.reader([ln for _, ln in lines])
+    header = [h.strip().lower() for h in next(reader)]
+    missing = [c for c in CORNER_COLUMNS if c not in header]
+    if missing:
+        raise InputError(f"{p}:{lines[0][0]}", "header", f"lacks column(s) {', '.join(missing)}; expected "
+                         f"{','.join(CORNER_COLUMNS)}")
+    col = {c: header.index(c) for c in CORNER_COLUMNS}
+    rows: list[tuple[int, np.ndarray]] = []
+    for (n, _), rec in zip(lines[1:], reader, strict=True):
+        where = f"{p}:{n}"
+        if len(rec) < len(header):
+            raise InputError(where, "row", f"has {len(rec)} fields, the header {len(header)}")
+        try:
+            frame = int(rec[col["frame"]])
+        except ValueError:
+            raise InputError(where, "frame", f"{rec[col['frame']]!r} is not a whole frame number") from None
+        if frame < 0:
+            raise InputError(where, "frame", f"{frame} must be >= 0")
+        vals = []
+        for c in CORNER_COLUMNS[1:]:
+            try:
+                v = float(rec[col[c]])
+            except ValueError:
+                raise InputError(where, c, f"{rec[col[c]]!r} is not a number (pixels)") from None
+            if not math.isfinite(v):
+                raise InputError(where, c, f"{v} is not finite")
+            vals.append(v)
+        if rows and frame <= rows[-1][0]:
+            raise InputError(where, "frame", f"{frame} after {rows[-1][0]}: list each frame once, in increasing order")
+        rows.append((frame, np.array(vals, np.float64).reshape(4, 2)))
+    if not rows:
+        raise InputError(str(p), "", "has a header but no marked frame")
+    return rows
+
+
+def bank_from_video(video: str, corners_csv: str | Path, bank_dir: Path, detector: str | None = None,
+                    contrast: str = "none") -> tuple[ReferenceBank, list[str]]:
+    """Add every frame the corners CSV marks in ``video`` to the bank at ``bank_dir`` (created when
+    missing), in one pass over the video; every row is checked before anything is written."""
+    from vision.io import FrameSourceError, open_frames
+
+    bank_dir = Path(bank_dir)
+    existing = _check_bank_folder(bank_dir, "--bank")
+    if detector is not None and detector not in DETECTORS:
+        raise InputError("--detector", detector, f"unknown detector; choose one of {', '.join(DETECTORS)}")
+    rows = read_corners_csv(corners_csv)
+    try:
+        bank = ReferenceBank.load(bank_dir) if existing else None
+    except BankError as exc:
+        raise InputError("--bank", str(bank_dir), str(exc)) from None
+    if bank is not None and detector is not None and detector != bank.detector_name:
+        raise InputError("--detector", detector, f"the bank was built with {bank.detector_name!r}")
+    wanted = dict(rows)
+    frames: dict[int, np.ndarray] = {}
+    try:
+        src = open_frames(video)
+    except FrameSourceError as exc:
+        raise InputError(video, "", str(exc)) from None
+    with src:
+        for i, frame in src:
+            if i in wanted:
+                if frame is None:
+                    raise InputError(video, f"frame {i}", "cannot be decoded (corrupt); mark another")
+                frames[i] = frame
+            if i >= rows[-1][0]:
+                break
+    absent = [f for f, _ in rows if f not in frames]
+    if absent:
+        raise InputError(str(corners_csv), "frame", f"{absent[0]}: the video has no such frame "
+                         f"({len(frames)} of {len(rows)} marked frames found)")
+    first = frames[rows[0][0]]
+    if bank is None:
+        bank = ReferenceBank(detector or "surf", {}, work_scale_for(first.shape[1]), contrast=contrast)
+    size = bank.references[0].shape if bank.references else first.shape[:2]
+    names, images = [], {}
+    for f, poly in rows:
+        img = frames[f]
+        if img.shape[:2] != tuple(size):
+            raise InputError(video, f"frame {f}", f"is {img.shape[1]}x{img.shape[0]} but the bank's references "
+                             f"are {size[1]}x{size[0]}")
+        name = f"{Path(video).stem}_f{f:05d}"
+        if any(r.name == name for r in bank.references):
+            raise InputError(str(corners_csv), "frame", f"{f}: the bank already has a reference {name!r}")
+        try:
+            check_polygon(poly, img.shape[:2], f"{corners_csv}: frame {f} corners")
+            bank.add(img, poly, name)
+        except BankError as exc:
+            raise InputError(video, f"frame {f}", str(exc)) from None
+        names.append(name)
+        images[name] = img
+    bank.meta.setdefault("source", "video")
+    bank.meta.setdefault("videos", [])
+    if str(video) not in bank.meta["videos"]:
+        bank.meta["videos"].append(str(video))
+    save_bank(bank, bank_dir, images, keep_images=True)
+    return bank, names
+
+
+def write_cross_match(bank: ReferenceBank, bank_dir: Path) -> dict:
+    """The cross-match report of ``bank`` (vision.bank_check) as ``cross_match.json`` and
+    ``cross_match.html`` in ``bank_dir``; returns the JSON document."""
+    import html
+
+    from sitl.output.atomic import atomic_write
+    from vision.bank_check import cross_match
+
+    cm = cross_match(bank)
+    doc = cm.as_dict()
+    atomic_write(Path(bank_dir) / "cross_match.json", json.dumps(doc, indent=1) + "\n")
+    n = len(cm.names)
+    cell = {(p.frame, p.reference): p for p in cm.pairs}
+    head = "".join(f"<th>{html.escape(nm)}</th>" for nm in cm.names)
+    body = []
+    for i, nm in enumerate(cm.names):
+        tds = []
+        for j in range(n):
+            if i == j:
+                tds.append("<td class=self>-</td>")
+                continue
+            p = cell[(i, j)]
+            cls = "ok" if p.accepted and (p.iou or 0) >= 0.7 else ("weak" if p.accepted else "no")
+            iou = "" if p.iou is None else f"<br>IoU {p.iou:.2f}"
+            tds.append(f"<td class={cls} title=\"{html.escape(p.reason)}\">{p.inliers}/{p.matches}{iou}</td>")
+        best = cm.leave_one_out(i)
+        found = "not found by the others" if best is None else \
+            f"{html.escape(cm.names[best.reference])}: {best.inliers} inliers, IoU {best.iou or 0:.2f}"
+        body.append(f"<tr><th>{html.escape(nm)}</th>{''.join(tds)}<td>{found}</td></tr>")
+    page = f"""<!doctype html><meta charset=utf-8><title>Cross-match: {html.escape(str(bank_dir))}</title>
+<style>body{{font:14px sans-serif}} td,th{{border:1px solid #ccc;padding:3px 6px;text-align:center}}
+table{{border-collapse:collapse}} .ok{{background:#c8f0c8}} .weak{{background:#f6e7a8}} .no{{background:#f3c4c4}}
+.self{{background:#eee}}</style>
+<h1>Reference cross-match</h1>
+<p>{cm.found} of {n} references are found by the others ({html.escape(bank.detector_name)}, leave-one-out).
+Row: the reference as a frame; column: the reference matched into it. Cell: homography inliers / ratio-test
+matches, and the IoU of the column's polygon carried into the row's view with the row's marked polygon
+(green: accepted, IoU &ge; 0.7; yellow: accepted, lower IoU; red: rejected, hover for the reason).</p>
+<table><tr><th>frame \\ reference</th>{head}<th>leave-one-out</th></tr>
+{chr(10).join(body)}
+</table>
+"""
+    atomic_write(Path(bank_dir) / "cross_match.html", page)
+    return doc

@@ -40,7 +40,8 @@ def cmd_dataset(args: argparse.Namespace) -> int:
     validate(config)
     if args.count < 1:
         raise InputError("--count", str(args.count), "must be >= 1")
-    result = generate(prep.world, prep.scenario, config, Path(args.out), shared_renderer(), overwrite=args.overwrite)
+    result = generate(prep.world, prep.scenario, config, Path(args.out), shared_renderer(), overwrite=args.overwrite,
+                      source=prep.source)
     if not args.quiet:
         print(f"{result.images} images and {result.csv_path.name} in {result.out_dir}/")
     return EXIT_OK

@@ -305,8 +305,10 @@ def generate(
     renderer: Renderer | None = None,
     *,
     overwrite: bool = False,
+    source: str | Path | None = None,
 ) -> DatasetResult:
     """Generate a dataset into ``out_dir`` (``DIR/images/*.png`` and ``DIR/DIR.csv``), atomically.
+    ``source``: the scenario file, beside which the scene's files (assets, terrain, imagery) are found.
 
     Raises InputError before writing anything when the settings, the output folder or the cone
     are unusable. ``renderer``: reuse one (a new EGL context is made otherwise).
@@ -317,7 +319,7 @@ def generate(
         raise InputError(str(out_dir), "--out", "exists and is not an empty folder (pass --overwrite to replace it)")
     rw = world.runway
     airport = bridge.airport_for(world, scenario.seed, scenario.weather.runway_surface,
-                                 runway_class=scenario.scene.runway_class)
+                                 scene=scenario.scene, source=source)
     intr = bridge.intrinsics_for(scenario.camera)
     model = bridge.camera_model_for(scenario.camera)
     if not config.airframe:
