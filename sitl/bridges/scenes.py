@@ -38,6 +38,7 @@ import numpy as np
 
 from autopilot_stub.state import AircraftState
 from scenes.assets import Asset, AssetError, load_asset
+from scenes.runway_class import infer_runway_class
 from scenes.types import Airport, CameraIntrinsics, CameraModel, CameraPose, RunwayGeometry, Surface, SurfaceId
 from scenes.types import Weather as SceneWeather
 from sitl.bridges.camera import MOUNT_OFFSETS_M, Mount, camera_pose_enu, camera_to_body
@@ -100,10 +101,13 @@ def landing_runway(world: World, runway_surface: str = "auto", runway_class: str
     """The landing runway as scenes draws it: threshold at the ENU origin, the world's heading.
     ``runway_class`` is the scenario's ``scene.runway_class`` (auto: scenes infers it from the data).
     A runway not from the data (the scenario's ``runway_geometry``, or derived from a mission) says
-    nothing about its lights: auto keeps the full set of marks it always had (precision)."""
+    nothing about its lights: auto infers its class from its size as if it were lighted (a
+    2,000 x 45 m runway is precision, a 600 x 20 m strip non-instrument)."""
     rw = world.runway
     if runway_class == "auto" and rw.source != "ourairports":
-        runway_class = "precision"
+        surface = scene_surface(rw.surface, runway_surface)
+        size_only = RunwayGeometry("09", "27", rw.width_m, rw.length_m, surface=surface, lighted=True)
+        runway_class = infer_runway_class(size_only)
     found = _record_of(world)
     opposite_displaced = found[2].displaced_threshold_ft * data.FT if found else 0.0
     # Bad data must not stop a run: keep the displacements inside the pavement.

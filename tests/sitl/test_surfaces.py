@@ -88,11 +88,17 @@ def test_egfd_classes_and_the_scenario_override(data_dir):
     assert err.value.field == "scene.runway_class" and "precision" in err.value.message
 
 
-def test_runways_not_from_the_data_keep_the_full_marks():
-    doc = {"runway_geometry": {"threshold_lat_deg": 52.0, "threshold_lon_deg": -4.0, "heading_deg": 170.0}}
+def test_runways_not_from_the_data_get_the_class_of_their_size():
     from sitl.world.setup import prepare_scenario
 
-    prep = prepare_scenario(parse_scenario(doc), Path("geo.yaml"))
+    def geo(length_m: float, width_m: float):
+        doc = {"runway_geometry": {"threshold_lat_deg": 52.0, "threshold_lon_deg": -4.0, "heading_deg": 170.0,
+                                   "length_m": length_m, "width_m": width_m}}
+        return prepare_scenario(parse_scenario(doc), Path("geo.yaml"))
+
+    prep = geo(2000.0, 45.0)
     assert prep.world.runway.source == "scenario" and not prep.world.runway.lighted
-    assert bridge.landing_runway(prep.world).runway_class == "precision"
+    assert bridge.landing_runway(prep.world).runway_class == "precision"  # its size, as if lighted
+    assert bridge.landing_runway(geo(1200.0, 30.0).world).runway_class == "non-precision"
+    assert bridge.landing_runway(geo(600.0, 20.0).world).runway_class == "non-instrument"  # a user's strip
     assert bridge.landing_runway(prep.world, runway_class="non-instrument").runway_class == "non-instrument"
