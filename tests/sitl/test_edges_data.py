@@ -150,6 +150,7 @@ def _cli(*args: str) -> int:
     return subprocess.run([sys.executable, "-m", "sitl.cli", *args], capture_output=True, text=True).returncode
 
 
+@pytest.mark.slow  # ~50 s: trains a forest and scores it three times (make test-slow)
 def test_train_edges_quick_through_the_cli(tmp_path: Path) -> None:
     out = tmp_path / "models" / "sf_quick.yml.gz"
     assert _cli("train-edges", "--quick", "--workers", "1", "--out", str(out), "--quiet") == 0
