@@ -186,7 +186,10 @@ class Renderer:
         self._ground = ctx.program(vertex_shader=c + shaders.FLAT_VS, fragment_shader=c + shaders.GROUND_FS)
         self._pave = ctx.program(vertex_shader=c + shaders.FLAT_VS, fragment_shader=c + shaders.PAVEMENT_FS)
         self._solid = ctx.program(vertex_shader=c + shaders.SOLID_VS, fragment_shader=c + shaders.SOLID_FS)
-        self._sky = ctx.program(vertex_shader=c + shaders.SKY_VS, fragment_shader=c + shaders.SKY_FS)
+        self._sky = ctx.program(vertex_shader=c + shaders.SKY_VS,
+                                fragment_shader=c + shaders.sky_fragment_shader(False))
+        self._sky_clouds = ctx.program(vertex_shader=c + shaders.SKY_VS,
+                                       fragment_shader=c + shaders.sky_fragment_shader(True))
         self._light = ctx.program(vertex_shader=c + shaders.LIGHT_VS, fragment_shader=c + shaders.LIGHT_FS)
         self._light_id = ctx.program(vertex_shader=c + shaders.LIGHT_VS, fragment_shader=c + LIGHT_ID_FS)
         self._resolve = ctx.program(vertex_shader=post.FULLSCREEN_VS, fragment_shader=post.RESOLVE_FS)
@@ -203,9 +206,9 @@ class Renderer:
         self._flat_buffers: dict[int, tuple[moderngl.Buffer, moderngl.Buffer]] = {}  # id(vao) -> vbo, ibo
         self.occlusion = True  # skip what cannot be seen (the same bytes; False: the plain painter's order)
         dome, dome_idx = sky_dome()
-        self._dome = ctx.vertex_array(
-            self._sky, [(ctx.buffer(dome.tobytes()), "3f", "in_dir")], ctx.buffer(dome_idx.tobytes())
-        )
+        dome_vbo, dome_ibo = ctx.buffer(dome.tobytes()), ctx.buffer(dome_idx.tobytes())
+        self._dome = ctx.vertex_array(self._sky, [(dome_vbo, "3f", "in_dir")], dome_ibo)
+        self._dome_clouds = ctx.vertex_array(self._sky_clouds, [(dome_vbo, "3f", "in_dir")], dome_ibo)
         quad = np.array([[-1, -1], [1, -1], [1, 1], [-1, -1], [1, 1], [-1, 1]], "f4")
         self._sun_quad = ctx.vertex_array(self._sun, [(ctx.buffer(quad.tobytes()), "2f", "in_corner")])
         self._targets: dict[tuple[int, int, int], _Targets] = {}
@@ -421,7 +424,8 @@ class Renderer:
         ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
         ctx.enable(moderngl.DEPTH_TEST)
         ctx.depth_func = "1"
-        for p in (self._ground, self._pave, self._solid, self._sky, self._light, self._light_id, self._sun):
+        sky, dome = (self._sky_clouds, self._dome_clouds) if lit.clouds is not None else (self._sky, self._dome)
+        for p in (self._ground, self._pave, self._solid, sky, self._light, self._light_id, self._sun):
             self._common_uniforms(p, mvp, pose, lit, exposure)
         pv = self._pave
         for name, v in (("u_paint", 0), ("u_wetness", lit.wetness), ("u_snow_cover", lit.snow_cover),
@@ -441,7 +445,7 @@ class Renderer:
             ctx.depth_func = "<"
             gpu.solids.render()
         ctx.depth_func = "<="
-        self._dome.render()
+        dome.render()
         self._draw_sun(lit, exposure)
         if lit.lights_on and gpu.lights is not None:
             self._draw_lights(gpu, fbo, intr, lit)

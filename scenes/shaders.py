@@ -344,8 +344,9 @@ void main() {
 }
 """
 
-# Clouds are per pixel (the only per-pixel work of the sky): where the view ray meets the cloud
-# base, the layer's density mixes the sky with the cloud's own light (the sky's from below, the
+# Clouds are per pixel (the only per-pixel work of the sky), compiled in only for a sky with clouds
+# (``sky_fragment_shader``: llvmpipe would run the branch for every sky pixel otherwise). Where the
+# view ray meets the cloud base, the layer's density mixes the sky with the cloud's own light (the sky's from below, the
 # sun's through it, a bright rim towards the sun), seen through the haze up to the base.
 SKY_FS = (
     SCENE_OUTPUTS
@@ -355,6 +356,7 @@ in vec3 v_lin;
 in vec3 v_dir;
 void main() {
     o_rgb = vec4(v_rgb, 1.0);
+#if CLOUDS
     if (u_cloud_cover > 0.0 && v_dir.z > 0.0 && u_cloud_base > u_cam_pos.z) {
         vec3 d = normalize(v_dir);
         float t = (u_cloud_base - u_cam_pos.z) / max(d.z, 1e-3);
@@ -367,6 +369,7 @@ void main() {
         float T = exp(-u_beta * t);
         o_rgb = vec4(encode(mix(v_lin, lit * T + u_fog_rgb * (1.0 - T), dens)), 1.0);
     }
+#endif
     o_id = 0u;
     o_depth = uintBitsToFloat(0x7F800000u);  // +inf
 }
@@ -459,3 +462,8 @@ void main() {
     o_rgb = vec4(v_rgb * core + v_glow_rgb * glow, 0.0);
 }
 """
+
+
+def sky_fragment_shader(clouds: bool) -> str:
+    """``SKY_FS`` with the cloud layer compiled in or out (append to ``COMMON``)."""
+    return f"#define CLOUDS {int(clouds)}\n" + SKY_FS
