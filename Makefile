@@ -10,7 +10,7 @@ OUT ?= runs/$(SCENARIO)
 SWEEPS_OUT ?= runs/sweeps
 RESULTS ?= docs/results
 
-.PHONY: setup sysdeps run test test-slow bench lint clean train-edges eval-edges paper paper-tables paper-tables-roi paper-references paper-pitch wheel vendor-data
+.PHONY: setup sysdeps run test test-slow bench lint clean train-edges eval-edges paper paper-tables paper-tables-roi paper-references paper-pitch wheel vendor-data vendor-coast
 
 $(STAMP): pyproject.toml
 	@$(MAKE) --no-print-directory sysdeps
@@ -78,6 +78,11 @@ wheel: $(STAMP)
 DATA ?= ../shared/data
 vendor-data: $(STAMP)
 	$(PY) tools/vendor_runway_data.py $(DATA)
+
+# Re-vendor the coast table (airports with the sea within 12 km, for scene.water: auto) from the
+# vendored runway table and the GSHHG mask (roaring-landmask); a few minutes on one core.
+vendor-coast: $(STAMP)
+	$(PY) tools/vendor_coast_table.py
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache dist build

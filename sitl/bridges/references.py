@@ -51,6 +51,7 @@ from sitl.errors import InputError
 from sitl.output.atomic import staged_folder
 from sitl.world.model import World, scenario_relative
 from sitl.world.setup import Prepared
+from sitl.world.terrain import auto_sea_km
 from vision.references import BankError, ReferenceBank, check_polygon
 
 __all__ = ["ReferenceView", "add_video_frame", "bank_cache_key", "build_bank", "build_reference_bank", "check_views",
@@ -179,13 +180,18 @@ def code_version() -> str:
     return h.hexdigest()[:16]
 
 
-def _scene_doc(scenario: Scenario, source: str | Path | None) -> dict | None:
+def _scene_doc(world: World, scenario: Scenario, source: str | Path | None) -> dict | None:
     """The scene block and the files it names (size and time stamp), or None for the default scene
-    (whose banks keep their earlier keys)."""
+    drawn on flat ground without the sea (whose banks keep their earlier keys, as does ``water: off``
+    on it: the same pictures). With ``water: auto`` at a coastal airport the coast table's distance
+    is in the key, since the sea is drawn there."""
     scene = scenario.scene
-    if scene == Scene():
+    sea_km = auto_sea_km(world, scene)
+    if scene.model_copy(update={"water": "auto"}) == Scene() and scene.water != "on" and sea_km is None:
         return None
     doc = scene.model_dump(mode="json")
+    if sea_km is not None:
+        doc["nearest_sea_km"] = sea_km
     files = {}
     for name in (scene.elevation, scene.imagery, *(a.path for a in scene.assets)):
         if name and source is not None:
@@ -216,7 +222,7 @@ def bank_cache_key(world: World, scenario: Scenario, count: int, detector: str, 
     if v.contrast != "none" or tuple(v.bank_conditions) != ("clear",):  # the default keeps its old keys
         doc["contrast"] = v.contrast
         doc["conditions"] = [[c, condition_weather(scenario, c).model_dump(mode="json")] for c in v.bank_conditions]
-    scene = _scene_doc(scenario, source)
+    scene = _scene_doc(world, scenario, source)
     if scene is not None:
         doc["scene"] = scene
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]

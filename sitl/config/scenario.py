@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, StrictInt, ValidationError, model_validator
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, StrictInt, ValidationError, model_validator
 
 from sitl.config import paths
 from sitl.config.overrides import apply_overrides
@@ -257,6 +257,19 @@ class SceneAsset(_Model):
         return self
 
 
+def _yaml_on_off(value: Any) -> Any:
+    """YAML 1.1 reads a bare ``on`` / ``off`` (in a file or ``--set scene.water=on``) as a boolean:
+    take True as "on" and False as "off" for the auto/on/off switches."""
+    if value is True:
+        return "on"
+    if value is False:
+        return "off"
+    return value
+
+
+AutoOnOff = Annotated[Literal["auto", "on", "off"], BeforeValidator(_yaml_on_off)]
+
+
 class Relief(_Model):
     """A made-up relief (seeded fractal noise) when there is no elevation model; 0: none."""
 
@@ -279,7 +292,7 @@ class Scene(_Model):
         description="the landing runway's approach lighting system; auto: from its length, width and "
         "lighting (scenes.lights.approach_type)",
     )
-    shoulders: Literal["auto", "on", "off"] = Field(
+    shoulders: AutoOnOff = Field(
         default="auto", description="paved shoulders on runways 45-60 m wide; auto: at large airports"
     )
     elevation: str | None = Field(default=None, min_length=1,
@@ -288,8 +301,9 @@ class Scene(_Model):
     imagery: str | None = Field(default=None, min_length=1,
                                 description="orthophoto: RGB or RGBA GeoTIFF (any CRS), relative to the scenario file")
     relief: Relief = Relief()
-    water: Literal["auto", "on", "off"] = Field(
-        default="auto", description="the sea from GSHHG: auto on any terrain grid, on also on flat ground, off never")
+    water: AutoOnOff = Field(
+        default="auto", description="the sea from GSHHG: auto on any terrain grid and, at an airport of the data "
+        "with the sea within 12 km (sitl.world.coast), on flat ground; on also on flat ground anywhere; off never")
     terrain_radius_m: float = Field(default=12000.0, ge=1000.0, le=40000.0,
                                     description="the terrain grid reaches this far from the threshold")
 

@@ -11,8 +11,8 @@ Where the heights come from, in order:
   fractal (fBm) noise by spectral synthesis (random phases, amplitude ~ 1/k^1.8 per wavenumber k,
   wavelengths 400 m to 12 km), scaled to 0..``amplitude_m`` above the threshold and faded in over
   the first 2 km off the airfield. Off by default (amplitude 0).
-- neither: no grid (flat ground, as before), unless ``scene.water: on`` asks for the sea on flat
-  ground.
+- neither: no grid (flat ground, as before), unless there is sea to draw on flat ground: with
+  ``scene.water: on``, or ``auto`` at an airport of the coast table (below).
 
 The grid is square, centred on the threshold, ``scene.terrain_radius_m`` to each side, one spacing
 (the file's own resolution, but at most ``MAX_CELLS`` a side and at least ``MIN_SPACING_M``).
@@ -22,9 +22,14 @@ the Earth's curvature is not subtracted). The airfield (every open runway's pave
 a smoothstep, so the runway data's elevation wins on the airport itself.
 
 Water (``scene.water``): ``auto`` marks the sea on any grid that is built (``sitl.world.water``,
-GSHHG full resolution), ``on`` builds a flat grid for it when there is none, ``off`` never. The
-airfield itself is never water. Without an elevation model the sea lies at sea level (-elevation
-of the threshold), blended up to the airfield like the rest.
+GSHHG full resolution), and builds a flat grid for it at an airport of the runway data that the
+coast table (``sitl.world.coast``) lists with the sea within ``scene.terrain_radius_m`` (the table
+looks 12 km out: a larger radius does not widen it); ``on`` builds a flat grid for it whenever
+there is none, ``off`` never. A runway not from the data (``runway_geometry``, a mission's) is not
+looked up: ``auto`` there draws the sea only on a grid built anyway (``on`` asks for it), since
+asking the mask costs 9-16 s per process. The airfield itself is never water. Without an
+elevation model the sea lies at sea level (-elevation of the threshold), blended up to the
+airfield like the rest.
 
 ``scene.imagery``: an RGB(A) GeoTIFF in any CRS, resampled to an ENU-aligned image over the
 largest ENU rectangle inside the file's footprint (and inside the grid's square), at the file's
@@ -188,6 +193,7 @@ class _Key:
     water: str
     radius_m: float
     source: str
+    coast_km: float | None = None  # auto at a coastal airport: the coast table's nearest sea (km)
 
 
 def _file_key(path: Path | None) -> tuple[str, int, int] | None:
@@ -205,7 +211,9 @@ def ground_for(world: World, scene: Scene | None, source: str | Path | None = No
     Paths are resolved like ``scene.assets`` (absolute, else beside the scenario file ``source``)."""
     if scene is None:
         return None
-    wants_grid = scene.elevation is not None or scene.relief.amplitude_m > 0 or scene.water == "on"
+    coast_km = auto_sea_km(world, scene)
+    wants_grid = (scene.elevation is not None or scene.relief.amplitude_m > 0 or scene.water == "on"
+                  or coast_km is not None)
     if not wants_grid and scene.imagery is None:
         return None
     src = Path(source) if source is not None else Path.cwd() / "<scenario>"
@@ -213,8 +221,23 @@ def ground_for(world: World, scene: Scene | None, source: str | Path | None = No
     imagery = scenario_relative(scene.imagery, src) if scene.imagery else None
     key = _Key(world.runway, _file_key(elevation), _file_key(imagery),
                (float(scene.relief.amplitude_m), int(scene.relief.seed)), scene.water,
-               float(scene.terrain_radius_m), str(src))
+               float(scene.terrain_radius_m), str(src), coast_km)
     return _build(key, world)
+
+
+def auto_sea_km(world: World, scene: Scene) -> float | None:
+    """With ``water: auto``, the coast table's nearest sea (km) when it lies within the grid's
+    radius of a runway of the data; None otherwise (inland, another setting, or a runway not from
+    the data, which is not looked up)."""
+    rw = world.runway
+    if scene.water != "auto" or rw.source != "ourairports":
+        return None
+    from sitl.world import coast
+
+    km = coast.nearest_sea_km(rw.airport)
+    if km is None or km * 1000.0 > scene.terrain_radius_m:
+        return None
+    return km
 
 
 _CACHE: dict[_Key, Ground] = {}
@@ -236,8 +259,10 @@ def build_ground(world: World, key: _Key) -> Ground:
     rects = airfield_rects(world)
     elev = world.runway.elevation_m
     info: dict[str, Any] = {"water": key.water}
+    if key.coast_km is not None:
+        info["nearest_sea_km"] = key.coast_km  # from the coast table: why auto built a grid
     terrain = None
-    wants_grid = key.elevation is not None or key.relief[0] > 0 or key.water == "on"
+    wants_grid = key.elevation is not None or key.relief[0] > 0 or key.water == "on" or key.coast_km is not None
     if wants_grid:
         terrain, grid_info = _terrain(world, key, rects)
         info |= grid_info

@@ -7,6 +7,7 @@ approach:
   glideslope_deg: 6.0
   start_distance_m: 3000
 scene:
+  water: "off"  # the sea is drawn with water: auto; off keeps this scenario's reference results (see README)
   assets:
     # written by scenes/assets/make_tower.py: +Y up, metres, base centred on the origin. Paths resolve
     # like `mission`: absolute, from the working directory, beside this file, or from the project root.

@@ -3,6 +3,7 @@ description: ArduPlane-style circuit at Llanbedr (EGFD) 17 - takeoff, climb-out,
 seed: 3
 airport: EGFD
 runway: "17"
+scene: {water: "off"}  # the sea is drawn with water: auto; off keeps this scenario's reference results (see README)
 mission: ../missions/egfd-17-circuit.waypoints
 approach:
   glideslope_deg: 6.0

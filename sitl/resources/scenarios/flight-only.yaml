@@ -3,6 +3,7 @@ description: Flight only (no camera, no vision) - clear-weather 6 deg approach t
 seed: 1
 airport: EGFD
 runway: "17"
+scene: {water: "off"}  # the sea is drawn with water: auto; off keeps this scenario's reference results (see README)
 approach:
   glideslope_deg: 6.0
   start_distance_m: 3000
