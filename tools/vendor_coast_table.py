@@ -38,6 +38,7 @@ RING_M = 500.0
 STEP_M = 300.0
 EARTH_R_M = 6371008.8  # mean radius: the local plane is good to well under a sampling step at 12 km
 BATCH_POINTS = 2_000_000
+MAX_SPREAD_M = 10000.0  # runway ends farther from their mean than this: sampled one by one
 
 
 def airport_ends(path: Path) -> dict[str, np.ndarray]:
@@ -68,12 +69,17 @@ def polar_offsets(reach_m: float) -> np.ndarray:
 
 def airport_samples(ends: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Sample points (lat, lon) around an airport and each point's distance (m) to its nearest end."""
+    lon = ends[0, 1] + (ends[:, 1] - ends[0, 1] + 180.0) % 360.0 - 180.0  # one side of the antimeridian
+    ends = np.column_stack([ends[:, 0], lon])
     lat0, lon0 = float(ends[:, 0].mean()), float(ends[:, 1].mean())
     k_e = EARTH_R_M * math.cos(math.radians(lat0)) * math.pi / 180.0  # metres per degree of longitude
     k_n = EARTH_R_M * math.pi / 180.0
     ends_en = np.column_stack([(ends[:, 1] - lon0) * k_e, (ends[:, 0] - lat0) * k_n])
-    reach = float(np.hypot(ends_en[:, 0], ends_en[:, 1]).max()) + RADIUS_M
-    pts = polar_offsets(reach)
+    spread = float(np.hypot(ends_en[:, 0], ends_en[:, 1]).max())
+    if spread > MAX_SPREAD_M:  # ends far apart (a few rows of the data are wrong): each end on its own
+        parts = [airport_samples(ends[i:i + 1]) for i in range(len(ends))]
+        return tuple(np.concatenate([p[j] for p in parts]) for j in range(3))  # type: ignore[return-value]
+    pts = polar_offsets(spread + RADIUS_M)
     dist = np.min(np.hypot(pts[:, None, 0] - ends_en[None, :, 0], pts[:, None, 1] - ends_en[None, :, 1]), axis=1)
     keep = dist <= RADIUS_M
     pts, dist = pts[keep], dist[keep]
