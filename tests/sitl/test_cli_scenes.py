@@ -18,11 +18,12 @@ from sitl.cli import main
 from sitl.world.setup import prepare
 
 # (scenario file text, OurAirports width of the landing runway in m). EGFD uses the shipped
-# default scenario (seed 1), so it shares the airport built by the other tests.
+# default scenario (seed 1), so it shares the airport built by the other tests. All three are
+# coastal: water off keeps these marking checks on the flat ground they were written for.
 AIRPORTS = {
     "EGFD": (None, 151 * 0.3048),
-    "EGHF": ("name: eghf\nseed: 1\nairport: EGHF\nrunway: '05'\n", 98 * 0.3048),
-    "KSEA": ("name: ksea\nseed: 1\nairport: KSEA\nrunway: 16L\n", 150 * 0.3048),
+    "EGHF": ("name: eghf\nseed: 1\nairport: EGHF\nrunway: '05'\nscene: {water: 'off'}\n", 98 * 0.3048),
+    "KSEA": ("name: ksea\nseed: 1\nairport: KSEA\nrunway: 16L\nscene: {water: 'off'}\n", 150 * 0.3048),
 }
 STRIPE_PX_M = 0.3  # metres per pixel at the stripes: narrower than the 0.9 m side stripes by 3
 

@@ -173,11 +173,11 @@ def test_scene_approach_lights_reach_the_landing_runway(egfd):
     from sitl.config.scenario import Scene
 
     assert approach_type(bridge.airport_for(egfd, 0).runway) == "cat1"  # 2286 x 46 m, lighted: by the rule
-    airport = bridge.airport_for(egfd, 0, scene=Scene(approach_lights="simple"))
+    airport = bridge.airport_for(egfd, 0, scene=Scene(approach_lights="simple", water="off"))
     assert airport.runway.approach_lights == "simple" and approach_type(airport.runway) == "simple"
     assert all(r.approach_lights == "auto" for r in airport.other_runways)
     with pytest.raises(ValidationError, match="approach_lights"):
         Scene(approach_lights="cat3")
     assert bridge.airport_for(egfd, 0).shoulders is None
-    assert bridge.airport_for(egfd, 0, scene=Scene(shoulders="on")).shoulders is True
-    assert bridge.airport_for(egfd, 0, scene=Scene(shoulders="off")).shoulders is False
+    assert bridge.airport_for(egfd, 0, scene=Scene(shoulders="on", water="off")).shoulders is True
+    assert bridge.airport_for(egfd, 0, scene=Scene(shoulders="off", water="off")).shoulders is False

@@ -77,7 +77,7 @@ def test_egfd_classes_and_the_scenario_override(data_dir):
     assert airport.runway.runway_class is None  # auto: scenes infers it
     assert runway_class_of(airport.runway, airport.other_runways) == "precision"  # 2286 m x 46 m, lighted
     assert [runway_class_of(o, (airport.runway,)) for o in airport.other_runways] == ["non-instrument"] * 2  # unlit
-    scene = Scene(runway_class="non-instrument")
+    scene = Scene(runway_class="non-instrument", water="off")  # off: EGFD is coastal, this is about its marks
     assert bridge.airport_for(world, 0, scene=scene).runway.runway_class == "non-instrument"
     assert bridge.airport_for(world, 0, runway_class="non-precision").runway.runway_class == "non-precision"
     base = {"airport": "EGFD", "runway": "17"}
