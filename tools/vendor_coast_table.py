@@ -102,7 +102,7 @@ def main() -> None:
     def flush() -> None:
         if not pending:
             return
-        lat = np.concatenate(lats)
+        lat = np.clip(np.concatenate(lats), -90.0, 90.0)  # the South Pole station: rings past the pole
         lon = (np.concatenate(lons) + 180.0) % 360.0 - 180.0
         land = np.asarray(mask.contains_many(np.ascontiguousarray(lon), np.ascontiguousarray(lat)), dtype=bool)
         start = 0
