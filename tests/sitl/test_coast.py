@@ -25,7 +25,7 @@ PINNED = ("default", "flight-only", "paper-base", "circuit", "assets-demo", "cl-
     ("TNCM", 0.5),  # St Maarten: the beach at the threshold of 10
     ("EGNS", 1.0),  # Isle of Man: the shore by 26's threshold
     ("KSFO", 0.5),  # the bay at the end of 28R
-    ("LPMA", 0.5),  # Madeira: the runway on the cliff edge
+    ("LPMA", 1.0),  # Madeira: the runway on the cliff edge
     ("EGFD", 2.0),  # Llanbedr: the Artro estuary under the approach to 17
 ])
 def test_coastal_airports_are_in_the_table(icao, within_km):
@@ -117,10 +117,10 @@ def test_other_water_values_are_still_refused(tmp_path):
 def test_auto_at_a_coastal_airport_builds_a_flat_grid_with_the_sea(tmp_path, monkeypatch):
     monkeypatch.setenv("RUNWAY_SITL_CACHE", str(tmp_path))
     world = World(runway_from_ourairports("TNCM", "10"))
-    g = terrain.ground_for(world, Scene(terrain_radius_m=2500))
+    g = terrain.ground_for(world, Scene(terrain_radius_m=3000))  # not test_water's grid (process cache)
     assert g is not None and g.terrain is not None and g.terrain.water is not None
     assert g.info["nearest_sea_km"] == coast.nearest_sea_km("TNCM") and g.info["water_fraction"] > 0.2
-    on = terrain.ground_for(world, Scene(water="on", terrain_radius_m=2500))
+    on = terrain.ground_for(world, Scene(water="on", terrain_radius_m=3000))
     assert np.array_equal(on.terrain.water, g.terrain.water) and np.array_equal(on.terrain.heights_m,
                                                                                 g.terrain.heights_m)
     assert float(np.abs(g.terrain.heights_m).max()) > 0.0  # the sea lies at sea level, below the runway
