@@ -139,3 +139,16 @@ def test_the_table_agrees_with_the_mask(icao):
     sea = sea_mask(lat, lon)
     want = round(float(dist[sea].min()) / 1000.0, 1) if sea.any() else None
     assert coast.nearest_sea_km(icao) == want
+
+
+def test_reference_bank_keys_follow_the_sea():
+    from sitl.bridges.references import bank_cache_key
+
+    prep = prepare("flight-only")  # EGFD, pinned off
+    pinned = prep.scenario
+    auto = pinned.model_copy(update={"scene": Scene()})
+    key = bank_cache_key(prep.world, pinned, 10, "surf")
+    assert bank_cache_key(prep.world, auto, 10, "surf") != key  # auto draws the sea here: a new bank
+    # off on a default scene keeps the default scene's key (the same pictures): banks are not rebuilt
+    lowi = World(runway_from_ourairports("LOWI", "26"))
+    assert bank_cache_key(lowi, auto, 10, "surf") == bank_cache_key(lowi, pinned, 10, "surf")
