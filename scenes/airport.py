@@ -22,7 +22,7 @@ from scenes.furniture import (  # re-exported: the renderer and tests use them f
 )
 from scenes.lights import runway_lights
 from scenes.surroundings import airport_size, surroundings
-from scenes.types import Airport
+from scenes.types import Airport, TerrainGrid
 
 __all__ = ["ASPHALT_ALBEDO", "CONCRETE_ALBEDO", "AirportGeometry", "FlatQuad", "airport_size", "build_geometry",
            "runway_albedo", "runway_lights", "runway_quad"]
@@ -49,6 +49,26 @@ def build_geometry(airport: Airport) -> AirportGeometry:
     for i, rwy in enumerate(runways):
         pavements += runway_furniture(rwy, around.served_ends.get(i, (True, True)), heavy)
     lights = [runway_lights(r) for r in runways] if airport.lamps else []
-    solid = np.concatenate(around.solids) if around.solids else np.zeros((0, 10), np.float32)
+    solids = _on_the_ground(around.solids, airport.terrain) if airport.terrain is not None else around.solids
+    solid = np.concatenate(solids) if solids else np.zeros((0, 10), np.float32)
     lamp_rows = np.concatenate(lights) if lights else np.zeros((0, 11), np.float32)
     return AirportGeometry(pavements, solid, lamp_rows)
+
+
+def _on_the_ground(solids: list[np.ndarray], terrain: TerrainGrid) -> list[np.ndarray]:
+    """The procedural solids (buildings, trees, parked aircraft) stood on the terrain: each lifted to
+    the ground height under its footprint's centre, and left out where that centre is water (no
+    hangar in the lagoon). The surroundings are laid out on flat ground; this keeps them on it."""
+    water = None if terrain.water is None else np.asarray(terrain.water)
+    out = []
+    for rows in solids:
+        e, n = (float(v) for v in rows[:, :2].mean(axis=0))
+        if water is not None:
+            j = int(round((e - terrain.east_min_m) / terrain.spacing_m))
+            i = int(round((n - terrain.north_min_m) / terrain.spacing_m))
+            if 0 <= i < water.shape[0] and 0 <= j < water.shape[1] and water[i, j]:
+                continue
+        lifted = rows.copy()
+        lifted[:, 2] += np.float32(terrain.height_at(e, n))
+        out.append(lifted)
+    return out
