@@ -20,7 +20,8 @@ Decisions made here, once:
   that value is taken as "not set" and gets the belly position from ``MOUNT_OFFSETS_M``. The rule
   depends on the value only, so a scenario dumped to a run folder and re-run gives the same pose.
 - ``scene.elevation`` / ``scene.relief`` / ``scene.water`` / ``scene.imagery`` become
-  ``Airport.terrain`` and ``Airport.imagery`` (``sitl.world.terrain``, one cached object per run).
+  ``Airport.terrain`` and ``Airport.imagery`` (``sitl.world.terrain``, one cached object per run);
+  over an orthophoto the runways are the photo's own unless ``scene.runways_over_imagery``.
   The runways stay at z = 0: the terrain is flattened to the threshold's elevation on the airfield.
 - ``scene.assets`` paths are resolved like ``mission`` (``world.scenario_relative``: absolute, the
   working directory, beside the scenario file, the project root) and loaded here, so a missing or
@@ -247,6 +248,8 @@ def airport_for(
         assets=assets_for(scene, source),
         terrain=ground.terrain if ground is not None else None,
         imagery=ground.imagery if ground is not None else None,
+        # the user's photo shows the field as it is: its runways are drawn over it only on request
+        imagery_runways=ground is not None and ground.imagery is not None and not scene.runways_over_imagery,
         shoulders=None if scene is None or scene.shoulders == "auto" else scene.shoulders == "on",
     )
 

@@ -300,6 +300,9 @@ class Scene(_Model):
                                   "scenario file")
     imagery: str | None = Field(default=None, min_length=1,
                                 description="orthophoto: RGB or RGBA GeoTIFF (any CRS), relative to the scenario file")
+    runways_over_imagery: bool = Field(
+        default=False, description="draw the runways (pavement and paint) over the orthophoto; false: the photo "
+        "shows its own runways (their ids in the truth still come from the runway data)")
     relief: Relief = Relief()
     water: AutoOnOff = Field(
         default="auto", description="the sea from GSHHG: auto on any terrain grid and, at an airport of the data "

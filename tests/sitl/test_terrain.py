@@ -166,6 +166,11 @@ def test_orthophoto_marks_land_where_and_how_they_should(world, tmp_path):
     # the airport's Airport gets the same object (one per run)
     airport = bridge.airport_for(world, 0, scene=Scene(imagery=str(path), water="off"))
     assert airport.imagery is photo
+    # the photo shows its own runways; the rig's are drawn over it only when the scenario asks
+    assert airport.imagery_runways
+    drawn = bridge.airport_for(world, 0, scene=Scene(imagery=str(path), water="off", runways_over_imagery=True))
+    assert not drawn.imagery_runways and drawn.imagery is photo
+    assert not bridge.airport_for(world, 0, scene=Scene(water="off")).imagery_runways  # no photo: runways drawn
 
 
 def test_the_ground_is_built_once_per_run(world, tmp_path):
