@@ -432,11 +432,9 @@ def read_video_frame(path: str, index: int) -> np.ndarray:
     raise InputError(path, "--frame", f"there is no frame {index} (the input has fewer frames)")
 
 
-def add_video_frame(video: str, frame_index: int, polygon: np.ndarray, bank_dir: Path, detector: str | None = None,
-                    name: str | None = None) -> tuple[ReferenceBank, str]:
-    """Add frame ``frame_index`` of ``video`` with the operator's runway polygon (near-left,
-    near-right, far-right, far-left, px) to the bank at ``bank_dir`` (created when missing)."""
-    bank_dir = Path(bank_dir)
+def _open_bank_to_extend(bank_dir: Path, detector: str | None) -> ReferenceBank | None:
+    """The bank at ``bank_dir`` to add references to (None: a new one goes there), checking that
+    the folder is a bank or empty and that ``detector`` (when given) is known and the bank's own."""
     existing = _check_bank_folder(bank_dir, "--bank")
     if detector is not None and detector not in DETECTORS:
         raise InputError("--detector", detector, f"unknown detector; choose one of {', '.join(DETECTORS)}")
@@ -446,6 +444,15 @@ def add_video_frame(video: str, frame_index: int, polygon: np.ndarray, bank_dir:
         raise InputError("--bank", str(bank_dir), str(exc)) from None
     if bank is not None and detector is not None and detector != bank.detector_name:
         raise InputError("--detector", detector, f"the bank was built with {bank.detector_name!r}")
+    return bank
+
+
+def add_video_frame(video: str, frame_index: int, polygon: np.ndarray, bank_dir: Path, detector: str | None = None,
+                    name: str | None = None) -> tuple[ReferenceBank, str]:
+    """Add frame ``frame_index`` of ``video`` with the operator's runway polygon (near-left,
+    near-right, far-right, far-left, px) to the bank at ``bank_dir`` (created when missing)."""
+    bank_dir = Path(bank_dir)
+    bank = _open_bank_to_extend(bank_dir, detector)
     frame = read_video_frame(video, frame_index)
     if bank is None:
         bank = ReferenceBank(detector or "surf", {}, work_scale_for(frame.shape[1]))
@@ -530,16 +537,10 @@ def bank_from_video(video: str, corners_csv: str | Path, bank_dir: Path, detecto
     from vision.io import FrameSourceError, open_frames
 
     bank_dir = Path(bank_dir)
-    existing = _check_bank_folder(bank_dir, "--bank")
-    if detector is not None and detector not in DETECTORS:
+    if detector is not None and detector not in DETECTORS:  # before reading the CSV, as before
         raise InputError("--detector", detector, f"unknown detector; choose one of {', '.join(DETECTORS)}")
     rows = read_corners_csv(corners_csv)
-    try:
-        bank = ReferenceBank.load(bank_dir) if existing else None
-    except BankError as exc:
-        raise InputError("--bank", str(bank_dir), str(exc)) from None
-    if bank is not None and detector is not None and detector != bank.detector_name:
-        raise InputError("--detector", detector, f"the bank was built with {bank.detector_name!r}")
+    bank = _open_bank_to_extend(bank_dir, detector)
     wanted = dict(rows)
     frames: dict[int, np.ndarray] = {}
     try:
