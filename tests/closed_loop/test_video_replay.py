@@ -8,6 +8,7 @@ import sys
 
 import numpy as np
 import pyarrow.parquet as pq
+import pytest
 
 from sitl.bridges.references import bank_cache_key
 from sitl.bridges.vision_seat import CACHE_DIR
@@ -17,6 +18,7 @@ SETTINGS = ["vision.enabled=true", "camera.width_px=320", "camera.height_px=240"
             "approach.start_distance_m=600", "vision.start_distance_m=600"]
 
 
+@pytest.mark.slow  # ~40 s: a closed-loop run and a replay of its video (make test-slow)
 def test_vision_on_the_run_video_reproduces_the_in_loop_detections(tmp_path, root, data_dir):
     run_dir = tmp_path / "run"
     args = [sys.executable, "-m", "sitl.cli", "run", "flight-only", "--camera-video", "--quiet", "--out", str(run_dir)]
