@@ -36,7 +36,7 @@ from scenes.airport import FlatQuad, build_geometry, runway_quad
 from scenes.assets import asset_solid_rows, asset_stamp
 from scenes.geometry import camera_from_world, gl_projection
 from scenes.lights import LIGHT_ID_FS
-from scenes.sky_gl import sky_uniforms, sun_behind_clouds
+from scenes.sky_gl import glare_of, sky_dome, sky_uniforms, sun_behind_clouds
 from scenes.surfaces import MARKER_ALBEDO, paint_wear, surface_look
 from scenes.textures import FIELDS_EXTENT_M, fields_texture, runway_texture
 from scenes.types import (
@@ -668,7 +668,7 @@ class Renderer:
         if weather.snow > 0:
             flake = tuple(float(v) for v in np.clip(np.maximum(fog_seen, 0.75), 0, 1))
             self._sprites(snowflakes(w, h, weather.snow, seed), moderngl.POINTS, flake, w, h)
-        glare, sun_px = _glare(lit, pose, intr)
+        glare, sun_px = glare_of(lit, pose, intr)
         if glare != (0.0, 0.0, 0.0):
             ctx.blend_func = moderngl.ONE, moderngl.ONE
             _set(self._glare, "u_glare_rgb", glare)
@@ -797,39 +797,3 @@ def _release(gpu: _AirportGPU) -> None:
         o.release()
         if index is not None:
             index.release()
-
-
-def sky_dome(n_az: int = 64, n_el: int = 40) -> tuple[np.ndarray, np.ndarray]:
-    """Unit directions (N, 3) float32 and triangle indices of the sky dome, from 12° below the
-    horizon to the zenith, rings crowded towards the horizon."""
-    el = -12.0 + 102.0 * np.linspace(0.0, 1.0, n_el) ** 2.2
-    el = np.sort(np.concatenate([el, [-0.5, 0.0, 0.25, 0.5, 1.0]]))
-    az = np.linspace(0.0, 2 * np.pi, n_az + 1)
-    e, a = np.meshgrid(np.radians(el), az, indexing="ij")
-    dirs = np.stack([np.cos(e) * np.sin(a), np.cos(e) * np.cos(a), np.sin(e)], axis=-1).reshape(-1, 3)
-    n_ring = n_az + 1
-    idx = []
-    for i in range(len(el) - 1):
-        for j in range(n_az):
-            p, q = i * n_ring + j, (i + 1) * n_ring + j
-            idx += [p, p + 1, q + 1, p, q + 1, q]
-    return dirs.astype("f4"), np.array(idx, "i4")
-
-
-def _glare(
-    lit: Lighting, pose: CameraPose, intr: CameraIntrinsics
-) -> tuple[tuple[float, float, float], tuple[float, float]]:
-    """Glare colour and the sun's pixel position; none when the sun is behind or far off-frame."""
-    d_cam = pose.R.T @ lit.sun_dir
-    if d_cam[2] <= 0.05 or lit.sun_disc <= 0.0 or lit.sun_dir[2] < -0.01:
-        return (0.0, 0.0, 0.0), (0.0, 0.0)
-    u = intr.fx * d_cam[0] / d_cam[2] + intr.cx
-    v = intr.fy * d_cam[1] / d_cam[2] + intr.cy
-    # the haze the sun is seen through (same law as the sky), and how far off-frame it is
-    trans = math.exp(-lit.beta_per_m * HAZE_LAYER_M / max(lit.sun_dir[2], 0.004))
-    off = max(0.0, -u, u - intr.width, -v, v - intr.height) / intr.width
-    k = lit.sun_disc * trans * math.exp(-off * 6.0)
-    if k < 0.02:
-        return (0.0, 0.0, 0.0), (0.0, 0.0)
-    rgb = lit.sun_rgb / max(float(lit.sun_rgb.max()), 1e-6) * k
-    return (float(rgb[0]), float(rgb[1]), float(rgb[2])), (float(u), float(v))

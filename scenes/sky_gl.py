@@ -1,16 +1,18 @@
-"""The physical sky and the cloud layer as the shaders take them (uniforms), and the sun dimmed by
-the cloud in front of it. Kept apart from the renderer so its edits stay a few call sites."""
+"""The sky and the sun as the GL passes take them: the physical sky and the cloud layer
+(uniforms), the sun dimmed by the cloud in front of it, the sky dome's geometry and the sun's
+glare in the image. Kept apart from the renderer so its edits stay a few call sites."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import moderngl
 import numpy as np
 
 from scenes.sky import cloud_density_towards
-from scenes.types import CameraPose
-from scenes.weather import Lighting
+from scenes.types import CameraIntrinsics, CameraPose
+from scenes.weather import HAZE_LAYER_M, Lighting
 
 
 def _put(prog: moderngl.Program, name: str, value) -> None:
@@ -49,3 +51,39 @@ def sun_behind_clouds(lit: Lighting, pose: CameraPose) -> Lighting:
     if dens <= 0.0:
         return lit
     return replace(lit, sun_disc=lit.sun_disc * (1.0 - lit.clouds.darkness * dens))
+
+
+def sky_dome(n_az: int = 64, n_el: int = 40) -> tuple[np.ndarray, np.ndarray]:
+    """Unit directions (N, 3) float32 and triangle indices of the sky dome, from 12° below the
+    horizon to the zenith, rings crowded towards the horizon."""
+    el = -12.0 + 102.0 * np.linspace(0.0, 1.0, n_el) ** 2.2
+    el = np.sort(np.concatenate([el, [-0.5, 0.0, 0.25, 0.5, 1.0]]))
+    az = np.linspace(0.0, 2 * np.pi, n_az + 1)
+    e, a = np.meshgrid(np.radians(el), az, indexing="ij")
+    dirs = np.stack([np.cos(e) * np.sin(a), np.cos(e) * np.cos(a), np.sin(e)], axis=-1).reshape(-1, 3)
+    n_ring = n_az + 1
+    idx = []
+    for i in range(len(el) - 1):
+        for j in range(n_az):
+            p, q = i * n_ring + j, (i + 1) * n_ring + j
+            idx += [p, p + 1, q + 1, p, q + 1, q]
+    return dirs.astype("f4"), np.array(idx, "i4")
+
+
+def glare_of(
+    lit: Lighting, pose: CameraPose, intr: CameraIntrinsics
+) -> tuple[tuple[float, float, float], tuple[float, float]]:
+    """Glare colour and the sun's pixel position; none when the sun is behind or far off-frame."""
+    d_cam = pose.R.T @ lit.sun_dir
+    if d_cam[2] <= 0.05 or lit.sun_disc <= 0.0 or lit.sun_dir[2] < -0.01:
+        return (0.0, 0.0, 0.0), (0.0, 0.0)
+    u = intr.fx * d_cam[0] / d_cam[2] + intr.cx
+    v = intr.fy * d_cam[1] / d_cam[2] + intr.cy
+    # the haze the sun is seen through (same law as the sky), and how far off-frame it is
+    trans = math.exp(-lit.beta_per_m * HAZE_LAYER_M / max(lit.sun_dir[2], 0.004))
+    off = max(0.0, -u, u - intr.width, -v, v - intr.height) / intr.width
+    k = lit.sun_disc * trans * math.exp(-off * 6.0)
+    if k < 0.02:
+        return (0.0, 0.0, 0.0), (0.0, 0.0)
+    rgb = lit.sun_rgb / max(float(lit.sun_rgb.max()), 1e-6) * k
+    return (float(rgb[0]), float(rgb[1]), float(rgb[2])), (float(u), float(v))

@@ -33,6 +33,7 @@ import cv2
 import moderngl
 import numpy as np
 
+from scenes.shaders import SCENE_OUTPUTS
 from scenes.types import Airport, Orthophoto, RunwayGeometry, TerrainGrid
 
 NEAR_DETAIL_M = 900.0  # grass detail (value noise) fades out by this range, as on the flat ground
@@ -344,10 +345,7 @@ def fragment_shader(photo: bool, near: bool = True) -> str:
     return f"#define PHOTO {int(photo)}\n#define NEAR {int(near)}\n" + TERRAIN_FS
 
 
-TERRAIN_FS = """
-layout(location = 0) out vec4 o_rgb;
-layout(location = 1) out uint o_id;
-layout(location = 2) out float o_depth;
+TERRAIN_FS = SCENE_OUTPUTS + """
 in vec3 v_world;
 in vec3 v_normal;
 uniform sampler2D u_fields;
@@ -399,10 +397,7 @@ void main() {
 # The water pass: over the blocks that hold water, after the land, depth test '<=' on the same
 # vertices (``invariant gl_Position``); land fragments are discarded, so only blocks with water
 # pay for its shading.
-WATER_FS = """
-layout(location = 0) out vec4 o_rgb;
-layout(location = 1) out uint o_id;
-layout(location = 2) out float o_depth;
+WATER_FS = SCENE_OUTPUTS + """
 in vec3 v_world;
 in vec3 v_normal;
 uniform sampler2D u_water;
