@@ -9,7 +9,7 @@ Per frame::
     re-detection due? ──yes──▶ features + matching against the bank + homography (vision.roi)
          │ no                      │ not found ─▶ coast
     CSRT update (vision.tracker) ──failed──▶ re-detection
-         │
+         │  drifted off the predicted runway ─▶ re-seated on it (anchor_min_overlap)
     RoI crop ─▶ edges (vision.edges) ─▶ Hough, left/right, merge (vision.lines) ─▶ Kalman update
          │
     geometry: centreline, lateral offset and heading error (vision.geometry), confidence
@@ -65,7 +65,7 @@ from vision.lines import LinesConfig, find_sidelines, hough_lines, is_box, side_
 from vision.references import ReferenceBank
 from vision.roi import RoiConfig, RoiDetector
 from vision.selection import Expectation, horizon_line
-from vision.tracker import RoiTracker, TrackerConfig
+from vision.tracker import RoiTracker, TrackerConfig, anchored_polygon
 from vision.types import Detection, FrameError, Intrinsics, Line, Roi, Sideline, Status, Telemetry
 
 __all__ = ["PipelineConfig", "VisionPipeline", "roi_from_polygon", "validate_frame"]
@@ -98,6 +98,11 @@ class PipelineConfig:
         (:meth:`VisionPipeline._undistorted_edges`); False fits straight lines to the distorted image
         (a chord of each curved sideline), the lines then in the camera's pixels. No effect on a
         pinhole lens.
+    anchor_min_overlap: while tracking with both sides trusted, a tracked polygon covering less
+        than this share of the runway's width between the predicted sidelines (over its rows) has
+        drifted off the runway (a turn pad or an apron beside the threshold carries CSRT's box
+        along): the tracker is re-seated on the quadrilateral the prediction bounds
+        (:func:`vision.tracker.anchored_polygon`). 0 never re-seats it.
     """
 
     roi: RoiConfig = field(default_factory=RoiConfig)
@@ -116,6 +121,7 @@ class PipelineConfig:
     track_through_failures: int = 3
     lost_redetect_every: int = 1
     undistort_edges: bool = True
+    anchor_min_overlap: float = 0.6
 
     def __post_init__(self) -> None:
         if self.scale_source not in ("auto", "height", "width"):
@@ -126,6 +132,8 @@ class PipelineConfig:
             raise ValueError(f"runway_width_m must be > 0, got {self.runway_width_m}")
         if self.trust_frames < 0:
             raise ValueError(f"trust_frames must be >= 0, got {self.trust_frames}")
+        if not 0.0 <= self.anchor_min_overlap <= 1.0:
+            raise ValueError(f"anchor_min_overlap must be in [0, 1], got {self.anchor_min_overlap}")
         if self.lost_redetect_every < 1:
             raise ValueError(f"lost_redetect_every must be >= 1, got {self.lost_redetect_every}")
 
@@ -243,6 +251,8 @@ class VisionPipeline:
             status, note = Status.DETECTING, "RoI supplied"
         else:
             roi, status, note = self._locate(img, timings)
+            if status is Status.TRACKING and roi is not None:
+                roi = self._anchored(img, roi, pred)
         if roi is None:
             return self._coast(index, pred, note, timings, t_start)
         self._roi = roi
@@ -284,6 +294,25 @@ class VisionPipeline:
             self._misses = 0
         return self._finish(index, status, roi, pred, meas, note, timings, t_start, telemetry,
                             line_roi.bbox if self._undistort else None)
+
+    def _anchored(self, img: np.ndarray, roi: Roi, pred: tuple[Line | None, Line | None]) -> Roi:
+        """The tracked RoI, or the runway between the predicted sidelines when the tracker has
+        drifted off it (``anchor_min_overlap``); the tracker is then re-seated on that."""
+        left, right = pred
+        if self.config.anchor_min_overlap <= 0 or left is None or right is None or not all(self._trusted()):
+            return roi
+        poly = undistort_points(roi.polygon, self.intrinsics) if self._undistort else roi.polygon
+        quad = anchored_polygon(poly, left, right, self.config.anchor_min_overlap)
+        if quad is None:
+            return roi
+        if self._undistort:
+            quad = distort_points(quad, self.intrinsics)
+        bbox = polygon_bbox(quad, self.intrinsics.width, self.intrinsics.height)
+        if bbox is None:
+            return roi
+        moved = Roi(quad, bbox, roi.reference, roi.inliers, None)
+        self.tracker.reanchor(img, moved)
+        return moved
 
     def _undistorted_edges(self, img: np.ndarray, roi: Roi, pred: tuple[Line | None, Line | None]
                            ) -> tuple[Crop | None, np.ndarray | None, Roi]:

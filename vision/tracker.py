@@ -14,6 +14,14 @@ against 4-7 ms at full scale (see ``TrackerConfig.min_box_area_px``).
 CSRT follows a box, not a quadrilateral: the runway polygon found at re-detection is carried
 along by the affine map (shift and per-axis scale) from the box at re-detection to the tracked
 box. The next re-detection corrects the accumulated shape error.
+
+CSRT follows texture, not the runway: close to the threshold a turn pad, a blast pad or an apron
+beside it is as good a texture as the runway, and the box slides onto it over a few frames (seen
+at EGFD 17 at ~40 m: the box slid right onto the turn pad, the left sideline left the crop and was
+not measured until the next re-detection). :func:`anchored_polygon` checks the tracked polygon
+against the two sidelines the Kalman filter predicts and, when the polygon covers too little of
+the runway between them, gives the runway quadrilateral they bound, which the pipeline re-seats
+the tracker on (:meth:`RoiTracker.reanchor`).
 """
 
 from __future__ import annotations
@@ -26,9 +34,9 @@ import cv2
 import numpy as np
 
 from vision.geometry import polygon_bbox
-from vision.types import Roi
+from vision.types import Line, Roi
 
-__all__ = ["RoiTracker", "TrackerConfig", "csrt_params"]
+__all__ = ["RoiTracker", "TrackerConfig", "anchored_polygon", "csrt_params"]
 
 
 @dataclass(frozen=True)
@@ -120,6 +128,14 @@ class RoiTracker:
         self.frames_since_detection = 0
         self.failed = False
 
+    def reanchor(self, frame: np.ndarray, roi: Roi) -> None:
+        """Re-seat the tracker on ``roi`` (the runway as the sidelines bound it, see
+        :func:`anchored_polygon`) without counting it as a re-detection: the next one stays due
+        when it was."""
+        since = self.frames_since_detection
+        self.init(frame, roi)
+        self.frames_since_detection = since
+
     def postpone_redetection(self) -> None:
         """A due re-detection failed but the tracker still follows the runway: try again in
         ``redetect_every`` frames (the polygon stays mapped from the last re-detection)."""
@@ -156,3 +172,28 @@ class RoiTracker:
             self.failed = True
             return None
         return Roi(poly, bbox, self._roi.reference, self._roi.inliers, None)
+
+
+def anchored_polygon(polygon: np.ndarray, left: Line, right: Line, min_overlap: float) -> np.ndarray | None:
+    """The runway quadrilateral between the predicted ``left`` and ``right`` sidelines over the rows
+    of the tracked ``polygon`` (near-left, near-right, far-right, far-left), when the polygon covers
+    less than ``min_overlap`` of the runway's width there; None when the polygon is fine, or when
+    the prediction does not bound a runway over those rows (nearly horizontal lines, sides crossed).
+
+    The coverage is the share of the runway's horizontal span over the polygon's rows (from the
+    left line's leftmost to the right line's rightmost crossing) that the polygon's span covers."""
+    p = np.asarray(polygon, dtype=np.float64)
+    y_near, y_far = float(max(p[0, 1], p[1, 1])), float(min(p[2, 1], p[3, 1]))
+    if not y_near - y_far > 2.0:
+        return None
+    if min(abs(math.cos(left.theta)), abs(math.cos(right.theta))) < 0.05:
+        return None  # within 3 deg of horizontal: no runway side
+    xl_n, xl_f = left.u_at(y_near), left.u_at(y_far)
+    xr_n, xr_f = right.u_at(y_near), right.u_at(y_far)
+    if not (xr_n - xl_n > 2.0 and xr_f - xl_f > -2.0):
+        return None  # the sides cross inside the rows: not a runway
+    lo, hi = min(xl_n, xl_f), max(xr_n, xr_f)
+    covered = max(0.0, min(hi, float(p[:, 0].max())) - max(lo, float(p[:, 0].min())))
+    if covered >= min_overlap * (hi - lo):
+        return None
+    return np.array([[xl_n, y_near], [xr_n, y_near], [xr_f, y_far], [xl_f, y_far]])

@@ -131,6 +131,40 @@ def test_config_errors() -> None:
     with pytest.raises(ValueError, match="runway_width_m"):
         PipelineConfig(runway_width_m=0.0)
     assert math.isfinite(PipelineConfig().coast_decay)
+    with pytest.raises(ValueError, match="anchor_min_overlap"):
+        PipelineConfig(anchor_min_overlap=1.5)
+
+
+def _drifted_off(frames, overlap: float):
+    """Track three frames, then put the tracker's box beside the runway (as a turn pad carries
+    it) and process the next frame."""
+    from vision.geometry import polygon_bbox
+    from vision.types import Roi
+
+    pipe = VisionPipeline(PipelineConfig(tracker=TrackerConfig(redetect_every=50), anchor_min_overlap=overlap),
+                          reference_bank(), INTR)
+    for f in frames[:4]:
+        pipe.process(f.image, f.telemetry)
+    poly = frames[4].polygon
+    span = poly[:, 0].max() - poly[:, 0].min()
+    off = poly + [0.8 * span, 0.0]
+    pipe.tracker.reanchor(frames[3].image, Roi(off, polygon_bbox(off, 640, 360)))
+    return pipe.process(frames[4].image, frames[4].telemetry), frames[4]
+
+
+def test_a_tracker_drifted_off_the_runway_is_re_seated_on_the_predicted_runway(frames) -> None:
+    det, f = _drifted_off(frames, 0.6)
+    assert det.status is Status.TRACKING and det.left is not None and det.right is not None
+    xs = det.roi.polygon[:, 0]
+    truth = f.polygon[:, 0]
+    # the RoI spans the runway again (within a few px of its true extent)
+    assert abs(xs.min() - truth.min()) < 6 and abs(xs.max() - truth.max()) < 6, (xs, truth)
+    v = det.roi.polygon[:, 1].mean()
+    assert abs(det.left.line.u_at(v) - f.left.u_at(v)) < 3
+    # without the check the box stays beside the runway and the left side goes unmeasured
+    stuck, _ = _drifted_off(frames, 0.0)
+    assert stuck.roi.polygon[:, 0].min() > truth.min() + 0.5 * (truth.max() - truth.min())
+    assert stuck.measured_left is None
 
 
 @pytest.mark.parametrize("every", [1, 3])

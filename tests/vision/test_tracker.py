@@ -8,7 +8,8 @@ import pytest
 from vision_synth import Approach, render
 
 from vision.geometry import polygon_bbox
-from vision.tracker import RoiTracker, TrackerConfig, csrt_params
+from vision.geometry import line_from_points
+from vision.tracker import RoiTracker, TrackerConfig, anchored_polygon, csrt_params
 from vision.types import Roi
 
 
@@ -84,3 +85,50 @@ def test_small_box_tracked_at_a_raised_scale_and_followed(distance_m: float) -> 
         assert err < 3.0, (k, err)
     with pytest.raises(ValueError, match="min_box_area_px"):
         TrackerConfig(min_box_area_px=-1.0)
+
+
+# A runway's sidelines over rows 100 (far) to 300 (near): left from (200, 300) to (300, 100), right
+# from (440, 300) to (340, 100).
+LEFT = line_from_points(np.array([200.0, 300.0]), np.array([300.0, 100.0]))
+RIGHT = line_from_points(np.array([440.0, 300.0]), np.array([340.0, 100.0]))
+
+
+def _poly(x0: float, x1: float, y_far: float = 100.0, y_near: float = 300.0) -> np.ndarray:
+    return np.array([[x0, y_near], [x1, y_near], [x1, y_far], [x0, y_far]])
+
+
+def test_anchored_polygon_leaves_a_polygon_on_the_runway_alone() -> None:
+    assert anchored_polygon(_poly(200, 440), LEFT, RIGHT, 0.6) is None
+    assert anchored_polygon(_poly(260, 440), LEFT, RIGHT, 0.6) is None  # 180 of 240 px: 75 %
+
+
+def test_anchored_polygon_gives_the_runway_when_the_box_slid_off_it() -> None:
+    # slid right onto a turn pad: covers 340..440 of the runway's 200..440 (42 %)
+    quad = anchored_polygon(_poly(340, 520), LEFT, RIGHT, 0.6)
+    assert quad is not None
+    np.testing.assert_allclose(quad, [[200, 300], [440, 300], [340, 100], [300, 100]], atol=1e-9)
+    # off the runway entirely
+    assert anchored_polygon(_poly(500, 600), LEFT, RIGHT, 0.6) is not None
+    # 0 never re-seats
+    assert anchored_polygon(_poly(500, 600), LEFT, RIGHT, 0.0) is None
+
+
+def test_anchored_polygon_refuses_a_prediction_that_is_no_runway() -> None:
+    assert anchored_polygon(_poly(500, 600), RIGHT, LEFT, 0.6) is None  # sides swapped: crossed
+    flat = line_from_points(np.array([0.0, 200.0]), np.array([600.0, 201.0]))
+    assert anchored_polygon(_poly(500, 600), flat, RIGHT, 0.6) is None
+    assert anchored_polygon(_poly(500, 600, 200.0, 201.0), LEFT, RIGHT, 0.6) is None  # a sliver
+
+
+def test_reanchor_keeps_the_redetection_schedule() -> None:
+    f = render(Approach(distance_m=500), 640, 360)
+    roi = Roi(f.polygon, polygon_bbox(f.polygon, 640, 360))
+    tr = RoiTracker(TrackerConfig(redetect_every=5))
+    tr.init(f.image, roi)
+    for _ in range(3):
+        tr.update(f.image)
+    tr.reanchor(f.image, roi)
+    assert tr.frames_since_detection == 3 and tr.active
+    tr.update(f.image)
+    tr.update(f.image)
+    assert tr.needs_redetection
