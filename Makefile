@@ -10,7 +10,7 @@ OUT ?= runs/$(SCENARIO)
 SWEEPS_OUT ?= runs/sweeps
 RESULTS ?= docs/results
 
-.PHONY: setup sysdeps run test test-slow bench lint clean train-edges eval-edges paper paper-tables paper-tables-roi paper-references paper-pitch wheel vendor-data vendor-coast
+.PHONY: setup sysdeps run test test-slow bench lint clean train-edges eval-edges paper paper-tables paper-tables-roi paper-tables-robust paper-references paper-pitch wheel vendor-data vendor-coast
 
 $(STAMP): pyproject.toml
 	@$(MAKE) --no-print-directory sysdeps
@@ -59,9 +59,10 @@ eval-edges: $(STAMP)
 # The paper's tables and figures, reproduced: each runs its shipped sweep (scenarios/sweeps/paper-*.yaml;
 # finished runs are kept in runs/sweeps/ and skipped on a rerun) and writes the report, its tables
 # (tables.md) and scores (metrics.json) to docs/results/<name>/. A run whose criteria fail (exit 1) is
-# a result; bad input (2) or an internal error of the rig (3) stops here.
+# a result; bad input (2) or an internal error of the rig (3) stops here. paper-tables-robust is ours,
+# not the paper's: paper-tables with the RoI stage's options for fog, rain and night switched on.
 WORKERS ?= 2
-paper-tables paper-tables-roi paper-references paper-pitch: $(STAMP)
+paper-tables paper-tables-roi paper-tables-robust paper-references paper-pitch: $(STAMP)
 	$(VENV)/bin/runway-sitl sweep $@ --workers $(WORKERS) --out $(SWEEPS_OUT)/$@ || test $$? -eq 1
 	$(VENV)/bin/runway-sitl report $(SWEEPS_OUT)/$@ --out $(RESULTS)/$@
 
