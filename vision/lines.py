@@ -31,8 +31,9 @@ Steps of the paper's rule (conventions in vision/types.py):
    ``refine_band_px`` of it: Hough's angle is quantised and its peak smeared, a fit to the
    pixels is several times more precise.
 7. With ``subpixel`` (off by default), each line is refitted once more, to the grey-level gradient across
-   it (:mod:`vision.subpixel`): the edge map is whole pixels, and on a small runway (15-20 px wide
-   at 320x240) that quantisation alone costs degrees of angle.
+   it (:mod:`vision.subpixel`: the outer edge's lobe per row, its sign voted per line, a Tukey fit,
+   refused when it moves the line more than ``subpixel_max_move_px``): the edge map is whole pixels,
+   and on a small runway (15-20 px wide at 320x240) that quantisation alone costs degrees of angle.
 """
 
 from __future__ import annotations
@@ -77,9 +78,12 @@ class LinesConfig:
     refine_outermost: bool = False  # fit only the outermost edge pixel per row (see refine_line)
     # step 7: each line refitted to the grey-level gradient within subpixel_band_px (crop px) of it,
     # weighted by the gradient across it (vision.subpixel); False: the edge-pixel fit of step 6 stands
-    subpixel: bool = False  # off by default: biased by sub-pixel side stripes (see vision.subpixel)
+    subpixel: bool = False  # off by default: not a win on every side-striped runway (see vision.subpixel)
     subpixel_band_px: float = 3.0
     subpixel_iterations: int = 3
+    # the refit is refused when it moves the line more than this (frame px) at either end of its
+    # rows: it corrects the edge map's whole-pixel quantisation, a larger move followed another edge
+    subpixel_max_move_px: float = 0.5
 
     def __post_init__(self) -> None:
         if not 0 < self.max_from_vertical_deg <= 90:
@@ -89,6 +93,8 @@ class LinesConfig:
         if self.subpixel_band_px <= 0 or self.subpixel_iterations < 1:
             raise ValueError(f"subpixel_band_px must be > 0 and subpixel_iterations >= 1, got "
                              f"{self.subpixel_band_px} and {self.subpixel_iterations}")
+        if not self.subpixel_max_move_px > 0:
+            raise ValueError(f"subpixel_max_move_px must be > 0, got {self.subpixel_max_move_px}")
         if self.angle_rule not in ("geometry", "paper"):
             raise ValueError(f"angle_rule must be 'geometry' or 'paper', got {self.angle_rule!r}")
 
@@ -271,7 +277,8 @@ def _subpixel_all(merged: dict[int, Line | None], crop: Crop, cfg: LinesConfig) 
     for k, m in merged.items():
         if m is not None:
             merged[k] = refit_line(grad, crop, m, cfg.subpixel_band_px, v_lo, v_hi, float(k),
-                                   cfg.subpixel_iterations, cfg.refine_min_points)
+                                   cfg.subpixel_iterations, cfg.refine_min_points,
+                                   max_move_px=cfg.subpixel_max_move_px)
 
 
 def _width_at(polygon: np.ndarray, v: float) -> float | None:

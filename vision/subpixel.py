@@ -6,22 +6,33 @@ quantisation at each end is 2-4 deg of angle. The edge's position along each row
 finely from the grey levels: the gradient across an antialiased edge is a blurred step whose
 centroid is the edge to a tenth of a pixel.
 
-:func:`refit_line` takes every crop pixel within ``band_px`` of the line on the rows where the
-runway lies, weighs it by the gradient component across the line (less the band's median, so the
-grass texture around the edge weighs nothing) and fits the line by weighted total least squares
-(the weighted centroid and the principal axis of the weighted scatter). The band then follows the
-new line and the fit is repeated a few times: the first band is centred on the Hough line, which
-may be a pixel off the edge, so the first fit is pulled towards the band's middle.
+:func:`refit_line` samples the gradient component across the line on every crop row where the
+runway lies, within ``band_px`` of the line, and splits each row into *lobes*: runs of samples of
+one sign above the band's noise floor. A painted side stripe too narrow to resolve makes the
+runway's edge a bright band with two lobes of opposite sign (surroundings to paint, paint to
+asphalt) under a pixel apart; the sideline is the outer one, the transition from the runway to its
+surroundings. Which sign that is depends on the scene (grass darker or brighter than the paint or
+the asphalt) but not on the row, so the sign is voted once per line: the sign of the outermost
+significant lobe in most rows. Each row then gives the centroid of its outermost lobe of that
+sign, and the rows are fitted by weighted least squares with a Tukey reweighting (rows more than
+``reject_px`` off get no weight), so the threshold's piano keys, a taxiway joining the runway or a
+row where the wrong lobe won do not tilt the line. The band then follows the new line and the fit
+is repeated: the first band is centred on the edge-pixel line, which may sit on the stronger,
+inner lobe.
 
-Per row only the outermost step counts (see :func:`_outer_steps`), and the rows are fitted by
-weighted least squares with a Tukey reweighting, so the threshold's piano keys (1.5 m inside the
-edge) do not tilt the line.
+The refit is a measurement of the same edge, so it is refused (the line given is returned) when it
+is not one: fewer than ``min_points`` rows, or under half the sampled rows, support it, or it moves
+the line more than ``max_move_px`` (frame px, half a pixel by default: the quantisation it corrects)
+at either end of the rows.
 
-Limit (measured, tests/vision/test_subpixel.py and the report of issue 15): when the runway's
-white side stripe (0.9 m) is under about a pixel wide, its two steps (grass to paint, paint to
-asphalt) blur into one whose centroid lies inside the pavement edge by a fraction of a pixel that
-grows towards the camera; the refit then tilts the line by 1-2 deg, no better than the edge-pixel
-fit. That is why ``LinesConfig.subpixel`` is off by default.
+Limit (measured, bench/bench_subpixel.py): a side stripe narrower than the blur cannot be told
+from its edge by the grey levels alone (the stripe's brightness times its width shifts every
+moment of the profile like a shift of the edge), so every local estimate of the outer edge sits
+inside it by a fraction of the stripe's width in pixels, which grows towards the camera. The line
+found is then a ground line parallel to the edge: its vanishing point and the runway's axis are
+right (the refit's axis error on side-striped runways is below the edge-pixel fit's), but each
+sideline's angle is off by up to 2-3 deg at 15-20 px, as much as the edge-pixel fit's. That is
+why ``LinesConfig.subpixel`` stays off by default.
 """
 
 from __future__ import annotations
@@ -35,6 +46,9 @@ from vision.types import Line
 
 __all__ = ["across_gradient", "refit_line"]
 
+SIGNIFICANT_FRAC = 0.25  # a lobe counts when its peak is this fraction of the row's largest |gradient|
+SUPPORT_FRAC = 0.5  # of the sampled rows: the refit is refused when fewer rows support it
+
 
 def across_gradient(image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(gx, gy)`` float32 Sobel gradients of the ``(h, w, 3)`` or ``(h, w)`` crop's grey levels
@@ -45,48 +59,53 @@ def across_gradient(image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return cv2.Sobel(g, cv2.CV_32F, 1, 0, ksize=3), cv2.Sobel(g, cv2.CV_32F, 0, 1, ksize=3)
 
 
-def _outer_steps(gn: np.ndarray, u: np.ndarray, ok: np.ndarray, floor: float,
-                 outward: float) -> tuple[np.ndarray, np.ndarray]:
-    """Per row of ``gn`` (``(rows, K)`` gradient across the line at columns ``u``), the weighted
-    centroid and weight of the outermost step: scanning from outside in, the first sample above
-    ``max(floor, 0.3 * row max)`` and its run of samples of the same sign. A side stripe gives two
-    steps of opposite sign (grass to paint, paint to asphalt) under a pixel apart; the runway's edge
-    is the outer one, and splitting the steps by sign keeps the inner one out of the centroid."""
+def _outermost_lobe(g: np.ndarray, floor: float, thr: np.ndarray, sign: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per row of ``g`` (``(rows, K)``, column 0 outermost), the index of the first sample of sign
+    ``sign`` reaching ``thr`` (the row's threshold) and the mask of the lobe (the run of samples
+    of that sign above ``floor``) holding it; rows without one have index K and an empty mask."""
+    rows, k = g.shape
+    same = (g * sign) > floor
+    hit = same & (np.abs(g) >= thr[:, None])
+    any_hit = hit.any(axis=1)
+    first = np.where(any_hit, np.argmax(hit, axis=1), k)
+    # runs of ``same``: a sample's run id is the number of breaks before it in its row
+    run = np.cumsum(~same, axis=1)
+    idx = np.minimum(first, k - 1)
+    mask = same & (run == run[np.arange(rows), idx][:, None]) & any_hit[:, None]
+    return first, mask
+
+
+def _row_edges(gn: np.ndarray, u: np.ndarray, ok: np.ndarray, outward: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per row, the centroid (crop u) and weight of the outermost lobe of the line's outer sign
+    (weight 0: no such lobe). ``gn``, ``u``, ``ok``: ``(rows, K)`` gradient across the line, the
+    sample columns and the in-band mask, columns in increasing u."""
     order = slice(None, None, -1) if outward > 0 else slice(None)
-    g, uu, okk = gn[:, order], u[:, order], ok[:, order]
-    rows = g.shape[0]
-    uc = np.zeros(rows)
-    wsum = np.zeros(rows)
-    mag = np.abs(g) * okk
-    for i in range(rows):
-        m = mag[i]
-        thr = max(floor, 0.3 * float(m.max()))
-        if thr <= 0:
-            continue
-        hit = np.nonzero(m >= thr)[0]
-        if hit.size == 0:
-            continue
-        j0 = j1 = int(hit[0])
-        sg = np.sign(g[i, j0])
-        while j0 > 0 and okk[i, j0 - 1] and np.sign(g[i, j0 - 1]) == sg and m[j0 - 1] > floor:
-            j0 -= 1
-        while j1 + 1 < m.size and okk[i, j1 + 1] and np.sign(g[i, j1 + 1]) == sg and m[j1 + 1] > floor:
-            j1 += 1
-        wt = m[j0:j1 + 1] - floor
-        if wt.sum() <= 0:
-            continue
-        uc[i] = float(np.sum(wt * uu[i, j0:j1 + 1]) / wt.sum())
-        wsum[i] = float(wt.sum())
+    g = np.where(ok, gn, 0.0)[:, order]
+    uu = u[:, order]
+    mag = np.abs(g)
+    floor = float(np.percentile(mag[ok[:, order]], 25)) if ok.any() else 0.0
+    thr = np.maximum(SIGNIFICANT_FRAC * mag.max(axis=1), 2.0 * floor)
+    thr = np.where(thr > 0, thr, np.inf)
+    first_pos, mask_pos = _outermost_lobe(g, floor, thr, 1.0)
+    first_neg, mask_neg = _outermost_lobe(g, floor, thr, -1.0)
+    k = g.shape[1]
+    # the vote: which sign is the outermost significant lobe, row by row
+    pos_out = int(np.sum((first_pos < first_neg) & (first_pos < k)))
+    neg_out = int(np.sum((first_neg < first_pos) & (first_neg < k)))
+    mask = mask_pos if pos_out >= neg_out else mask_neg
+    wt = np.where(mask, mag - floor, 0.0)
+    wsum = wt.sum(axis=1)
+    uc = np.divide((wt * uu).sum(axis=1), wsum, out=np.zeros_like(wsum), where=wsum > 0)
     return uc, wsum
 
 
 def refit_line(grad: tuple[np.ndarray, np.ndarray], crop: Crop, line: Line, band_px: float,
                v_lo: float, v_hi: float, outward: float, iterations: int = 3, min_points: int = 12,
-               reject_px: float = 1.5) -> Line:
+               reject_px: float = 1.5, max_move_px: float = 0.5) -> Line:
     """``line`` (frame px) refitted to the gradient of the crop (``grad`` from :func:`across_gradient`)
-    within ``band_px`` (crop px) of it, on crop rows ``v_lo..v_hi``; ``line`` itself when fewer than
-    ``min_points`` rows carry weight. ``outward``: +1 if the outside of the runway is towards +u
-    (the right sideline), -1 for the left one."""
+    within ``band_px`` (crop px) of it, on crop rows ``v_lo..v_hi``; ``line`` itself when the refit
+    is refused (see the module's docstring). ``outward``: +1 if the outside of the runway is towards
+    +u (the right sideline), -1 for the left one."""
     gx, gy = grad
     h, w = gx.shape
     lo, hi = max(0, int(np.ceil(v_lo))), min(h - 1, int(np.floor(v_hi)))
@@ -97,8 +116,9 @@ def refit_line(grad: tuple[np.ndarray, np.ndarray], crop: Crop, line: Line, band
     r_crop = (line.r - crop.origin[0] * c - crop.origin[1] * s) * crop.scale
     vs = np.arange(lo, hi + 1, dtype=np.float64)
     # the line as u = a + b v in crop px (sidelines are never horizontal)
-    b = -s / c
-    a = r_crop / c
+    b0 = -s / c
+    a0 = r_crop / c
+    a, b = a0, b0
     k = int(np.ceil(band_px / max(abs(c), 0.2))) + 1  # the band measured along the row
     offs = np.arange(-k, k + 1, dtype=np.float64)
     for _ in range(max(1, iterations)):
@@ -106,28 +126,30 @@ def refit_line(grad: tuple[np.ndarray, np.ndarray], crop: Crop, line: Line, band
         ok = (u >= 0) & (u <= w - 1) & (np.abs((u - (a + b * vs)[:, None]) * c) <= band_px)
         ui = np.clip(u, 0, w - 1).astype(np.intp)
         vi = np.broadcast_to(vs[:, None].astype(np.intp), u.shape)
-        gn = (gx[vi, ui] * c + gy[vi, ui] * s) * ok
-        floor = float(np.median(np.abs(gn[ok]))) if ok.any() else 0.0
-        uc, row_w = _outer_steps(gn, u, ok, floor, outward)
+        gn = gx[vi, ui] * c + gy[vi, ui] * s
+        uc, row_w = _row_edges(gn, u, ok, outward)
         good = row_w > 0
         if int(good.sum()) < min_points:
             return line
         uc = uc[good]
         vv, ww = vs[good], row_w[good]
-        # weighted least squares of u = a + b v, then Tukey-reweighted (rows more than ``reject_px``
-        # off get no weight) so rows held by paint (the threshold's piano keys start 1.5 m inside
-        # the edge) or a taxiway joining the runway do not tilt the line
-        rw = np.ones_like(ww)
-        for _ in range(6):
+        # weighted least squares of u = a + b v, Tukey-reweighted; the weights start from the
+        # residuals to the current line (the edge-pixel fit at first), not from a plain least
+        # squares, so a run of rows off the edge (the threshold's markings, a blast pad, a
+        # taxiway) cannot drag the first solution halfway to itself and then keep its weight
+        res = np.abs(uc - a - b * vv)
+        for _ in range(8):
+            rw = np.clip(1.0 - (res / reject_px) ** 2, 0.0, None) ** 2
+            if int((rw > 0).sum()) < max(min_points, int(SUPPORT_FRAC * vs.size)):
+                return line  # too few rows agree with any one line: no single edge in the band
             wt = ww * rw
             A = np.stack([np.ones_like(vv), vv], axis=1) * np.sqrt(wt)[:, None]
             sol, *_ = np.linalg.lstsq(A, uc * np.sqrt(wt), rcond=None)
             res = np.abs(uc - sol[0] - sol[1] * vv)
-            rw = np.clip(1.0 - (res / reject_px) ** 2, 0.0, None) ** 2
-            if int((rw > 0).sum()) < min_points:
-                return line
-        if abs(np.arctan(sol[1]) - np.arctan(b)) > np.radians(10.0):
-            return line  # the band held something else than one edge: keep the measurement we had
         a, b = float(sol[0]), float(sol[1])
+    # the refit must stay within the band it was measured in, at both ends of the rows
+    moved = np.abs((a + b * vs[[0, -1]]) - (a0 + b0 * vs[[0, -1]])) * abs(c)
+    if float(moved.max()) > min(band_px, max_move_px * crop.scale):
+        return line
     fit = line_from_points(np.array([a + b * lo, float(lo)]), np.array([a + b * hi, float(hi)]))
     return line_to_frame(fit, crop.origin, crop.scale)

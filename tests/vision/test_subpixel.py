@@ -4,13 +4,15 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 from vision_synth import Approach, Look, render
 
-from vision.edges import EdgeConfig, EdgeDetector, crop_roi
-from vision.geometry import polygon_bbox
+from vision.edges import Crop, EdgeConfig, EdgeDetector, crop_roi
+from vision.geometry import line_from_points, polygon_bbox
 from vision.lines import LinesConfig, find_sidelines
-from vision.types import Roi
+from vision.subpixel import across_gradient, refit_line
+from vision.types import Line, Roi
 
 # A strip edged by the grass alone (no side stripes: the edge is one grey-level step), 320x240.
 PLAIN = Look(side_stripes=False)
@@ -62,3 +64,65 @@ def test_config_errors() -> None:
         LinesConfig(subpixel_band_px=0.0)
     with pytest.raises(ValueError, match="subpixel_iterations"):
         LinesConfig(subpixel_iterations=0)
+    with pytest.raises(ValueError, match="subpixel_max_move_px"):
+        LinesConfig(subpixel_max_move_px=0.0)
+
+
+# --- the refit on a drawn profile: a right sideline (outside towards +u) with a painted stripe ---
+
+def _striped_edge(grass: float, stripe_px: float = 2.5, slope: float = 0.1, rows: int = 80,
+                  pad_rows: tuple[int, int] | None = None, pad_shift: float = 0.0) -> tuple[np.ndarray, float, float]:
+    """``(rows, 60)`` grey image of asphalt (80) | white stripe (220) | surroundings (``grass``), the
+    outer edge at u = 30 + slope * v, area-sampled (16 samples across each pixel). Rows in
+    ``pad_rows`` have the whole edge shifted by ``pad_shift`` px (a blast pad, a taxiway)."""
+    sub = (np.arange(60 * 16) + 0.5) / 16 - 0.5  # sample positions, pixel centres at integers
+    img = np.empty((rows, 60), np.float32)
+    for v in range(rows):
+        e = 30.0 + slope * v
+        if pad_rows is not None and pad_rows[0] <= v < pad_rows[1]:
+            e += pad_shift
+        prof = np.where(sub < e - stripe_px, 80.0, np.where(sub < e, 220.0, grass))
+        img[v] = prof.reshape(60, 16).mean(axis=1)
+    return img, 30.0, slope
+
+
+def _refit(img: np.ndarray, line: Line, **kw) -> Line:
+    crop = Crop(np.dstack([img] * 3).astype(np.uint8), (0.0, 0.0), 1.0, np.zeros((4, 2)))
+    return refit_line(across_gradient(crop.image), crop, line, 3.0, 0.0, img.shape[0] - 1.0, 1.0, **kw)
+
+
+def _line(a: float, b: float, rows: int = 80) -> Line:
+    return line_from_points(np.array([a, 0.0]), np.array([a + b * (rows - 1), rows - 1.0]))
+
+
+@pytest.mark.parametrize("grass", [40.0, 150.0], ids=["surroundings-darker", "surroundings-brighter"])
+def test_the_refit_takes_the_outer_edge_of_a_striped_band_whatever_its_polarity(grass: float) -> None:
+    # the input line a pixel inside the edge, towards the inner (paint to asphalt) step, as an
+    # edge-pixel fit drawn to the stronger step can be: the refit moves out to the runway's edge,
+    # the outer one, for either sign of it
+    img, a, b = _striped_edge(grass)
+    got = _refit(img, _line(a - 1.0, b), max_move_px=1.5)
+    for v in (0.0, 79.0):
+        assert abs(got.u_at(v) - (a + b * v)) < 0.25
+
+
+def test_a_refit_moving_the_line_beyond_max_move_px_is_refused() -> None:
+    img, a, b = _striped_edge(40.0)
+    start = _line(a - 1.0, b)
+    assert _refit(img, start) == start  # the default 0.5 px: a whole pixel is no quantisation error
+
+
+def test_rows_of_another_edge_do_not_tilt_the_refit() -> None:
+    # a third of the rows (near the camera) hold an edge 2 px further out; the input line is
+    # tilted by 0.4 px end to end: the refit keeps to the edge of the other two thirds
+    img, a, b = _striped_edge(40.0, pad_rows=(55, 80), pad_shift=2.0)
+    got = _refit(img, _line(a - 0.2, b + 0.4 / 79))
+    for v in (0.0, 54.0):
+        assert abs(got.u_at(v) - (a + b * v)) < 0.15
+
+
+def test_a_band_without_one_edge_is_refused() -> None:
+    rng = np.random.default_rng(0)
+    img = (100 + 30 * rng.standard_normal((80, 60))).astype(np.float32)  # texture, no edge
+    start = _line(30.0, 0.1)
+    assert _refit(img, start) == start
