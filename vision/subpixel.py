@@ -8,17 +8,25 @@ centroid is the edge to a tenth of a pixel.
 
 :func:`refit_line` samples the gradient component across the line on every crop row where the
 runway lies, within ``band_px`` of the line, and splits each row into *lobes*: runs of samples of
-one sign above the band's noise floor. A painted side stripe too narrow to resolve makes the
-runway's edge a bright band with two lobes of opposite sign (surroundings to paint, paint to
-asphalt) under a pixel apart; the sideline is the outer one, the transition from the runway to its
-surroundings. Which sign that is depends on the scene (grass darker or brighter than the paint or
-the asphalt) but not on the row, so the sign is voted once per line: the sign of the outermost
-significant lobe in most rows. Each row then gives the centroid of its outermost lobe of that
-sign, and the rows are fitted by weighted least squares with a Tukey reweighting (rows more than
-``reject_px`` off get no weight), so the threshold's piano keys, a taxiway joining the runway or a
-row where the wrong lobe won do not tilt the line. The band then follows the new line and the fit
-is repeated: the first band is centred on the edge-pixel line, which may sit on the stronger,
-inner lobe.
+one sign above the band's noise floor; a lobe is significant when its peak is a quarter of the
+row's largest. A plain edge (runway to grass) is one lobe. A painted side stripe makes the edge a
+bright band with two lobes of opposite sign (surroundings to paint, paint to asphalt), which at
+these sizes are under a pixel apart and partly cancel: on some rows only one of them is
+significant. What matters for the angle is that every row measures the same thing, so the rule is
+chosen once per line:
+
+* an *unresolved stripe* (more than ``TWO_LOBE_FRAC`` of the rows hold a significant lobe of each
+  sign, their centroids under ``RESOLVED_PX`` apart): each row gives the centroid of its outermost
+  lobe of each sign together, the band's middle;
+* else *one step* (or a stripe wide enough to be two edges): its sign, which depends on the scene
+  (grass darker or brighter than the runway), is voted once per line, the sign of the outermost
+  significant lobe in most rows, and each row gives the centroid of its outermost lobe of that
+  sign (the outer boundary: a stripe's inner step or a marking inside the edge does not count).
+
+The centroids are fitted by weighted least squares with a Tukey reweighting (rows more than
+``reject_px`` off get no weight) whose weights start from the residuals to the given line, so
+the threshold's piano keys, a blast pad, a taxiway joining the runway or a row where the wrong
+lobe won do not tilt the line. The band then follows the new line and the fit is repeated.
 
 The refit is a measurement of the same edge, so it is refused (the line given is returned) when it
 is not one: fewer than ``min_points`` rows, or under half the sampled rows, support it, or it moves
@@ -27,12 +35,12 @@ at either end of the rows.
 
 Limit (measured, bench/bench_subpixel.py): a side stripe narrower than the blur cannot be told
 from its edge by the grey levels alone (the stripe's brightness times its width shifts every
-moment of the profile like a shift of the edge), so every local estimate of the outer edge sits
+moment of the profile as a shift of the edge would), so any local estimate of the outer edge sits
 inside it by a fraction of the stripe's width in pixels, which grows towards the camera. The line
-found is then a ground line parallel to the edge: its vanishing point and the runway's axis are
-right (the refit's axis error on side-striped runways is below the edge-pixel fit's), but each
-sideline's angle is off by up to 2-3 deg at 15-20 px, as much as the edge-pixel fit's. That is
-why ``LinesConfig.subpixel`` stays off by default.
+found is then close to a ground line parallel to the edge: the runway's axis is about as good as
+the edge-pixel fit's, but each sideline's angle is off by up to 2 deg at 15-20 px, and on a few
+cases (3 of 21 rendered scenes, 2 of 7 plain synthetic strips, by 0.1-0.6 deg) the refit is worse
+than the edge-pixel fit. That is why ``LinesConfig.subpixel`` stays off by default.
 """
 
 from __future__ import annotations
@@ -47,6 +55,10 @@ from vision.types import Line
 __all__ = ["across_gradient", "refit_line"]
 
 SIGNIFICANT_FRAC = 0.25  # a lobe counts when its peak is this fraction of the row's largest |gradient|
+# a line is a two-lobe band (a side stripe) when more than this fraction of its rows hold a
+# significant lobe of each sign (measured: 0.03-0.27 on plain synthetic edges, 0.12-0.78 striped)
+TWO_LOBE_FRAC = 0.15
+RESOLVED_PX = 1.5  # frame px: a two-lobe band's lobes further apart are two edges, the outer one counts
 SUPPORT_FRAC = 0.5  # of the sampled rows: the refit is refused when fewer rows support it
 
 
@@ -75,10 +87,19 @@ def _outermost_lobe(g: np.ndarray, floor: float, thr: np.ndarray, sign: float) -
     return first, mask
 
 
-def _row_edges(gn: np.ndarray, u: np.ndarray, ok: np.ndarray, outward: float) -> tuple[np.ndarray, np.ndarray]:
-    """Per row, the centroid (crop u) and weight of the outermost lobe of the line's outer sign
-    (weight 0: no such lobe). ``gn``, ``u``, ``ok``: ``(rows, K)`` gradient across the line, the
-    sample columns and the in-band mask, columns in increasing u."""
+def _centroids(wt: np.ndarray, uu: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per row, the ``wt``-weighted mean of ``uu`` (0 where the row has no weight) and the weight."""
+    wsum = wt.sum(axis=1)
+    return np.divide((wt * uu).sum(axis=1), wsum, out=np.zeros_like(wsum), where=wsum > 0), wsum
+
+
+def _row_edges(gn: np.ndarray, u: np.ndarray, ok: np.ndarray, outward: float,
+               resolved_px: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per row, the centroid (crop u) and weight of the line's edge (weight 0: none in the row).
+    ``gn``, ``u``, ``ok``: ``(rows, K)`` gradient across the line, the sample columns and the in-band
+    mask, columns in increasing u; ``resolved_px``: the lobes of a two-lobe band further apart than
+    this (crop px, median over the rows) are two edges. The same rule holds on every row (see the
+    module's docstring)."""
     order = slice(None, None, -1) if outward > 0 else slice(None)
     g = np.where(ok, gn, 0.0)[:, order]
     uu = u[:, order]
@@ -89,13 +110,18 @@ def _row_edges(gn: np.ndarray, u: np.ndarray, ok: np.ndarray, outward: float) ->
     first_pos, mask_pos = _outermost_lobe(g, floor, thr, 1.0)
     first_neg, mask_neg = _outermost_lobe(g, floor, thr, -1.0)
     k = g.shape[1]
-    # the vote: which sign is the outermost significant lobe, row by row
-    pos_out = int(np.sum((first_pos < first_neg) & (first_pos < k)))
-    neg_out = int(np.sum((first_neg < first_pos) & (first_neg < k)))
+    has_pos, has_neg = first_pos < k, first_neg < k
+    # the outer sign, by a vote: the sign of the outermost significant lobe row by row
+    pos_out = int(np.sum((first_pos < first_neg) & has_pos))
+    neg_out = int(np.sum((first_neg < first_pos) & has_neg))
     mask = mask_pos if pos_out >= neg_out else mask_neg
-    wt = np.where(mask, mag - floor, 0.0)
-    wsum = wt.sum(axis=1)
-    uc = np.divide((wt * uu).sum(axis=1), wsum, out=np.zeros_like(wsum), where=wsum > 0)
+    both = has_pos & has_neg
+    if np.sum(both) > TWO_LOBE_FRAC * max(int(np.sum(has_pos | has_neg)), 1):
+        c_pos, _ = _centroids(np.where(mask_pos, mag, 0.0), uu)
+        c_neg, _ = _centroids(np.where(mask_neg, mag, 0.0), uu)
+        if float(np.median(np.abs(c_pos - c_neg)[both])) <= resolved_px:
+            mask = mask_pos | mask_neg  # an unresolved stripe's band: both of its steps, on every row
+    uc, wsum = _centroids(np.where(mask, mag - floor, 0.0), uu)
     return uc, wsum
 
 
@@ -127,7 +153,7 @@ def refit_line(grad: tuple[np.ndarray, np.ndarray], crop: Crop, line: Line, band
         ui = np.clip(u, 0, w - 1).astype(np.intp)
         vi = np.broadcast_to(vs[:, None].astype(np.intp), u.shape)
         gn = gx[vi, ui] * c + gy[vi, ui] * s
-        uc, row_w = _row_edges(gn, u, ok, outward)
+        uc, row_w = _row_edges(gn, u, ok, outward, RESOLVED_PX * crop.scale)
         good = row_w > 0
         if int(good.sum()) < min_points:
             return line

@@ -126,3 +126,23 @@ def test_a_band_without_one_edge_is_refused() -> None:
     img = (100 + 30 * rng.standard_normal((80, 60))).astype(np.float32)  # texture, no edge
     start = _line(30.0, 0.1)
     assert _refit(img, start) == start
+
+
+def test_side_striped_small_runways_do_not_lose_their_angle_to_the_refit() -> None:
+    # the 0.9 m side stripe is under a pixel here: the edge is a bright band whose outer step
+    # cannot be told from the stripe (see vision.subpixel), but the refit is on average better
+    # than the edge-pixel fit and no case goes past the documented 2-3 deg
+    striped = Look(side_stripes=True)
+    edge, sub = [], []
+    for a in SMALL:
+        f = render(a, 320, 240, look=striped)
+        roi = Roi(f.polygon, polygon_bbox(f.polygon, 320, 240))
+        ecfg = EdgeConfig()
+        crop = crop_roi(f.image, roi, ecfg)
+        edges = EdgeDetector(ecfg).detect(crop.image, crop.polygon)
+        for cfg, out in ((EDGE_FIT, edge), (SUBPIXEL, sub)):
+            m = find_sidelines(edges, crop, roi, cfg)
+            assert m.left is not None and m.right is not None
+            out.append(max(abs(m.left.theta - f.left.theta), abs(m.right.theta - f.right.theta)))
+    assert math.degrees(sum(sub) / len(sub)) < math.degrees(sum(edge) / len(edge))
+    assert math.degrees(max(sub)) < 2.5
