@@ -60,6 +60,7 @@ SIGNIFICANT_FRAC = 0.25  # a lobe counts when its peak is this fraction of the r
 TWO_LOBE_FRAC = 0.15
 RESOLVED_PX = 1.5  # frame px: a two-lobe band's lobes further apart are two edges, the outer one counts
 SUPPORT_FRAC = 0.5  # of the sampled rows: the refit is refused when fewer rows support it
+CONVERGED_PX = 0.01  # crop px: the reweighted fit stops when its ends move less
 
 
 def across_gradient(image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -104,7 +105,8 @@ def _row_edges(gn: np.ndarray, u: np.ndarray, ok: np.ndarray, outward: float,
     g = np.where(ok, gn, 0.0)[:, order]
     uu = u[:, order]
     mag = np.abs(g)
-    floor = float(np.percentile(mag[ok[:, order]], 25)) if ok.any() else 0.0
+    inband = mag[ok[:, order]]
+    floor = float(np.partition(inband, inband.size // 4)[inband.size // 4]) if inband.size else 0.0
     thr = np.maximum(SIGNIFICANT_FRAC * mag.max(axis=1), 2.0 * floor)
     thr = np.where(thr > 0, thr, np.inf)
     first_pos, mask_pos = _outermost_lobe(g, floor, thr, 1.0)
@@ -123,6 +125,22 @@ def _row_edges(gn: np.ndarray, u: np.ndarray, ok: np.ndarray, outward: float,
             mask = mask_pos | mask_neg  # an unresolved stripe's band: both of its steps, on every row
     uc, wsum = _centroids(np.where(mask, mag - floor, 0.0), uu)
     return uc, wsum
+
+
+def _weighted_line(v: np.ndarray, u: np.ndarray, w: np.ndarray) -> tuple[float, float] | None:
+    """Weighted least squares ``u = a + b v`` in closed form (about the weighted mean row, for
+    conditioning); None when the rows do not span a line."""
+    sw = float(w.sum())
+    if sw <= 0:
+        return None
+    vm = float(w @ v) / sw
+    um = float(w @ u) / sw
+    dv = v - vm
+    svv = float(w @ (dv * dv))
+    if svv <= 1e-9 * sw:
+        return None
+    b = float(w @ (dv * (u - um))) / svv
+    return um - b * vm, b
 
 
 def refit_line(grad: tuple[np.ndarray, np.ndarray], crop: Crop, line: Line, band_px: float,
@@ -163,16 +181,23 @@ def refit_line(grad: tuple[np.ndarray, np.ndarray], crop: Crop, line: Line, band
         # residuals to the current line (the edge-pixel fit at first), not from a plain least
         # squares, so a run of rows off the edge (the threshold's markings, a blast pad, a
         # taxiway) cannot drag the first solution halfway to itself and then keep its weight
+        ends = vv[[0, -1]]
+        fit_ends = a + b * ends
         res = np.abs(uc - a - b * vv)
         for _ in range(8):
             rw = np.clip(1.0 - (res / reject_px) ** 2, 0.0, None) ** 2
             if int((rw > 0).sum()) < max(min_points, int(SUPPORT_FRAC * vs.size)):
                 return line  # too few rows agree with any one line: no single edge in the band
-            wt = ww * rw
-            A = np.stack([np.ones_like(vv), vv], axis=1) * np.sqrt(wt)[:, None]
-            sol, *_ = np.linalg.lstsq(A, uc * np.sqrt(wt), rcond=None)
+            sol = _weighted_line(vv, uc, ww * rw)
+            if sol is None:
+                return line
             res = np.abs(uc - sol[0] - sol[1] * vv)
-        a, b = float(sol[0]), float(sol[1])
+            prev, fit_ends = fit_ends, sol[0] + sol[1] * ends
+            if float(np.abs(fit_ends - prev).max()) < CONVERGED_PX:
+                break
+        a, b = sol
+        if np.array_equal(u, np.round((a + b * vs)[:, None] + offs[None, :])):
+            break  # the band would sample the same pixels: the next pass would give the same line
     # the refit must stay within the band it was measured in, at both ends of the rows
     moved = np.abs((a + b * vs[[0, -1]]) - (a0 + b0 * vs[[0, -1]])) * abs(c)
     if float(moved.max()) > min(band_px, max_move_px * crop.scale):
