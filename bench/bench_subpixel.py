@@ -25,8 +25,10 @@ few hundred at most).
 from __future__ import annotations
 
 import math
+import statistics
 import sys
-from collections.abc import Iterator
+import time
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -139,6 +141,17 @@ def _accuracy(group: str, cases: Iterator[Case]) -> list[Figure]:
     return out
 
 
+def _cpu_ms(fn: Callable[[], object], repeat: int = 60) -> float:
+    """Median CPU time of ``fn()`` (ms): on a loaded machine the wall time counts other processes."""
+    fn()
+    samples = []
+    for _ in range(repeat):
+        t0 = time.process_time()
+        fn()
+        samples.append(time.process_time() - t0)
+    return statistics.median(samples) * 1e3
+
+
 def _cost() -> list[Figure]:
     out = []
     for w, h, a in ((320, 240, SMALL[0]), (1280, 720, Approach(distance_m=1000, width_m=45))):
@@ -147,13 +160,16 @@ def _cost() -> list[Figure]:
         ecfg = EdgeConfig()
         crop = crop_roi(f.image, roi, ecfg)
         edges = EdgeDetector(ecfg).detect(crop.image, crop.polygon)
-        t = {}
+        wall, cpu = {}, {}
         for name, cfg in (("off", EDGE_FIT), ("on", REFIT)):
             def lines(cfg: LinesConfig = cfg, edges: np.ndarray = edges, crop=crop, roi: Roi = roi) -> object:
                 return find_sidelines(edges, crop, roi, cfg)
-            t[name] = median_time(lines, repeat=30) * 1e3
-        note = f"lines stage {t['off']:.2f} ms without the refit, {t['on']:.2f} ms with it"
-        out.append(Figure(f"refit cost per frame at {w}x{h} (one core)", t["on"] - t["off"], "ms", note=note))
+            wall[name] = median_time(lines, repeat=30) * 1e3
+            cpu[name] = _cpu_ms(lines)
+        note = (f"lines stage {cpu['off']:.2f} ms CPU without the refit, {cpu['on']:.2f} ms with it; "
+                f"crop {crop.image.shape[1]}x{crop.image.shape[0]}")
+        out.append(Figure(f"refit CPU time per frame at {w}x{h} (one core)", cpu["on"] - cpu["off"], "ms", note=note))
+        out.append(Figure(f"refit wall time per frame at {w}x{h} (one core)", wall["on"] - wall["off"], "ms"))
     return out
 
 

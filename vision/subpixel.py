@@ -37,10 +37,12 @@ Limit (measured, bench/bench_subpixel.py): a side stripe narrower than the blur 
 from its edge by the grey levels alone (the stripe's brightness times its width shifts every
 moment of the profile as a shift of the edge would), so any local estimate of the outer edge sits
 inside it by a fraction of the stripe's width in pixels, which grows towards the camera. The line
-found is then close to a ground line parallel to the edge: the runway's axis is about as good as
-the edge-pixel fit's, but each sideline's angle is off by up to 2 deg at 15-20 px, and on a few
-cases (3 of 21 rendered scenes, 2 of 7 plain synthetic strips, by 0.1-0.6 deg) the refit is worse
-than the edge-pixel fit. That is why ``LinesConfig.subpixel`` stays off by default.
+found is then close to a ground line parallel to the edge, and each sideline's angle is off by up
+to 2 deg at 15-20 px. On the bench's small runways the refit is better on average than the
+edge-pixel fit (sideline error: plain synthetic strips 0.31 vs 0.62 deg, side-striped 1.66 vs 1.84,
+rendered scenes 2.61 vs 3.07) but not in every case: 2 of 7 plain strips, 1 of 7 striped ones and
+5 of 21 rendered scenes come out worse, by up to 1 deg. That is why ``LinesConfig.subpixel`` stays
+off by default.
 """
 
 from __future__ import annotations
