@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from scenes import lens
 from scenes.camera import nose_coverage_at
 from scenes.geometry import NEAR_M, project_points, world_to_camera
 from scenes.types import CameraIntrinsics, CameraModel, CameraPose, RunwayGeometry, SurfaceId, TerrainGrid
@@ -46,6 +47,14 @@ class RunwayTruth:
     # distorted lens a sideline is a curve, which the (2, 2) segments above only span
     left_sideline_curve_px: np.ndarray | None = None
     right_sideline_curve_px: np.ndarray | None = None
+    # the same segments in the *undistorted* image (the pinhole image with the same K, where a
+    # sideline is straight again): the distorted segment's end points (exact: images of points of
+    # the 3-D line) mapped through the lens's undistortion, so the line between them is the visible
+    # part's image. None for a pinhole lens, whose undistorted image is the image itself (use the
+    # segments above), and wherever the distorted segment is None.
+    left_sideline_und_px: np.ndarray | None = None
+    right_sideline_und_px: np.ndarray | None = None
+    centreline_und_px: np.ndarray | None = None
 
     def corners(self) -> dict[str, tuple[float, float]]:
         return {n: (float(u), float(v)) for n, (u, v) in zip(CORNER_NAMES, self.corners_px, strict=True)}
@@ -115,6 +124,28 @@ def project_segment(
         return None
     uv, _ = project_points(np.stack(near), pose, intr)
     return clip_segment_to_image(uv[0], uv[1], intr.width, intr.height)
+
+
+def undistort_pixels(uv: np.ndarray, intr: CameraIntrinsics) -> np.ndarray:
+    """(..., 2) pixels of ``intr``'s (distorted) image → pixels of its undistorted image (pinhole,
+    same K), by ``scenes.lens.undistort``: the inverse of the projection ``project_points`` applies.
+    A copy for a pinhole lens."""
+    uv = np.asarray(uv, dtype=np.float64)
+    if not intr.distorted:
+        return uv.copy()
+    xd = np.stack([(uv[..., 0] - intr.cx) / intr.fx, (uv[..., 1] - intr.cy) / intr.fy], axis=-1)
+    # more iterations than the canvas's 25: a strong lens's edge converges slowly, and the truth
+    # must lie on the pinhole line to well under a tenth of a pixel
+    xu = lens.undistort(xd, intr.model, intr.lens_coeffs, iterations=200)
+    return np.stack([intr.fx * xu[..., 0] + intr.cx, intr.fy * xu[..., 1] + intr.cy], axis=-1)
+
+
+def undistorted_segment(seg: np.ndarray | None, intr: CameraIntrinsics) -> np.ndarray | None:
+    """A segment of ``runway_truth`` (distorted pixels) → its ends in the undistorted image; None for
+    a pinhole lens (the image is its own undistorted image) or a segment not in view."""
+    if seg is None or not intr.distorted:
+        return None
+    return undistort_pixels(seg, intr)
 
 
 def _clip_near(a_enu: np.ndarray, b_enu: np.ndarray, pose: CameraPose) -> tuple[np.ndarray, np.ndarray] | None:
@@ -286,17 +317,19 @@ def runway_truth(
     cross = float(rel @ rwy.right_enu)
     height = float(rel[2])
     cam_thr = world_to_camera(thr[None], pose)[0]
+    left, right = side(-h), side(h)
+    centre = project_segment(
+        rwy.to_enu(np.array(0.0), np.array(0.0)),
+        rwy.to_enu(np.array(rwy.landing_distance_available_m), np.array(0.0)),
+        pose,
+        intr,
+    )
     return RunwayTruth(
         corners_px=sort_corners_lard(uv) if in_front else uv,
         corners_in_front=in_front,
-        left_sideline_px=side(-h),
-        right_sideline_px=side(h),
-        centreline_px=project_segment(
-            rwy.to_enu(np.array(0.0), np.array(0.0)),
-            rwy.to_enu(np.array(rwy.landing_distance_available_m), np.array(0.0)),
-            pose,
-            intr,
-        ),
+        left_sideline_px=left,
+        right_sideline_px=right,
+        centreline_px=centre,
         visible_fraction=float((inside & ~by_terrain).mean()),
         unoccluded_fraction=float((inside & ~hidden & ~by_terrain).mean()),
         occluded=bool(hidden.any()),
@@ -311,6 +344,9 @@ def runway_truth(
         terrain_hidden_fraction=float(by_terrain.mean()),
         left_sideline_curve_px=curve(-h),
         right_sideline_curve_px=curve(h),
+        left_sideline_und_px=undistorted_segment(left, intr),
+        right_sideline_und_px=undistorted_segment(right, intr),
+        centreline_und_px=undistorted_segment(centre, intr),
     )
 
 

@@ -354,4 +354,6 @@ class Detection:
         if self.roi is not None:
             row.update({f"roi_{k}": v for k, v in zip(("x", "y", "w", "h"), self.roi.bbox, strict=True)})
         row.update({f"ms_{k}": v for k, v in self.timings_ms.items()})
+        # the lines above are in the undistorted image (a distorted lens): scored against truth there
+        row["undistorted"] = bool(self.undistorted)
         return row

@@ -56,6 +56,10 @@ TRUTH_COLUMNS: tuple[str, ...] = (
     *(f"{seg}_{end}" for seg in SEGMENTS for end in ("u0", "v0", "u1", "v1")),
     "occluded",
     *SCALARS,
+    # the segments in the undistorted image (``RunwayTruth.<seg>_und_px``): NaN for a pinhole lens,
+    # whose segments above are already straight lines (and then the columns only add, the ones
+    # above keep their values)
+    *(f"{seg}_und_{end}" for seg in SEGMENTS for end in ("u0", "v0", "u1", "v1")),
 )
 
 
@@ -83,6 +87,11 @@ def truth_row(truth: RunwayTruth) -> dict[str, float | bool]:
     row["occluded"] = bool(truth.occluded)
     for name in SCALARS:
         row[name] = float(getattr(truth, name))
+    for seg in SEGMENTS:
+        px = getattr(truth, f"{seg}_und_px", None)
+        values = np.full(4, np.nan) if px is None else np.asarray(px, dtype=float).reshape(4)
+        for end, value in zip(("u0", "v0", "u1", "v1"), values, strict=True):
+            row[f"{seg}_und_{end}"] = float(value)
     return row
 
 
@@ -103,6 +112,10 @@ def truth_dict(truth: RunwayTruth) -> dict[str, object]:
         curve = getattr(truth, f"{side}_sideline_curve_px")
         if curve is not None and len(curve) > 2:
             out[f"{side}_sideline_curve_px"] = [[round(float(a), 3), round(float(b), 3)] for a, b in curve]
+    for seg in SEGMENTS:  # a distorted lens's segments in the undistorted image (absent for a pinhole)
+        px = getattr(truth, f"{seg}_und_px", None)
+        if px is not None:
+            out[f"{seg}_und_px"] = [[float(a), float(b)] for a, b in np.asarray(px)]
     out["occluded"] = bool(truth.occluded)
     for name in SCALARS:
         out[name] = _finite(getattr(truth, name))

@@ -51,9 +51,9 @@ def pipeline_config(prep: Prepared) -> PipelineConfig:
         edges=EdgeConfig(method=v.edges, sf_trees=v.sf_trees),
         mount_pitch_deg=-sc.camera.pitch_deg,
         runway_width_m=prep.world.runway.width_m,
-        # the rig scores lines against truth drawn in the distorted frame (scenes.truth), so it keeps
-        # fitting straight lines to the distorted image until the scoring undistorts its truth
-        undistort_edges=False,
+        # a distorted lens: lines fitted in the undistorted image (Detection.undistorted), which the
+        # scoring judges against the truth drawn there (RunwayTruth.<seg>_und_px)
+        undistort_edges=v.undistort_edges,
     )
     return cfg
 

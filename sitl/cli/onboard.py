@@ -35,6 +35,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     o.add_argument("--sf-model", metavar="FILE", dest="sf_model")
     o.add_argument("--lights", action="store_true",
                    help="when no reference matches a frame, find the runway from its edge-light rows (night)")
+    o.add_argument("--no-undistort", action="store_false", dest="undistort_edges",
+                   help="with a distorted lens, fit lines to the camera's own image instead of undistorting the "
+                   "edge points first (the scenario's vision.undistort_edges: false)")
     o.add_argument("--camera-pitch", type=float, default=-8.0, metavar="DEG", dest="camera_pitch",
                    help="camera boresight above the body x axis, as the scenario's camera.pitch_deg: negative "
                    "looks down (default -8)")

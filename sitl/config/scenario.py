@@ -220,6 +220,10 @@ class Vision(_Model):
         description="the weathers the references are rendered in (each view once per condition); scenario: "
         "the scenario's own weather")
     redetect_every: int = Field(default=10, ge=1, le=1000, description="frames between feature re-detections")
+    undistort_edges: bool = Field(
+        default=True, description="with a distorted lens (camera.lens brown or fisheye), undistort the RoI's edge "
+        "points before fitting lines, which are then reported and scored in the undistorted image; false fits "
+        "straight lines to the curved sidelines of the camera's own image (no effect on a pinhole lens)")
     redetect_after_decision_every: int = Field(
         default=10, ge=1, le=1000, description="after the land/abort decision, a lost runway is re-detected "
         "on every this many frames only (1: every frame)")

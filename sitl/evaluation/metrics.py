@@ -36,6 +36,14 @@ is **correct** when all of these hold:
 4. **angle**: the angle between the predicted line and the ground-truth segment is at most
    ``Tolerance.angle_deg`` (3 degrees by default; not tested on segments shorter than 2 px).
 
+A distorted lens: a detection row with ``undistorted`` true (the pipeline fitted its lines in the
+undistorted image, the pinhole image with the same K, ``vision.lens``) is scored by the same rule
+against the truth drawn in that image (the truth table's ``<seg>_und_*`` columns: the sidelines,
+and the centreline for the side test's axis); ``tau`` is then in pixels of the undistorted image
+(the same K, so the same scale at the image centre; a wide lens's undistorted image is stretched
+towards its edge). Other rows (``undistorted`` absent, false or missing) are scored against the
+segments in the camera's own image, as they always were.
+
 Accuracy (the paper's Eq. 12) = correct predictions / all predictions x 100, where a prediction
 is every non-empty predicted sideline on a scored frame (on frames without that ground truth it
 is simply wrong). F1 = 2 Nc / (Ng + Nt) over sideline segments: Ng ground-truth sideline
@@ -195,6 +203,25 @@ def _segment(tru: Mapping[str, np.ndarray], seg: str) -> np.ndarray:
     return np.stack([_num(tru[c]) for c in cols], axis=1).reshape(n, 2, 2)
 
 
+def _truth_segment(tru: Mapping[str, np.ndarray], seg: str, undistorted: np.ndarray) -> np.ndarray:
+    """(N, 2, 2) truth segment per frame: in the camera's image, or in its undistorted image
+    (``<seg>_und_*``) on the rows flagged ``undistorted``. A row whose undistorted columns are NaN
+    while the image's are finite is a pinhole lens's (its image is its undistorted image): the
+    image's segment serves."""
+    img = _segment(tru, seg)
+    if not undistorted.any():
+        return img
+    cols = [f"{seg}_und_{e}" for e in ("u0", "v0", "u1", "v1")]
+    if not all(c in tru for c in cols):
+        raise ValueError(f"detections have lines in the undistorted image (column 'undistorted') but the truth "
+                         f"table lacks {', '.join(cols)}: it was written before truth had undistorted segments; "
+                         "re-run the scenario")
+    und = _segment(tru, f"{seg}_und")
+    und_missing = ~np.all(np.isfinite(und.reshape(len(und), 4)), axis=1)
+    und[und_missing] = img[und_missing]
+    return np.where(undistorted[:, None, None], und, img)
+
+
 def _cross(d: np.ndarray, w: np.ndarray) -> np.ndarray:
     return d[..., 0] * w[..., 1] - d[..., 1] * w[..., 0]
 
@@ -211,7 +238,7 @@ def frame_metrics(
     lines of the frame. Returns columns ``frame``, ``time_s``, ``status`` ("" when the frame has no
     detection row), ``found`` (status detecting/tracking), ``runway_visible`` (visible_fraction > 0,
     or a sideline in view when that column is absent), ``false_detection`` (found while no runway is
-    in view), and per side S: ``S_gt``, ``S_pred``, ``S_side_ok``, ``S_dist_px`` (mean distance of
+    in view), ``undistorted`` (the row was scored in the undistorted image), and per side S: ``S_gt``, ``S_pred``, ``S_side_ok``, ``S_dist_px`` (mean distance of
     the two truth endpoints from the predicted line), ``S_max_dist_px``, ``S_angle_err_deg``,
     ``S_correct``; then ``cross_track_err_m`` (estimated lateral offset minus truth cross_track_m)
     and ``heading_err_deg`` (estimate minus truth, when the truth has ``heading_error_deg``, see
@@ -226,8 +253,12 @@ def frame_metrics(
         "status": det.get("status", np.array([""] * n, dtype=object)),
     }
     out["found"] = np.isin(out["status"].astype(str), FOUND_STATUSES)
-    gt = {s: _segment(tru, f"{s}_sideline") for s in SIDES}
-    centre = _segment(tru, "centreline")
+    # A detection whose lines are in the undistorted image (``undistorted``: a distorted lens with
+    # the pipeline undistorting its edges) is scored against the truth drawn there.
+    und = np.nan_to_num(det.get("undistorted", np.zeros(n)), nan=0.0) > 0.5
+    out["undistorted"] = und
+    gt = {s: _truth_segment(tru, f"{s}_sideline", und) for s in SIDES}
+    centre = _truth_segment(tru, "centreline", und)
     in_view = {s: np.all(np.isfinite(gt[s].reshape(n, 4)), axis=1) for s in SIDES}
     if "visible_fraction" in tru:
         out["runway_visible"] = np.nan_to_num(_num(tru["visible_fraction"])) > 0

@@ -1,6 +1,8 @@
 """The detections table: one row per frame the vision pipeline saw (``runway-sitl vision``,
 ``onboard --out``): status, confidence, the Kalman sidelines as (r, theta) and as segments, the
-measured lines, the RoI, offsets and per-stage timings."""
+measured lines, the RoI, offsets and per-stage timings. ``undistorted`` (bool) says the lines and
+segments are in the undistorted image (a distorted lens, ``Detection.undistorted``), the RoI in the
+camera's own pixels either way."""
 
 from __future__ import annotations
 
@@ -17,6 +19,7 @@ DETECTION_COLUMNS: tuple[str, ...] = (
     "measured_left_r_px", "measured_left_theta_rad", "measured_right_r_px", "measured_right_theta_rad",
     "roi_x", "roi_y", "roi_w", "roi_h", "lateral_offset_m", "heading_error_deg", "bad_frames", "note",
     *(f"ms_{k}" for k in TIMING_KEYS),
+    "undistorted",
 )
 
 
@@ -50,4 +53,5 @@ def detections_table(rows: list[dict]):  # -> pyarrow.Table
     ints = ("frame", "bad_frames", "roi_x", "roi_y", "roi_w", "roi_h")
     types = {c: pa.string() if c in ("status", "note") else (pa.int64() if c in ints else pa.float64())
              for c in DETECTION_COLUMNS}
+    types["undistorted"] = pa.bool_()
     return pa.table({c: pa.array(v, type=types[c]) for c, v in cols.items()})

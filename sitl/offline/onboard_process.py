@@ -48,6 +48,7 @@ class OnboardOptions:
     sf_trees: int = 2
     sf_model: str | None = None
     lights: bool = False  # fall back on the runway's light pattern when matching fails (vision.lights)
+    undistort_edges: bool = True  # a distorted lens: lines fitted in the undistorted image (vision.undistort_edges)
     camera_pitch: float = -8.0  # as the scenario's camera.pitch_deg: negative looks down
     decision_height: float = 30.0
     window: int = 15
@@ -113,7 +114,8 @@ def run_onboard(args: OnboardOptions) -> int:
     try:
         edges = EdgeConfig(method=args.edges, model_path=sf_model, sf_trees=args.sf_trees)
         pipe = VisionPipeline(PipelineConfig(edges=edges, mount_pitch_deg=-args.camera_pitch,
-                                             roi=RoiConfig(lights=args.lights)), bank, intr)
+                                             roi=RoiConfig(lights=args.lights),
+                                             undistort_edges=args.undistort_edges), bank, intr)
         decision = DecisionConfig(decision_height_m=args.decision_height, window_frames=args.window)
     except ValueError as exc:
         raise InputError("config", "", str(exc)) from None

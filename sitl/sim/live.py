@@ -102,7 +102,7 @@ def run_live(
         f"--camera-pitch={cam.pitch_deg}",
         "--decision-height", str(sc.approach.decision_height_m), "--window", str(d.window_frames),
         "--timeout", str(onboard_timeout_s), "--out", str(scratch / "onboard"), "--quiet",
-    ] + (["--lights"] if sc.vision.lights else [])
+    ] + (["--lights"] if sc.vision.lights else []) + ([] if sc.vision.undistort_edges else ["--no-undistort"])
     # No preexec_fn (unsafe while threads run): the child's priority is lowered from here at once.
     onboard = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     if onboard_nice and hasattr(os, "setpriority"):
