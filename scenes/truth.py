@@ -140,6 +140,14 @@ def undistort_pixels(uv: np.ndarray, intr: CameraIntrinsics) -> np.ndarray:
     return np.stack([intr.fx * xu[..., 0] + intr.cx, intr.fy * xu[..., 1] + intr.cy], axis=-1)
 
 
+_ROUND_TRIP_PX = 0.05  # a seen point's undistortion returns to its pinhole image within this
+
+
+def _pinhole_of(intr: CameraIntrinsics) -> CameraIntrinsics:
+    """The undistorted image's camera: the same size and K, no lens."""
+    return CameraIntrinsics(intr.width, intr.height, intr.fx, intr.fy, intr.cx, intr.cy)
+
+
 def undistorted_segment(seg: np.ndarray | None, intr: CameraIntrinsics) -> np.ndarray | None:
     """A segment of ``runway_truth`` (distorted pixels) → its ends in the undistorted image; None for
     a pinhole lens (the image is its own undistorted image) or a segment not in view."""
@@ -181,12 +189,19 @@ def project_curve(
         zp, zq = za + lo * (zb - za), za + hi * (zb - za)
         mu = t * zp / (t * zp + (1 - t) * zq)
         lam = lo + mu * (hi - lo)
-        uv, _ = project_points(p + mu[:, None] * (q - p), pose, intr)
+        pts = p + mu[:, None] * (q - p)
+        uv, _ = project_points(pts, pose, intr)
         with np.errstate(invalid="ignore"):
             inside = (
                 (uv[:, 0] >= -0.5) & (uv[:, 0] <= intr.width - 0.5)
                 & (uv[:, 1] >= -0.5) & (uv[:, 1] <= intr.height - 0.5)
             )
+            # a lens polynomial folds back far outside its field (Brown-Conrady's radius falls again
+            # beyond its peak): a point far off the axis, under the camera say, can land inside the
+            # image although the lens never shows it there. Only points the undistortion brings
+            # back to where they came from are seen.
+            pin = project_points(pts, pose, _pinhole_of(intr))[0]
+            inside &= np.all(np.abs(undistort_pixels(uv, intr) - pin) < _ROUND_TRIP_PX, axis=1)
         return lam, uv, inside
 
     lam, uv, inside = at(0.0, 1.0)

@@ -2,9 +2,11 @@ import numpy as np
 import pytest
 from scene_runways import EGFD_17, KSEA_16L
 
-from scenes.geometry import approach_pose
+from scenes.geometry import approach_pose, project_points
 from scenes.truth import clip_segment_to_image, runway_truth, sort_corners_lard
 from scenes.types import CameraIntrinsics, CameraModel
+from vision import lens as vision_lens
+from vision.types import Intrinsics
 
 INTR = CameraIntrinsics.from_fov(1280, 720, 60.0)
 
@@ -55,3 +57,59 @@ def test_nose_mount_occludes_at_a_shallow_level_attitude():
     belly = runway_truth(EGFD_17, approach_pose(EGFD_17, 800.0, 4.0), INTR, CameraModel(mount="belly"))
     assert nose.occluded and nose.unoccluded_fraction < nose.visible_fraction
     assert not belly.occluded and belly.visible_fraction == pytest.approx(1.0)
+
+
+# Distorted lenses: the truth's segments in the undistorted image ---------------------------------
+
+BROWN_90 = CameraIntrinsics.from_fov(1280, 720, 90.0, -0.21, 0.05, p1=0.0012, p2=-0.0008, k3=-0.004)
+FISHEYE_140 = CameraIntrinsics.from_fov(640, 480, 140.0, -0.02, 0.004, k3=-0.001, k4=0.0002, model="fisheye")
+# on the approach, over the threshold and past it looking down and to the left: sidelines through
+# the curved part of the view (and one whose near end is behind the camera, clipped at the near plane)
+LENS_POSES = [
+    approach_pose(EGFD_17, 500.0, 6.0, lateral_m=-60.0, yaw_offset_deg=25.0, pitch_deg=-12.0),
+    approach_pose(EGFD_17, 150.0, 6.0, pitch_deg=-15.0, yaw_offset_deg=10.0),
+    approach_pose(EGFD_17, -300.0, 4.0, aim_along_m=700.0, pitch_deg=-20.0, yaw_offset_deg=-20.0),
+]
+
+
+def _pinhole(intr: CameraIntrinsics) -> CameraIntrinsics:
+    return CameraIntrinsics(intr.width, intr.height, intr.fx, intr.fy, intr.cx, intr.cy)
+
+
+def _pinhole_line_distance_px(pts: np.ndarray, a_enu: np.ndarray, b_enu: np.ndarray, pose, intr) -> np.ndarray:
+    """Distances (px) of ``pts`` from the pinhole (same K) image of the 3-D line through a and b
+    (both in front of the camera)."""
+    uv, z = project_points(np.stack([a_enu, b_enu]), pose, _pinhole(intr))
+    assert np.all(z > 1.0)
+    d = uv[1] - uv[0]
+    normal = np.array([-d[1], d[0]]) / np.hypot(*d)
+    return np.abs((pts - uv[0]) @ normal)
+
+
+@pytest.mark.parametrize("intr", [BROWN_90, FISHEYE_140], ids=["brown", "fisheye"])
+@pytest.mark.parametrize("pose", LENS_POSES, ids=["approach-off-axis", "threshold", "past"])
+def test_undistorted_segments_lie_on_the_pinhole_image_of_the_3d_line(intr, pose):
+    t = runway_truth(EGFD_17, pose, intr)
+    h = EGFD_17.width_m / 2
+    lines = {"left_sideline": -h, "right_sideline": h, "centreline": 0.0}
+    bent = 0.0
+    for name, across in lines.items():
+        seg, und = getattr(t, f"{name}_px"), getattr(t, f"{name}_und_px")
+        assert (seg is None) == (und is None)
+        if seg is None:
+            continue
+        # two points of the 3-D line well ahead of the camera (the line itself, not its visible part)
+        a, b = EGFD_17.to_enu(np.array([1500.0, 2000.0]), np.array([across, across]))
+        assert float(_pinhole_line_distance_px(und, a, b, pose, intr).max()) < 0.05
+        # the same ends OpenCV's undistortion gives (the vision side's lens): one lens model
+        vi = Intrinsics(intr.K, intr.dist_coeffs, intr.width, intr.height, intr.model)
+        np.testing.assert_allclose(vision_lens.undistort_points(seg, vi), und, atol=0.01)
+        bent = max(bent, float(np.abs(und - seg).max()))
+    assert t.left_sideline_und_px is not None and t.right_sideline_und_px is not None
+    assert bent > 3.0  # the undistorted ends are not the distorted ones: the test has teeth
+
+
+def test_pinhole_truth_has_no_undistorted_segments():
+    t = runway_truth(EGFD_17, LENS_POSES[1], INTR)
+    assert t.left_sideline_px is not None and t.centreline_px is not None
+    assert t.left_sideline_und_px is None and t.right_sideline_und_px is None and t.centreline_und_px is None
