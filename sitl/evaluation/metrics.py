@@ -238,8 +238,9 @@ def frame_metrics(
     lines of the frame. Returns columns ``frame``, ``time_s``, ``status`` ("" when the frame has no
     detection row), ``found`` (status detecting/tracking), ``runway_visible`` (visible_fraction > 0,
     or a sideline in view when that column is absent), ``false_detection`` (found while no runway is
-    in view), ``undistorted`` (the row was scored in the undistorted image), and per side S: ``S_gt``, ``S_pred``, ``S_side_ok``, ``S_dist_px`` (mean distance of
-    the two truth endpoints from the predicted line), ``S_max_dist_px``, ``S_angle_err_deg``,
+    in view), ``undistorted`` (the row was scored in the undistorted image), and per side S:
+    ``S_gt``, ``S_pred``, ``S_side_ok``, ``S_dist_px`` (mean distance of the two truth endpoints
+    from the predicted line), ``S_max_dist_px``, ``S_angle_err_deg``,
     ``S_correct``; then ``cross_track_err_m`` (estimated lateral offset minus truth cross_track_m)
     and ``heading_err_deg`` (estimate minus truth, when the truth has ``heading_error_deg``, see
     :func:`true_heading_error_deg`).
