@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from scenes import lens
 from scenes.camera import nose_coverage_at
 from scenes.geometry import NEAR_M, project_points, world_to_camera
 from scenes.types import CameraIntrinsics, CameraModel, CameraPose, RunwayGeometry, SurfaceId, TerrainGrid
@@ -46,6 +47,14 @@ class RunwayTruth:
     # distorted lens a sideline is a curve, which the (2, 2) segments above only span
     left_sideline_curve_px: np.ndarray | None = None
     right_sideline_curve_px: np.ndarray | None = None
+    # the same segments in the *undistorted* image (the pinhole image with the same K, where a
+    # sideline is straight again): the distorted segment's end points (exact: images of points of
+    # the 3-D line) mapped through the lens's undistortion, so the line between them is the visible
+    # part's image. None for a pinhole lens, whose undistorted image is the image itself (use the
+    # segments above), and wherever the distorted segment is None.
+    left_sideline_und_px: np.ndarray | None = None
+    right_sideline_und_px: np.ndarray | None = None
+    centreline_und_px: np.ndarray | None = None
 
     def corners(self) -> dict[str, tuple[float, float]]:
         return {n: (float(u), float(v)) for n, (u, v) in zip(CORNER_NAMES, self.corners_px, strict=True)}
@@ -117,6 +126,36 @@ def project_segment(
     return clip_segment_to_image(uv[0], uv[1], intr.width, intr.height)
 
 
+def undistort_pixels(uv: np.ndarray, intr: CameraIntrinsics) -> np.ndarray:
+    """(..., 2) pixels of ``intr``'s (distorted) image → pixels of its undistorted image (pinhole,
+    same K), by ``scenes.lens.undistort``: the inverse of the projection ``project_points`` applies.
+    A copy for a pinhole lens."""
+    uv = np.asarray(uv, dtype=np.float64)
+    if not intr.distorted:
+        return uv.copy()
+    xd = np.stack([(uv[..., 0] - intr.cx) / intr.fx, (uv[..., 1] - intr.cy) / intr.fy], axis=-1)
+    # more iterations than the canvas's 25: a strong lens's edge converges slowly, and the truth
+    # must lie on the pinhole line to well under a tenth of a pixel
+    xu = lens.undistort(xd, intr.model, intr.lens_coeffs, iterations=200)
+    return np.stack([intr.fx * xu[..., 0] + intr.cx, intr.fy * xu[..., 1] + intr.cy], axis=-1)
+
+
+_ROUND_TRIP_PX = 0.05  # a seen point's undistortion returns to its pinhole image within this
+
+
+def _pinhole_of(intr: CameraIntrinsics) -> CameraIntrinsics:
+    """The undistorted image's camera: the same size and K, no lens."""
+    return CameraIntrinsics(intr.width, intr.height, intr.fx, intr.fy, intr.cx, intr.cy)
+
+
+def undistorted_segment(seg: np.ndarray | None, intr: CameraIntrinsics) -> np.ndarray | None:
+    """A segment of ``runway_truth`` (distorted pixels) → its ends in the undistorted image; None for
+    a pinhole lens (the image is its own undistorted image) or a segment not in view."""
+    if seg is None or not intr.distorted:
+        return None
+    return undistort_pixels(seg, intr)
+
+
 def _clip_near(a_enu: np.ndarray, b_enu: np.ndarray, pose: CameraPose) -> tuple[np.ndarray, np.ndarray] | None:
     ca, cb = world_to_camera(np.stack([a_enu, b_enu]), pose)
     za, zb = ca[2], cb[2]
@@ -150,12 +189,19 @@ def project_curve(
         zp, zq = za + lo * (zb - za), za + hi * (zb - za)
         mu = t * zp / (t * zp + (1 - t) * zq)
         lam = lo + mu * (hi - lo)
-        uv, _ = project_points(p + mu[:, None] * (q - p), pose, intr)
+        pts = p + mu[:, None] * (q - p)
+        uv, _ = project_points(pts, pose, intr)
         with np.errstate(invalid="ignore"):
             inside = (
                 (uv[:, 0] >= -0.5) & (uv[:, 0] <= intr.width - 0.5)
                 & (uv[:, 1] >= -0.5) & (uv[:, 1] <= intr.height - 0.5)
             )
+            # a lens polynomial folds back far outside its field (Brown-Conrady's radius falls again
+            # beyond its peak): a point far off the axis, under the camera say, can land inside the
+            # image although the lens never shows it there. Only points the undistortion brings
+            # back to where they came from are seen.
+            pin = project_points(pts, pose, _pinhole_of(intr))[0]
+            inside &= np.all(np.abs(undistort_pixels(uv, intr) - pin) < _ROUND_TRIP_PX, axis=1)
         return lam, uv, inside
 
     lam, uv, inside = at(0.0, 1.0)
@@ -286,17 +332,19 @@ def runway_truth(
     cross = float(rel @ rwy.right_enu)
     height = float(rel[2])
     cam_thr = world_to_camera(thr[None], pose)[0]
+    left, right = side(-h), side(h)
+    centre = project_segment(
+        rwy.to_enu(np.array(0.0), np.array(0.0)),
+        rwy.to_enu(np.array(rwy.landing_distance_available_m), np.array(0.0)),
+        pose,
+        intr,
+    )
     return RunwayTruth(
         corners_px=sort_corners_lard(uv) if in_front else uv,
         corners_in_front=in_front,
-        left_sideline_px=side(-h),
-        right_sideline_px=side(h),
-        centreline_px=project_segment(
-            rwy.to_enu(np.array(0.0), np.array(0.0)),
-            rwy.to_enu(np.array(rwy.landing_distance_available_m), np.array(0.0)),
-            pose,
-            intr,
-        ),
+        left_sideline_px=left,
+        right_sideline_px=right,
+        centreline_px=centre,
         visible_fraction=float((inside & ~by_terrain).mean()),
         unoccluded_fraction=float((inside & ~hidden & ~by_terrain).mean()),
         occluded=bool(hidden.any()),
@@ -311,6 +359,9 @@ def runway_truth(
         terrain_hidden_fraction=float(by_terrain.mean()),
         left_sideline_curve_px=curve(-h),
         right_sideline_curve_px=curve(h),
+        left_sideline_und_px=undistorted_segment(left, intr),
+        right_sideline_und_px=undistorted_segment(right, intr),
+        centreline_und_px=undistorted_segment(centre, intr),
     )
 
 
