@@ -220,10 +220,13 @@ class Vision(_Model):
         description="the weathers the references are rendered in (each view once per condition); scenario: "
         "the scenario's own weather")
     redetect_every: int = Field(default=10, ge=1, le=1000, description="frames between feature re-detections")
+    # false by default in the loop: on a 120 deg fisheye (default and cl-crosswind-15kt scenarios) the
+    # undistorted fit wins at 100-250 m (84 / 92 % against 75 / 79 %) but loses at 500-1000 m (95 / 64 %
+    # against 98 / 80 %) and overall (85 / 72 % against 86 / 78 %); see the README's scenario keys
     undistort_edges: bool = Field(
-        default=True, description="with a distorted lens (camera.lens brown or fisheye), undistort the RoI's edge "
-        "points before fitting lines, which are then reported and scored in the undistorted image; false fits "
-        "straight lines to the curved sidelines of the camera's own image (no effect on a pinhole lens)")
+        default=False, description="with a distorted lens (camera.lens brown or fisheye, or k1/k2), undistort the "
+        "RoI's edge points before fitting lines, which are then reported and scored in the undistorted image; "
+        "false fits straight lines to the curved sidelines of the camera's own image (no effect on a pinhole lens)")
     redetect_after_decision_every: int = Field(
         default=10, ge=1, le=1000, description="after the land/abort decision, a lost runway is re-detected "
         "on every this many frames only (1: every frame)")
