@@ -24,6 +24,7 @@ __all__ = [
     "body_forward_in_camera",
     "camera_up_vector",
     "clip_line_to_box",
+    "cross3",
     "estimate_runway",
     "estimate_runway_one_side",
     "image_centreline",
@@ -49,9 +50,17 @@ def line_from_points(p0: np.ndarray, p1: np.ndarray) -> Line:
     return Line.canonical(p0[0] * math.cos(theta) + p0[1] * math.sin(theta), theta)
 
 
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.cross`` of two ``(3,)`` vectors, same bits (the same products and differences), without
+    its generic-shape overhead (~10 us a call, a dozen calls a frame)."""
+    a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
+    b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
 def intersect(a: Line, b: Line) -> np.ndarray | None:
     """``(2,)`` intersection of two lines, None if (nearly) parallel."""
-    p = np.cross(a.homogeneous(), b.homogeneous())
+    p = cross3(a.homogeneous(), b.homogeneous())
     if abs(p[2]) < 1e-12 * max(1.0, abs(p[0]), abs(p[1])):
         return None
     return p[:2] / p[2]
@@ -63,8 +72,8 @@ def line_to_frame(line: Line, origin: tuple[float, float], scale: float) -> Line
     Crop pixel ``c`` and frame pixel ``p`` relate by ``c = (p - origin) * scale`` (isotropic), so the
     angle is unchanged and ``r_frame = r_crop / scale + origin . n``.
     """
-    n = line.normal
-    return Line.canonical(line.r / scale + origin[0] * n[0] + origin[1] * n[1], line.theta)
+    th = line.theta  # the normal's components as floats: the same arithmetic as with line.normal
+    return Line.canonical(line.r / scale + origin[0] * math.cos(th) + origin[1] * math.sin(th), th)
 
 
 def clip_line_to_box(line: Line, box: tuple[float, float, float, float]) -> np.ndarray | None:
@@ -159,7 +168,7 @@ def _normalised_line(line: Line, intr: Intrinsics) -> np.ndarray:
         pts = normalised(seg, intr).reshape(-1, 2)
     else:
         pts = cv2.undistortPoints(seg.reshape(-1, 1, 2).astype(np.float64), intr.K, intr.dist).reshape(-1, 2)
-    n = np.cross(np.append(pts[0], 1.0), np.append(pts[1], 1.0))
+    n = cross3((pts[0, 0], pts[0, 1], 1.0), (pts[1, 0], pts[1, 1], 1.0))
     return n / np.linalg.norm(n)
 
 
@@ -223,14 +232,14 @@ def estimate_runway(
     nl, nr = _normalised_line(left, intr), _normalised_line(right, intr)
     dirs = []
     for n in (nl, nr):
-        d = np.cross(n, g)
+        d = cross3(n, g)
         if np.linalg.norm(d) < 1e-9:
             return None
         d /= np.linalg.norm(d)
         dirs.append(d if d[2] > 0 else -d)  # the runway runs away from the camera
     d = dirs[0] + dirs[1]
     d /= np.linalg.norm(d)
-    e = np.cross(d, g)  # horizontal, to the right of the runway direction
+    e = cross3(d, g)  # horizontal, to the right of the runway direction
     sig = []
     for n in (nl, nr):
         den = float(n @ e)
@@ -249,7 +258,7 @@ def estimate_runway(
     f_ax = np.array([0.0, 0.0, 1.0]) if forward_cam is None else np.asarray(forward_cam, dtype=np.float64)
     fwd = f_ax - (f_ax @ g) * g
     fwd /= max(np.linalg.norm(fwd), 1e-12)
-    heading = math.degrees(math.atan2(float(np.cross(d, fwd) @ (-g)), float(d @ fwd)))
+    heading = math.degrees(math.atan2(float(cross3(d, fwd) @ (-g)), float(d @ fwd)))
     vp_px = _project(d, intr) if d[2] > 1e-9 else None
     vp = None if vp_px is None else (float(vp_px[0]), float(vp_px[1]))
     return RunwayEstimate(
@@ -289,12 +298,12 @@ def estimate_runway_one_side(
     g = np.asarray(up_cam, dtype=np.float64)
     g = g / np.linalg.norm(g)
     n = _normalised_line(line, intr)
-    d = np.cross(n, g)
+    d = cross3(n, g)
     if np.linalg.norm(d) < 1e-9:
         return None
     d /= np.linalg.norm(d)
     d = d if d[2] > 0 else -d
-    e = np.cross(d, g)
+    e = cross3(d, g)
     den = float(n @ e)
     if abs(den) < 1e-12:
         return None
@@ -304,7 +313,7 @@ def estimate_runway_one_side(
     f_ax = np.array([0.0, 0.0, 1.0]) if forward_cam is None else np.asarray(forward_cam, dtype=np.float64)
     fwd = f_ax - (f_ax @ g) * g
     fwd /= max(np.linalg.norm(fwd), 1e-12)
-    heading = math.degrees(math.atan2(float(np.cross(d, fwd) @ (-g)), float(d @ fwd)))
+    heading = math.degrees(math.atan2(float(cross3(d, fwd) @ (-g)), float(d @ fwd)))
     vp_px = _project(d, intr) if d[2] > 1e-9 else None
     vp = None if vp_px is None else (float(vp_px[0]), float(vp_px[1]))
     return RunwayEstimate(
@@ -330,7 +339,7 @@ def image_centreline(left: Line, right: Line, v_ref: float, est: RunwayEstimate 
     does not roll; an image row is then a ground line at constant depth, and midpoints survive).
     """
     if est is not None and intr is not None and est.vanishing_point is not None:
-        g_dir = np.cross(est.direction_cam, est.lateral_cam)  # = up
+        g_dir = cross3(est.direction_cam, est.lateral_cam)  # = up
         mid = -g_dir + 0.5 * (est.sigma_left + est.sigma_right) * est.lateral_cam  # height-free
         if mid[2] > 1e-9:
             p = _project(mid, intr)

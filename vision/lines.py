@@ -116,10 +116,15 @@ def hough_lines(edges: np.ndarray, threshold: int, cfg: LinesConfig) -> list[tup
 
 def side_of(line: Line, near: np.ndarray, far: np.ndarray, v_ref: float) -> int:
     """+1 if ``line`` crosses row ``v_ref`` right of the centre line ``near -> far``, -1 if left."""
-    u = line.u_at(v_ref)
-    c = np.asarray(far, dtype=np.float64) - np.asarray(near, dtype=np.float64)
-    q = np.array([u, v_ref]) - np.asarray(near, dtype=np.float64)
-    cross = c[0] * q[1] - c[1] * q[0]  # image axes: v down, so positive is to the right of c
+    return _side_at(line.u_at(v_ref), near, far, v_ref)
+
+
+def _side_at(u: float, near: np.ndarray, far: np.ndarray, v_ref: float) -> int:
+    """:func:`side_of` for a line crossing row ``v_ref`` at ``u`` (floats, no arrays: it runs for every
+    Hough line)."""
+    n0, n1 = float(near[0]), float(near[1])
+    c0, c1 = float(far[0]) - n0, float(far[1]) - n1
+    cross = c0 * (v_ref - n1) - c1 * (u - n0)  # image axes: v down, so positive is to the right of c
     return 1 if cross > 0 else -1
 
 
@@ -138,17 +143,18 @@ def merge_lines(lines: list[tuple[Line, float]], v_ref: float) -> Line | None:
 
 
 def refine_line(edges: np.ndarray, crop: Crop, line: Line, band_px: float, min_points: int,
-                outward: float = 0.0) -> Line:
+                outward: float = 0.0, pixels: tuple[np.ndarray, np.ndarray] | None = None) -> Line:
     """Huber fit to the edge pixels of ``edges`` (crop) within ``band_px`` of ``line`` (frame);
     ``line`` itself when too few pixels support it.
 
     With ``outward`` = +1 or -1 (the side of the line, along its normal, away from the runway),
     only the outermost band pixel of each row is fitted: a painted side stripe gives two edges
     (grass/paint and paint/asphalt) that part near the camera, and the runway edge is the outer one.
+    ``pixels``: ``np.nonzero(edges)`` when the caller has it (both sides share one edge map).
     """
     n = line.normal
     r_crop = (line.r - crop.origin[0] * n[0] - crop.origin[1] * n[1]) * crop.scale
-    vs, us = np.nonzero(edges)
+    vs, us = np.nonzero(edges) if pixels is None else pixels
     if us.size < min_points:
         return line
     d = us * n[0] + vs * n[1] - r_crop
@@ -233,6 +239,7 @@ def _refine_all(merged: dict[int, Line | None], edges: np.ndarray, crop: Crop, c
                 near: np.ndarray, far: np.ndarray) -> None:
     if cfg.refine_band_px <= 0:
         return
+    pixels = None  # the edge pixels, found once for both sides
     for k, m in merged.items():
         if m is None:
             continue
@@ -241,7 +248,9 @@ def _refine_all(merged: dict[int, Line | None], edges: np.ndarray, crop: Crop, c
         if cfg.refine_outermost:
             centre = (near + far) / 2
             out = -float(np.sign(m.distance(centre)))
-        merged[k] = refine_line(edges, crop, m, cfg.refine_band_px, cfg.refine_min_points, out)
+        if pixels is None:
+            pixels = np.nonzero(edges)
+        merged[k] = refine_line(edges, crop, m, cfg.refine_band_px, cfg.refine_min_points, out, pixels)
 
 
 def _subpixel_all(merged: dict[int, Line | None], crop: Crop, cfg: LinesConfig) -> None:
@@ -309,15 +318,16 @@ def _find_by_geometry(edges: np.ndarray, crop: Crop, roi: Roi, cfg: LinesConfig,
             vp = None  # parallel or diverging priors say nothing of the vanishing point
     ex = replace(expect, prior_left=prior_left, prior_right=prior_right, from_prediction=from_prediction,
                  vanishing_point=vp, width_px=width_px)
-    kept: list[HoughLine] = []
+    kept: list[tuple[Line, int, int, float]] = []  # line, votes, side, u on the reference row
     cands: dict[int, list[tuple[Line, float]]] = {-1: [], 1: []}
     for rho, theta, votes in hough_lines(edges, thr, cfg):
         line = line_to_frame(Line.canonical(rho, theta), crop.origin, crop.scale)
-        s = side_of(line, near, far, v_ref)
+        u = line.u_at(v_ref)
+        s = _side_at(u, near, far, v_ref)
         if gate_candidate(line, prior[s], v_ref, width_px, cfg.select) is not None:
             continue
         cands[s].append((line, float(votes)))
-        kept.append(HoughLine(line, votes, 0))
+        kept.append((line, votes, s, u))
     v_near = float((roi.polygon[0, 1] + roi.polygon[1, 1]) / 2)
     v_far = float((roi.polygon[2, 1] + roi.polygon[3, 1]) / 2)
     choice = choose_pair(cands[-1], cands[1], crop, v_ref, v_near, v_far, ex, cfg.select)
@@ -328,12 +338,12 @@ def _find_by_geometry(edges: np.ndarray, crop: Crop, roi: Roi, cfg: LinesConfig,
         w = choice.right.u_at(v_ref) - choice.left.u_at(v_ref)
     tol_px = max(cfg.merge_px, cfg.merge_frac * w)
     labelled = []
-    for hl in kept:
-        s = side_of(hl.line, near, far, v_ref)
+    u_chosen = {k: None if c is None else c.u_at(v_ref) for k, c in chosen.items()}
+    tol_th = math.radians(cfg.merge_deg)
+    for line, votes, s, u in kept:
         c = chosen[s]
-        ok = (c is not None and abs(hl.line.u_at(v_ref) - c.u_at(v_ref)) <= tol_px
-              and abs(hl.line.theta - c.theta) <= math.radians(cfg.merge_deg))
-        labelled.append(HoughLine(hl.line, hl.votes, s if ok else 0))
+        ok = c is not None and abs(u - u_chosen[s]) <= tol_px and abs(line.theta - c.theta) <= tol_th
+        labelled.append(HoughLine(line, votes, s if ok else 0))
     for s in (-1, 1):
         group = [(hl.line, float(hl.votes)) for hl in labelled if hl.side == s]
         merged[s] = merge_lines(group, v_ref) if group else chosen[s]

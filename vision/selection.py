@@ -169,6 +169,23 @@ def ground_widths_m(left: list[Line], right: list[Line], K: np.ndarray, up_cam: 
     return np.where(np.isfinite(w) & (w > 0), w, np.nan)
 
 
+def _median(x: np.ndarray, axis: int, keepdims: bool = False) -> np.ndarray:
+    """``np.median(x, axis)`` of a NaN-free array, same bits: the middle element, or the mean of the
+    two middle ones, i.e. ``(a + b) / 2`` in the array's dtype (what ``np.mean`` of two gives). Without
+    the NaN check and generic reduction of ``np.median``, which cost ~60 us a call on these small arrays."""
+    x = np.asarray(x)
+    n = x.shape[axis]
+    if n == 0 or not np.issubdtype(x.dtype, np.floating):
+        return np.median(x, axis=axis, keepdims=keepdims)
+    k = n // 2
+    if n % 2:
+        out = np.partition(x, k, axis=axis).take(k, axis=axis)
+    else:
+        p = np.partition(x, (k - 1, k), axis=axis)
+        out = (p.take(k - 1, axis=axis) + p.take(k, axis=axis)) / 2
+    return np.expand_dims(out, axis) if keepdims else out
+
+
 def _angle_diff(a: float, b: float) -> float:
     """a - b for line angles (mod pi), in (-pi/2, pi/2]."""
     d = (a - b) % math.pi
@@ -230,7 +247,7 @@ def _strips(smp: _Sampler, u: np.ndarray, direction: float, cfg: SelectionConfig
     offs = cfg.gap_px + np.linspace(0.0, cfg.strip_px, 4)
     if u.shape[0] == 0:
         return np.zeros((0, u.shape[1], 3), np.float32)
-    return np.median(smp.at(u[:, :, None] + direction * offs[None, None, :]), axis=2)
+    return _median(smp.at(u[:, :, None] + direction * offs[None, None, :]), axis=2)
 
 
 def choose_pair(left: list[tuple[Line, float]], right: list[tuple[Line, float]], crop: Crop,
@@ -268,7 +285,7 @@ def choose_pair(left: list[tuple[Line, float]], right: list[tuple[Line, float]],
     for side, lines, costs, outer, inner in ((-1, lines_l, lc, out_l, in_l), (1, lines_r, rc, out_r, in_r)):
         if not lines:
             continue
-        runway_rows = np.linalg.norm(outer - np.median(inner, axis=1, keepdims=True), axis=-1) < cfg.min_contrast
+        runway_rows = np.linalg.norm(outer - _median(inner, axis=1, keepdims=True), axis=-1) < cfg.min_contrast
         ok = np.mean(runway_rows, axis=1) <= cfg.max_runway_rows
         if not ok.any():
             ok[:] = True  # no line bounds a distinct surface: no evidence either way
@@ -284,12 +301,15 @@ def _distinct(cands: list[tuple[Line, float]], v_ref: float, cfg: SelectionConfi
     """The ``per_side`` strongest candidates that are not near-duplicates of a stronger one (one
     Hough peak smears over neighbouring cells and would crowd out a weaker, distinct line)."""
     out: list[tuple[Line, float]] = []
+    u_out: list[float] = []
+    tol = math.radians(cfg.distinct_deg)
     for ln, v in sorted(cands, key=lambda lv: -lv[1]):
         u = ln.u_at(v_ref)
-        if any(abs(u - k.u_at(v_ref)) <= cfg.distinct_px and abs(_angle_diff(ln.theta, k.theta))
-               <= math.radians(cfg.distinct_deg) for k, _ in out):
+        if any(abs(u - uk) <= cfg.distinct_px and abs(_angle_diff(ln.theta, k.theta)) <= tol
+               for (k, _), uk in zip(out, u_out, strict=True)):
             continue
         out.append((ln, v))
+        u_out.append(u)
         if len(out) == cfg.per_side:
             break
     return out
@@ -343,7 +363,7 @@ def _pair_costs(lines_l: list[Line], lines_r: list[Line], uL: np.ndarray, uR: np
     fr = np.linspace(0.2, 0.8, 5)
     inter = smp.at(uL[:, None, :, None] + fr * gap[..., None])  # (NL, NR, rows, F, 3)
     inter = inter.reshape(nl, nr, -1, 3)
-    med = np.median(inter, axis=-2)  # (NL, NR, 3) the runway's colour
+    med = _median(inter, axis=-2)  # (NL, NR, 3) the runway's colour
     out_l, in_l, out_r, in_r = strips  # (N, rows, 3)
     m = med[:, :, None, :]
     # per row, the strips' contrast with the runway colour: (NL, NR, rows)
@@ -353,9 +373,9 @@ def _pair_costs(lines_l: list[Line], lines_r: list[Line], uL: np.ndarray, uR: np
     # pad or a taxiway joining the runway puts asphalt outside a true sideline on a few rows only)
     both = ((np.mean(d_out_l < cfg.min_contrast, axis=-1) > cfg.max_runway_rows)
             | (np.mean(d_out_r < cfg.min_contrast, axis=-1) > cfg.max_runway_rows))
-    c_out_l, c_out_r = np.median(d_out_l, axis=-1), np.median(d_out_r, axis=-1)
-    c_in_l = np.median(np.linalg.norm(in_l[:, None] - m, axis=-1), axis=-1)
-    c_in_r = np.median(np.linalg.norm(in_r[None, :] - m, axis=-1), axis=-1)
+    c_out_l, c_out_r = _median(d_out_l, axis=-1), _median(d_out_r, axis=-1)
+    c_in_l = _median(np.linalg.norm(in_l[:, None] - m, axis=-1), axis=-1)
+    c_in_r = _median(np.linalg.norm(in_r[None, :] - m, axis=-1), axis=-1)
     if np.any((why == "") & ~both):
         why[(why == "") & both] = "runway on both sides"
     # else: no pair bounds a distinct surface (low contrast, haze): no evidence either way

@@ -1,0 +1,108 @@
+"""The tracking frame of ``bench vision``, alone: per-stage medians, a cProfile, and the decisions.
+
+``python -m bench.track_profile [--method canny|sf] [--rounds N] [--profile] [--dump out.json]``
+
+Builds the same pipeline and frames as :mod:`bench.bench_vision` (pinned to one core, one OpenCV
+thread), runs the ping-pong sequence and prints the median per-stage timings of the tracked frames.
+``--profile`` wraps the tracked frames in cProfile and prints the top functions by own and by
+cumulative time. ``--dump`` writes every frame's decisions (status, measured, filtered and
+centre lines, offset, heading, the Hough lines and their labels) as JSON, so two versions of the
+code can be compared for identical decisions (``--compare a.json b.json``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import io
+import json
+import pstats
+import statistics
+import sys
+
+import cv2
+
+from bench.bench_vision import STAGES, _sequence, reference_frames
+from bench.common import pin_one_core
+from vision.edges import DEFAULT_SF_MODEL, EdgeConfig
+from vision.pipeline import PipelineConfig, VisionPipeline
+from vision.references import ReferenceBank
+from vision.tracker import TrackerConfig
+from vision.types import Intrinsics, Status
+
+W, H = 1280, 720
+
+
+def _line(ln: object) -> list[float] | None:
+    return None if ln is None else [float(ln.r), float(ln.theta)]
+
+
+def _record(d: object) -> dict:
+    return {
+        "status": d.status.name, "confidence": d.confidence,
+        "measured": [_line(d.measured_left), _line(d.measured_right)],
+        "filtered": [_line(d.left.line if d.left else None), _line(d.right.line if d.right else None)],
+        "centre": _line(d.centreline.line if d.centreline else None),
+        "offset": d.lateral_offset_m, "heading": d.heading_error_deg, "width": d.runway_width_m,
+        "roi": None if d.roi is None else [float(x) for x in d.roi.polygon.ravel()],
+        "hough": [[*_line(h.line), int(h.votes), int(h.side)] for h in d.hough],
+    }
+
+
+def run(method: str, rounds: int, profile: bool) -> tuple[dict[str, float], list[dict], str]:
+    pin_one_core()
+    cv2.setNumThreads(1)
+    shots = _sequence()
+    refs = reference_frames(W, H, 12)
+    bank = ReferenceBank.build([f.image for f in refs], [f.polygon for f in refs], detector="surf", work_scale=0.5)
+    edges = (EdgeConfig(method="canny") if method == "canny"
+             else EdgeConfig(method="sf", model_path=str(DEFAULT_SF_MODEL)))
+    cfg = PipelineConfig(tracker=TrackerConfig(redetect_every=10_000), edges=edges)
+    pipe = VisionPipeline(cfg, bank, Intrinsics.from_fov(W, H, 60.0))
+    dets = [pipe.process(shots[0].image, shots[0].telemetry)]
+    order = list(range(1, len(shots))) + list(range(len(shots) - 2, -1, -1))
+    prof = cProfile.Profile() if profile else None
+    for _ in range(rounds):
+        for i in order:
+            if prof:
+                prof.enable()
+            dets.append(pipe.process(shots[i].image, shots[i].telemetry))
+            if prof:
+                prof.disable()
+    tracked = [d for d in dets if d.status is Status.TRACKING]
+    med = {s: statistics.median(d.timings_ms.get(s, 0.0) for d in tracked) for s in ("total", *STAGES)}
+    text = ""
+    if prof:
+        out = io.StringIO()
+        st = pstats.Stats(prof, stream=out)
+        st.sort_stats("tottime").print_stats(30)
+        st.sort_stats("cumulative").print_stats(40)
+        text = out.getvalue()
+    return med, [_record(d) for d in dets], text
+
+
+def main(argv: list[str]) -> int:
+    ap = argparse.ArgumentParser(prog="python -m bench.track_profile")
+    ap.add_argument("--method", choices=("canny", "sf"), default="canny")
+    ap.add_argument("--rounds", type=int, default=4)
+    ap.add_argument("--profile", action="store_true")
+    ap.add_argument("--dump")
+    ap.add_argument("--compare", nargs=2)
+    a = ap.parse_args(argv)
+    if a.compare:
+        x, y = (json.load(open(p)) for p in a.compare)
+        diff = [k for k, (p, q) in enumerate(zip(x, y, strict=True)) if p != q]
+        print(f"{len(x)} frames, {len(diff)} differ: {diff[:20]}")
+        return 1 if diff else 0
+    med, recs, text = run(a.method, a.rounds, a.profile)
+    print(a.method, " ".join(f"{k} {v:.2f}" for k, v in med.items()))
+    if text:
+        print(text)
+    if a.dump:
+        with open(a.dump, "w") as f:
+            json.dump(recs, f)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
