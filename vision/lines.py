@@ -45,6 +45,7 @@ import numpy as np
 
 from vision.edges import Crop
 from vision.geometry import intersect, line_from_points, line_to_frame
+from vision.hough import hough_lines_with_accumulator
 from vision.selection import Expectation, SelectionConfig, choose_pair, gate_candidate
 from vision.subpixel import across_gradient, refit_line
 from vision.types import HoughLine, Line, Roi
@@ -105,8 +106,9 @@ class SidelineMeasurement:
 
 def hough_lines(edges: np.ndarray, threshold: int, cfg: LinesConfig) -> list[tuple[float, float, int]]:
     """``(rho, theta, votes)`` of the strongest lines in a ``(h, w)`` uint8 edge map (OpenCV
-    convention, crop pixels), strongest first."""
-    out = cv2.HoughLinesWithAccumulator(edges, cfg.rho_px, math.radians(cfg.theta_deg), int(threshold))
+    convention, crop pixels), strongest first (``cv2.HoughLinesWithAccumulator``'s lines, from
+    :mod:`vision.hough`)."""
+    out = hough_lines_with_accumulator(edges, cfg.rho_px, math.radians(cfg.theta_deg), int(threshold))
     if out is None or len(out) == 0:
         return []
     arr = out.reshape(-1, 3)

@@ -30,6 +30,7 @@ so their cost does not grow with the frame.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -241,13 +242,22 @@ class _Sampler:
         return self.img[vi, ui].astype(np.float32)
 
 
-def _strips(smp: _Sampler, u: np.ndarray, direction: float, cfg: SelectionConfig) -> np.ndarray:
-    """``(N, rows, 3)`` median colour, row by row, of the strip beside each line (``u`` ``(N, rows)``
-    crop u), ``direction`` +1 to the right, -1 to the left."""
-    offs = cfg.gap_px + np.linspace(0.0, cfg.strip_px, 4)
-    if u.shape[0] == 0:
-        return np.zeros((0, u.shape[1], 3), np.float32)
-    return _median(smp.at(u[:, :, None] + direction * offs[None, None, :]), axis=2)
+@functools.lru_cache(maxsize=32)
+def _linspace(lo: float, hi: float, n: int) -> np.ndarray:
+    """``np.linspace(lo, hi, n)``, made once (read-only): the fixed sample offsets of every frame."""
+    x = np.linspace(lo, hi, n)
+    x.flags.writeable = False
+    return x
+
+
+def _strips(smp: _Sampler, u: np.ndarray, cfg: SelectionConfig) -> tuple[np.ndarray, np.ndarray]:
+    """``(N, rows, 3)`` median colours, row by row, of the strips left and right of each line (``u``
+    ``(N, rows)`` crop u), from one gather of both strips' samples."""
+    offs = cfg.gap_px + _linspace(0.0, cfg.strip_px, 4)
+    both = np.concatenate([-offs, offs])  # left of the line, then right
+    k = offs.size
+    samples = smp.at(u[:, :, None] + both[None, None, :])  # (N, rows, 2k, 3)
+    return _median(samples[:, :, :k], axis=2), _median(samples[:, :, k:], axis=2)
 
 
 def choose_pair(left: list[tuple[Line, float]], right: list[tuple[Line, float]], crop: Crop,
@@ -269,8 +279,10 @@ def choose_pair(left: list[tuple[Line, float]], right: list[tuple[Line, float]],
     vmax = max(v for _, v in L + R)
     lc = np.array([_line_cost(ln, v, vmax, expect.prior_left, v_ref, expect, cfg) for ln, v in L])
     rc = np.array([_line_cost(ln, v, vmax, expect.prior_right, v_ref, expect, cfg) for ln, v in R])
-    out_l, in_l = _strips(smp, uL, -1.0, cfg), _strips(smp, uL, 1.0, cfg)
-    out_r, in_r = _strips(smp, uR, 1.0, cfg), _strips(smp, uR, -1.0, cfg)
+    left_of, right_of = _strips(smp, np.concatenate([uL, uR]), cfg)  # both sides' lines at once
+    nl = len(lines_l)
+    out_l, in_l = left_of[:nl], right_of[:nl]
+    out_r, in_r = right_of[nl:], left_of[nl:]
     if L and R:
         cost, why = _pair_costs(lines_l, lines_r, uL, uR, smp, (out_l, in_l, out_r, in_r), v_ref, expect, cfg)
         for reason in why[why != ""]:
@@ -349,7 +361,10 @@ def _pair_costs(lines_l: list[Line], lines_r: list[Line], uL: np.ndarray, uR: np
     why[(gap.min(axis=2) <= 1.0) | ~(w_ref > 0)] = "lines cross inside the RoI"
     hl = np.array([ln.homogeneous() for ln in lines_l])
     hr = np.array([ln.homogeneous() for ln in lines_r])
-    x = np.cross(hl[:, None, :], hr[None, :, :])  # (NL, NR, 3) homogeneous crossings
+    # (NL, NR, 3) homogeneous crossings: np.cross's products and differences, without its overhead
+    a0, a1, a2 = (hl[:, k, None] for k in range(3))
+    b0, b1, b2 = (hr[None, :, k] for k in range(3))
+    x = np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
     th_l = np.array([ln.theta for ln in lines_l])
     th_r = np.array([ln.theta for ln in lines_r])
     dth = np.abs((th_l[:, None] - th_r[None, :] + math.pi / 2) % math.pi - math.pi / 2)
@@ -360,7 +375,7 @@ def _pair_costs(lines_l: list[Line], lines_r: list[Line], uL: np.ndarray, uR: np
     diverge = finite & (v_x > v_ref) & (dth > math.radians(1.0))
     why[(why == "") & diverge] = "lines diverge up the image"
     # the surface between each pair: its runway colour, from samples away from the lines
-    fr = np.linspace(0.2, 0.8, 5)
+    fr = _linspace(0.2, 0.8, 5)
     inter = smp.at(uL[:, None, :, None] + fr * gap[..., None])  # (NL, NR, rows, F, 3)
     inter = inter.reshape(nl, nr, -1, 3)
     med = _median(inter, axis=-2)  # (NL, NR, 3) the runway's colour
