@@ -79,8 +79,11 @@ def line_to_frame(line: Line, origin: tuple[float, float], scale: float) -> Line
 def clip_line_to_box(line: Line, box: tuple[float, float, float, float]) -> np.ndarray | None:
     """``(2, 2)`` part of ``line`` inside ``box = (x, y, w, h)`` (lower end first), None if it misses."""
     x, y, w, h = (float(b) for b in box)
-    n, d = line.normal, line.direction
-    p0 = n * line.r  # foot of the perpendicular from the origin
+    # the normal, the direction and the foot of the perpendicular from the origin as floats (the
+    # arithmetic of line.normal / line.direction, without their arrays: this runs ~5 times a frame)
+    c, s = math.cos(line.theta), math.sin(line.theta)
+    d = (s, -c)
+    p0 = (c * line.r, s * line.r)
     t_lo, t_hi = -math.inf, math.inf
     for k, lo, hi in ((0, x, x + w), (1, y, y + h)):
         if abs(d[k]) < 1e-12:
@@ -91,7 +94,7 @@ def clip_line_to_box(line: Line, box: tuple[float, float, float, float]) -> np.n
         t_lo, t_hi = max(t_lo, t0), min(t_hi, t1)
     if t_hi <= t_lo:
         return None
-    seg = np.array([p0 + t_lo * d, p0 + t_hi * d])
+    seg = np.array([[p0[0] + t_lo * d[0], p0[1] + t_lo * d[1]], [p0[0] + t_hi * d[0], p0[1] + t_hi * d[1]]])
     return seg if seg[0, 1] >= seg[1, 1] else seg[::-1].copy()
 
 
