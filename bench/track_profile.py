@@ -1,13 +1,15 @@
 """The tracking frame of ``bench vision``, alone: per-stage medians, a cProfile, and the decisions.
 
-``python -m bench.track_profile [--method canny|sf] [--rounds N] [--profile] [--dump out.json]``
+``python -m bench.track_profile [--method canny|sf] [--rounds N] [--cpu] [--profile] [--dump out.json]``
 
 Builds the same pipeline and frames as :mod:`bench.bench_vision` (pinned to one core, one OpenCV
 thread), runs the ping-pong sequence and prints the median per-stage timings of the tracked frames.
 ``--profile`` wraps the tracked frames in cProfile and prints the top functions by own and by
-cumulative time. ``--dump`` writes every frame's decisions (status, measured, filtered and
-centre lines, offset, heading, the Hough lines and their labels) as JSON, so two versions of the
-code can be compared for identical decisions (``--compare a.json b.json``).
+cumulative time. ``--cpu`` times the stages by the thread's CPU clock instead of the wall clock:
+on a machine shared with other jobs the wall clock counts the time spent waiting for a core,
+the CPU clock (nearly) only this process's work. ``--dump`` writes every frame's decisions
+(status, measured, filtered and centre lines, offset, heading, the Hough lines and their
+labels) as JSON, so two versions of the code can be compared for identical decisions (``--compare a.json b.json``).
 """
 
 from __future__ import annotations
@@ -19,9 +21,12 @@ import json
 import pstats
 import statistics
 import sys
+import time
+import types
 
 import cv2
 
+import vision.pipeline
 from bench.bench_vision import STAGES, _sequence, reference_frames
 from bench.common import pin_one_core
 from vision.edges import DEFAULT_SF_MODEL, EdgeConfig
@@ -49,7 +54,9 @@ def _record(d: object) -> dict:
     }
 
 
-def run(method: str, rounds: int, profile: bool) -> tuple[dict[str, float], list[dict], str]:
+def run(method: str, rounds: int, profile: bool, cpu: bool = False) -> tuple[dict[str, float], list[dict], str]:
+    if cpu:  # the pipeline's stage clock: vision.pipeline calls time.perf_counter
+        vision.pipeline.time = types.SimpleNamespace(perf_counter=time.thread_time)
     pin_one_core()
     cv2.setNumThreads(1)
     shots = _sequence()
@@ -86,6 +93,7 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--method", choices=("canny", "sf"), default="canny")
     ap.add_argument("--rounds", type=int, default=4)
     ap.add_argument("--profile", action="store_true")
+    ap.add_argument("--cpu", action="store_true", help="time by the thread's CPU clock")
     ap.add_argument("--dump")
     ap.add_argument("--compare", nargs=2)
     a = ap.parse_args(argv)
@@ -94,7 +102,7 @@ def main(argv: list[str]) -> int:
         diff = [k for k, (p, q) in enumerate(zip(x, y, strict=True)) if p != q]
         print(f"{len(x)} frames, {len(diff)} differ: {diff[:20]}")
         return 1 if diff else 0
-    med, recs, text = run(a.method, a.rounds, a.profile)
+    med, recs, text = run(a.method, a.rounds, a.profile, a.cpu)
     print(a.method, " ".join(f"{k} {v:.2f}" for k, v in med.items()))
     if text:
         print(text)

@@ -26,7 +26,7 @@ try:
 except ImportError:  # pragma: no cover - depends on the environment
     HAVE_NUMBA = False
 
-__all__ = ["HAVE_NUMBA", "hough_lines_with_accumulator"]
+__all__ = ["HAVE_NUMBA", "hough_lines_with_accumulator", "warm_up"]
 
 _OPTS = {"cache": True, "nogil": True, "boundscheck": False, "error_model": "numpy"}
 
@@ -120,3 +120,10 @@ def hough_lines_with_accumulator(edges: np.ndarray, rho: float, theta: float, th
     out[:, 1] = np.float32(0.0) + n.astype(np.float32) * theta32
     out[:, 2] = accum[idx].astype(np.float32)
     return out
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the kernels now, so that the first frame does not pay."""
+    e = np.zeros((8, 8), np.uint8)
+    e[2:6, 4] = 255
+    hough_lines_with_accumulator(e, 1.0, math.radians(0.5), 1)

@@ -59,6 +59,7 @@ from vision.geometry import (
     line_to_frame,
     polygon_bbox,
 )
+from vision.hough import warm_up as hough_warm_up
 from vision.kalman import KalmanConfig, SidelineKalman
 from vision.lens import distort_points, undistort_points
 from vision.lines import LinesConfig, find_sidelines, hough_lines, is_box, side_of
@@ -191,6 +192,7 @@ class VisionPipeline:
         self.detector = RoiDetector(references, self.config.roi) if references is not None else None
         self.tracker = RoiTracker(self.config.tracker)
         self.edges = EdgeDetector(self.config.edges)
+        hough_warm_up()  # the lines stage's numba kernels, before the first frame
         self.kalman = SidelineKalman(self.config.kalman)
         self._not_found = 0  # re-detections failed in a row with nothing tracked (survives reset)
         self._backoff = 0  # frames since then (lost_redetect_every)
