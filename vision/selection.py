@@ -30,6 +30,7 @@ so their cost does not grow with the frame.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -169,6 +170,23 @@ def ground_widths_m(left: list[Line], right: list[Line], K: np.ndarray, up_cam: 
     return np.where(np.isfinite(w) & (w > 0), w, np.nan)
 
 
+def _median(x: np.ndarray, axis: int, keepdims: bool = False) -> np.ndarray:
+    """``np.median(x, axis)`` of a NaN-free array, same bits: the middle element, or the mean of the
+    two middle ones, i.e. ``(a + b) / 2`` in the array's dtype (what ``np.mean`` of two gives). Without
+    the NaN check and generic reduction of ``np.median``, which cost ~60 us a call on these small arrays."""
+    x = np.asarray(x)
+    n = x.shape[axis]
+    if n == 0 or not np.issubdtype(x.dtype, np.floating):
+        return np.median(x, axis=axis, keepdims=keepdims)
+    k = n // 2
+    if n % 2:
+        out = np.partition(x, k, axis=axis).take(k, axis=axis)
+    else:
+        p = np.partition(x, (k - 1, k), axis=axis)
+        out = (p.take(k - 1, axis=axis) + p.take(k, axis=axis)) / 2
+    return np.expand_dims(out, axis) if keepdims else out
+
+
 def _angle_diff(a: float, b: float) -> float:
     """a - b for line angles (mod pi), in (-pi/2, pi/2]."""
     d = (a - b) % math.pi
@@ -224,13 +242,22 @@ class _Sampler:
         return self.img[vi, ui].astype(np.float32)
 
 
-def _strips(smp: _Sampler, u: np.ndarray, direction: float, cfg: SelectionConfig) -> np.ndarray:
-    """``(N, rows, 3)`` median colour, row by row, of the strip beside each line (``u`` ``(N, rows)``
-    crop u), ``direction`` +1 to the right, -1 to the left."""
-    offs = cfg.gap_px + np.linspace(0.0, cfg.strip_px, 4)
-    if u.shape[0] == 0:
-        return np.zeros((0, u.shape[1], 3), np.float32)
-    return np.median(smp.at(u[:, :, None] + direction * offs[None, None, :]), axis=2)
+@functools.lru_cache(maxsize=32)
+def _linspace(lo: float, hi: float, n: int) -> np.ndarray:
+    """``np.linspace(lo, hi, n)``, made once (read-only): the fixed sample offsets of every frame."""
+    x = np.linspace(lo, hi, n)
+    x.flags.writeable = False
+    return x
+
+
+def _strips(smp: _Sampler, u: np.ndarray, cfg: SelectionConfig) -> tuple[np.ndarray, np.ndarray]:
+    """``(N, rows, 3)`` median colours, row by row, of the strips left and right of each line (``u``
+    ``(N, rows)`` crop u), from one gather of both strips' samples."""
+    offs = cfg.gap_px + _linspace(0.0, cfg.strip_px, 4)
+    both = np.concatenate([-offs, offs])  # left of the line, then right
+    k = offs.size
+    samples = smp.at(u[:, :, None] + both[None, None, :])  # (N, rows, 2k, 3)
+    return _median(samples[:, :, :k], axis=2), _median(samples[:, :, k:], axis=2)
 
 
 def choose_pair(left: list[tuple[Line, float]], right: list[tuple[Line, float]], crop: Crop,
@@ -252,8 +279,10 @@ def choose_pair(left: list[tuple[Line, float]], right: list[tuple[Line, float]],
     vmax = max(v for _, v in L + R)
     lc = np.array([_line_cost(ln, v, vmax, expect.prior_left, v_ref, expect, cfg) for ln, v in L])
     rc = np.array([_line_cost(ln, v, vmax, expect.prior_right, v_ref, expect, cfg) for ln, v in R])
-    out_l, in_l = _strips(smp, uL, -1.0, cfg), _strips(smp, uL, 1.0, cfg)
-    out_r, in_r = _strips(smp, uR, 1.0, cfg), _strips(smp, uR, -1.0, cfg)
+    left_of, right_of = _strips(smp, np.concatenate([uL, uR]), cfg)  # both sides' lines at once
+    nl = len(lines_l)
+    out_l, in_l = left_of[:nl], right_of[:nl]
+    out_r, in_r = right_of[nl:], left_of[nl:]
     if L and R:
         cost, why = _pair_costs(lines_l, lines_r, uL, uR, smp, (out_l, in_l, out_r, in_r), v_ref, expect, cfg)
         for reason in why[why != ""]:
@@ -268,7 +297,7 @@ def choose_pair(left: list[tuple[Line, float]], right: list[tuple[Line, float]],
     for side, lines, costs, outer, inner in ((-1, lines_l, lc, out_l, in_l), (1, lines_r, rc, out_r, in_r)):
         if not lines:
             continue
-        runway_rows = np.linalg.norm(outer - np.median(inner, axis=1, keepdims=True), axis=-1) < cfg.min_contrast
+        runway_rows = np.linalg.norm(outer - _median(inner, axis=1, keepdims=True), axis=-1) < cfg.min_contrast
         ok = np.mean(runway_rows, axis=1) <= cfg.max_runway_rows
         if not ok.any():
             ok[:] = True  # no line bounds a distinct surface: no evidence either way
@@ -284,12 +313,15 @@ def _distinct(cands: list[tuple[Line, float]], v_ref: float, cfg: SelectionConfi
     """The ``per_side`` strongest candidates that are not near-duplicates of a stronger one (one
     Hough peak smears over neighbouring cells and would crowd out a weaker, distinct line)."""
     out: list[tuple[Line, float]] = []
+    u_out: list[float] = []
+    tol = math.radians(cfg.distinct_deg)
     for ln, v in sorted(cands, key=lambda lv: -lv[1]):
         u = ln.u_at(v_ref)
-        if any(abs(u - k.u_at(v_ref)) <= cfg.distinct_px and abs(_angle_diff(ln.theta, k.theta))
-               <= math.radians(cfg.distinct_deg) for k, _ in out):
+        if any(abs(u - uk) <= cfg.distinct_px and abs(_angle_diff(ln.theta, k.theta)) <= tol
+               for (k, _), uk in zip(out, u_out, strict=True)):
             continue
         out.append((ln, v))
+        u_out.append(u)
         if len(out) == cfg.per_side:
             break
     return out
@@ -329,7 +361,10 @@ def _pair_costs(lines_l: list[Line], lines_r: list[Line], uL: np.ndarray, uR: np
     why[(gap.min(axis=2) <= 1.0) | ~(w_ref > 0)] = "lines cross inside the RoI"
     hl = np.array([ln.homogeneous() for ln in lines_l])
     hr = np.array([ln.homogeneous() for ln in lines_r])
-    x = np.cross(hl[:, None, :], hr[None, :, :])  # (NL, NR, 3) homogeneous crossings
+    # (NL, NR, 3) homogeneous crossings: np.cross's products and differences, without its overhead
+    a0, a1, a2 = (hl[:, k, None] for k in range(3))
+    b0, b1, b2 = (hr[None, :, k] for k in range(3))
+    x = np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
     th_l = np.array([ln.theta for ln in lines_l])
     th_r = np.array([ln.theta for ln in lines_r])
     dth = np.abs((th_l[:, None] - th_r[None, :] + math.pi / 2) % math.pi - math.pi / 2)
@@ -340,10 +375,10 @@ def _pair_costs(lines_l: list[Line], lines_r: list[Line], uL: np.ndarray, uR: np
     diverge = finite & (v_x > v_ref) & (dth > math.radians(1.0))
     why[(why == "") & diverge] = "lines diverge up the image"
     # the surface between each pair: its runway colour, from samples away from the lines
-    fr = np.linspace(0.2, 0.8, 5)
+    fr = _linspace(0.2, 0.8, 5)
     inter = smp.at(uL[:, None, :, None] + fr * gap[..., None])  # (NL, NR, rows, F, 3)
     inter = inter.reshape(nl, nr, -1, 3)
-    med = np.median(inter, axis=-2)  # (NL, NR, 3) the runway's colour
+    med = _median(inter, axis=-2)  # (NL, NR, 3) the runway's colour
     out_l, in_l, out_r, in_r = strips  # (N, rows, 3)
     m = med[:, :, None, :]
     # per row, the strips' contrast with the runway colour: (NL, NR, rows)
@@ -353,9 +388,9 @@ def _pair_costs(lines_l: list[Line], lines_r: list[Line], uL: np.ndarray, uR: np
     # pad or a taxiway joining the runway puts asphalt outside a true sideline on a few rows only)
     both = ((np.mean(d_out_l < cfg.min_contrast, axis=-1) > cfg.max_runway_rows)
             | (np.mean(d_out_r < cfg.min_contrast, axis=-1) > cfg.max_runway_rows))
-    c_out_l, c_out_r = np.median(d_out_l, axis=-1), np.median(d_out_r, axis=-1)
-    c_in_l = np.median(np.linalg.norm(in_l[:, None] - m, axis=-1), axis=-1)
-    c_in_r = np.median(np.linalg.norm(in_r[None, :] - m, axis=-1), axis=-1)
+    c_out_l, c_out_r = _median(d_out_l, axis=-1), _median(d_out_r, axis=-1)
+    c_in_l = _median(np.linalg.norm(in_l[:, None] - m, axis=-1), axis=-1)
+    c_in_r = _median(np.linalg.norm(in_r[None, :] - m, axis=-1), axis=-1)
     if np.any((why == "") & ~both):
         why[(why == "") & both] = "runway on both sides"
     # else: no pair bounds a distinct surface (low contrast, haze): no evidence either way
