@@ -7,7 +7,10 @@ import argparse
 from sitl.config.defaults import EDGES_FULL as FULL
 from sitl.config.defaults import EDGES_RESULTS as DEFAULT_RESULTS
 from sitl.config.defaults import MAX_MODEL_BYTES
+from sitl.datasets.edges import CLASS_PRESETS, DEFAULT_CLASSES
 from sitl.errors import EXIT_OK
+
+_CLASSES_HELP = "; ".join(f"{k}: {p.description}" for k, p in CLASS_PRESETS.items()) + f" (default {DEFAULT_CLASSES})"
 
 
 def cmd_train_edges(args: argparse.Namespace) -> int:
@@ -42,8 +45,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help=f"positive (and negative) patches per tree (default {FULL['samples']})")
     t.add_argument("--min-child", type=int, default=None, dest="min_child",
                    help=f"smallest node a split may leave (default {FULL['min_child']})")
-    t.add_argument("--markings", choices=["merge", "keep"], default="merge",
-                   help="runway paint: part of the runway (merge, default) or a segment of its own (keep)")
+    t.add_argument("--classes", choices=list(CLASS_PRESETS), default=DEFAULT_CLASSES,
+                   help="what counts as a boundary: " + _CLASSES_HELP)
+    t.add_argument("--markings", choices=["merge", "keep"], default=None,
+                   help="runway paint: part of the runway (merge) or a segment of its own (keep); "
+                   "default: the --classes preset's")
     t.add_argument("--workers", type=int, default=2, help="training processes (default 2)")
     t.add_argument("--seed", type=int, default=0, help="root seed of data and training (default 0)")
     t.add_argument("--allow-large", action="store_true", dest="allow_large",
@@ -64,8 +70,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     e.add_argument("--out", default=str(DEFAULT_RESULTS), metavar="DIR", help="results folder")
     e.add_argument("--frames-per-class", type=int, default=8, dest="frames_per_class",
                    help="frames per airport and weather class (default 8)")
-    e.add_argument("--markings", choices=["merge", "keep"], default="merge",
-                   help="ground truth: runway paint merged into the runway (default) or kept as boundaries")
+    e.add_argument("--classes", choices=list(CLASS_PRESETS), default=DEFAULT_CLASSES,
+                   help="ground truth, what counts as a boundary: " + _CLASSES_HELP)
+    e.add_argument("--markings", choices=["merge", "keep"], default=None,
+                   help="ground truth: runway paint merged into the runway or kept as boundaries; "
+                   "default: the --classes preset's")
     e.add_argument("--seed", type=int, default=1000, help="seed of the held-out set (default 1000)")
     e.add_argument("--trees", type=int, default=None, metavar="N",
                    help="trees evaluated per location (default: the model file's; the pipeline uses 2)")

@@ -24,7 +24,9 @@ ground-truth boundaries are where ids change (``vision.sf.evaluate.boundaries``)
 - Runway furniture and paint have their own ids (SHOULDER, PAD, TAXIWAY_PAINT; LIGHT for lamps
   when they are drawn): ``relabel`` merges any of them into another class, e.g.
   ``(("SHOULDER", "RUNWAY"), ("PAD", "RUNWAY"), ("TAXIWAY_PAINT", "TAXIWAY"))`` to count only the
-  paved outline; by default each is its own class, so its outline is a boundary.
+  paved outline, or into ``NEAREST`` (each pixel takes the nearest other surface: paint becomes
+  what it is painted on); with no relabel each is its own class, so its outline is a boundary.
+  ``CLASS_PRESETS`` names the choices ``train-edges`` / ``eval-edges --classes`` offer.
 - The airframe is not drawn (belly mount), as in the LARD datasets.
 
 Poses, weather and crops are all drawn from one ``SeedSequence(seed)``; the same config gives the
@@ -62,8 +64,43 @@ TRAIN_WEATHER: tuple[tuple[str, int], ...] = (
     ("clear", 3), ("overcast", 2), ("fog", 4), ("rain", 3), ("snow", 4), ("dusk", 4), ("night", 4),
 )
 LIGHT_ID = 255  # what light sprites leave in the id buffer (not a SurfaceId)
+NEAREST = "NEAREST"  # relabel target: the pixel takes the nearest pixel of another surface
 MIN_RUNWAY_M = 800.0
 MIN_CROP_PX = 40
+
+
+@dataclass(frozen=True)
+class ClassPreset:
+    """What counts as a boundary: ``merge_markings`` and the ``relabel`` pairs of a named choice."""
+
+    merge_markings: bool
+    relabel: tuple[tuple[str, str], ...]
+    description: str
+
+
+# The pipeline fits the runway's sidelines and threshold, i.e. the outline of the landing surface
+# itself, which on a shouldered runway is the runway|shoulder edge. ``surface`` (the default) teaches
+# the forest exactly that: shoulders and pads (blast/turn pads, stopways: paved but not for landing)
+# count as the grass beyond them, so the runway|shoulder and runway|pad edges stay boundaries while the
+# shoulder's and pad's own outer edges (a second, parallel line 7.5 m out that a sideline fit could take)
+# do not; paint (runway and taxiway/pad chevrons) and lamp fittings take the surface they lie on.
+CLASS_PRESETS: dict[str, ClassPreset] = {
+    "surface": ClassPreset(True, (("TAXIWAY_PAINT", NEAREST), ("SHOULDER", "GRASS"), ("PAD", "GRASS")),
+                           "the landing surface's outline: runway paint merged into the runway, taxiway paint "
+                           "into what it is painted on, shoulders and pads into the grass beyond them"),
+    "furniture": ClassPreset(True, (), "runway paint merged into the runway; shoulders, pads and taxiway paint "
+                             "each their own segment (the data's default before presets)"),
+    "separate": ClassPreset(False, (), "every surface its own segment: shoulders, pads, runway paint and "
+                            "taxiway paint each give boundaries"),
+}
+DEFAULT_CLASSES = "surface"
+
+
+def class_preset(name: str) -> ClassPreset:
+    """The named ``CLASS_PRESETS`` entry (InputError naming the choices for any other)."""
+    if name not in CLASS_PRESETS:
+        raise InputError("--classes", name, f"unknown class preset; choose from {', '.join(CLASS_PRESETS)}")
+    return CLASS_PRESETS[name]
 
 
 @dataclass(frozen=True)
@@ -99,10 +136,10 @@ class EdgeDataConfig:
         if not self.airports:
             raise InputError("edges data", "airports", "no airport given")
         names = set(SurfaceId.__members__)
-        bad = [p for p in self.relabel if len(p) != 2 or not set(p) <= names]
+        bad = [p for p in self.relabel if len(p) != 2 or p[0] not in names or p[1] not in names | {NEAREST}]
         if bad:
-            raise InputError("edges data", "relabel", f"pairs of surface names expected, got {bad}; "
-                             f"names: {', '.join(names)}")
+            raise InputError("edges data", "relabel", f"(from, to) pairs of surface names expected, got {bad}; "
+                             f"names: {', '.join(names)} (to: also {NEAREST})")
         if not 0.0 <= self.full_frame_frac <= 1.0:
             raise InputError("edges data", "full_frame_frac", f"must be in [0, 1], got {self.full_frame_frac}")
 
@@ -154,7 +191,8 @@ def segmentation_from_ids(ids: np.ndarray, merge_markings: bool = True,
                           relabel: tuple[tuple[str, str], ...] = ()) -> np.ndarray:
     """``(H, W)`` uint8 id buffer -> ``(H, W)`` int32 segmentation: light pixels take the nearest
     surface id; with ``merge_markings`` runway paint counts as runway; ``relabel`` (from, to)
-    SurfaceId names merges classes (LIGHT kept as a class when relabelled to itself)."""
+    SurfaceId names merges classes (LIGHT kept as a class when relabelled to itself; to ``NEAREST``:
+    the pixels take the nearest other surface, in the same fill as the lamps, before any other pair)."""
     keep_lights = ("LIGHT", "LIGHT") in relabel
     seg = ids.astype(np.int32)
     # a sprite's square keeps the surface id on some rows and writes 0 (a false SKY) or 255 on
@@ -164,13 +202,17 @@ def segmentation_from_ids(ids: np.ndarray, merge_markings: bool = True,
     unknown = (ids == LIGHT_ID) | ((ids == SurfaceId.SKY) & sandwiched)
     if not keep_lights:
         unknown |= ids == SurfaceId.LIGHT
+    for src, dst in relabel:
+        if dst == NEAREST:
+            unknown |= ids == SurfaceId[src]
     if unknown.any() and not unknown.all():
         _, (ri, ci) = ndimage.distance_transform_edt(unknown, return_indices=True)
         seg = seg[ri, ci]
     if merge_markings:
         seg[seg == SurfaceId.MARKING] = SurfaceId.RUNWAY
     for src, dst in relabel:
-        seg[seg == SurfaceId[src]] = SurfaceId[dst]
+        if dst != NEAREST:
+            seg[seg == SurfaceId[src]] = SurfaceId[dst]
     return seg
 
 

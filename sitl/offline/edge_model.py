@@ -68,7 +68,8 @@ class TrainEdgesOptions:
     trees: int | None = None
     samples: int | None = None
     min_child: int | None = None
-    markings: str = "merge"
+    markings: str | None = None  # None: the class preset's
+    classes: str = ED.DEFAULT_CLASSES  # a sitl.datasets.edges.CLASS_PRESETS name
     workers: int = 2
     seed: int = 0
     allow_large: bool = False
@@ -83,7 +84,8 @@ class EvalEdgesOptions:
     model: str | None = None  # None: the shipped model
     out: str = str(DEFAULT_RESULTS)
     frames_per_class: int = 8
-    markings: str = "merge"
+    markings: str | None = None  # None: the class preset's
+    classes: str = ED.DEFAULT_CLASSES  # a sitl.datasets.edges.CLASS_PRESETS name
     seed: int = 1000
     trees: int | None = None
     quick: bool = False
@@ -110,6 +112,20 @@ def _positive(name: str, value: int, low: int = 1) -> int:
     return value
 
 
+def data_classes(classes: str, markings: str | None) -> tuple[bool, tuple[tuple[str, str], ...]]:
+    """``--classes`` and ``--markings`` -> ``(merge_markings, relabel)`` for ``EdgeDataConfig``:
+    the preset's, with ``--markings`` (when given) deciding runway paint alone."""
+    preset = ED.class_preset(classes)
+    if markings not in (None, "merge", "keep"):
+        raise InputError("--markings", str(markings), "expected merge or keep")
+    merge = preset.merge_markings if markings is None else markings == "merge"
+    return merge, preset.relabel
+
+
+def _class_flags(classes: str, markings: str | None) -> str:
+    return f" --classes {classes}" + (f" --markings {markings}" if markings else "")
+
+
 # train-edges -----------------------------------------------------------------------------------
 
 
@@ -129,8 +145,9 @@ def train_edges(args: TrainEdgesOptions) -> Path:
         raise InputError("--out", str(out), "must name a .yml.gz or .yml file")
     airports = ("EGFD",) if args.quick else ED.TRAIN_AIRPORTS
     weather = tuple((w, 1) for w in ED.EDGE_WEATHER) if args.quick else ED.TRAIN_WEATHER
+    merge, relabel = data_classes(args.classes, args.markings)
     dcfg = ED.EdgeDataConfig(airports=airports, weather=weather, scale=preset["scale"], seed=args.seed,
-                             runways_per_airport=1 if args.quick else 2, merge_markings=args.markings == "merge")
+                             runways_per_airport=1 if args.quick else 2, merge_markings=merge, relabel=relabel)
     if not ED.held_out(dcfg, ED.eval_config()):
         raise AssertionError("training and evaluation airports overlap")
     for icao in dcfg.airports:
@@ -168,7 +185,10 @@ def train_edges(args: TrainEdgesOptions) -> Path:
             by_class[s.weather_class] = by_class.get(s.weather_class, 0) + 1
         meta.update({
             "command": "runway-sitl train-edges" + (" --quick" if args.quick else "")
-            + (f" --augment {args.augment}" if args.augment else ""),
+            + "".join(f" --{k} {v}" for k in ("scale", "trees", "samples", "min_child")
+                      if (v := getattr(args, k)) is not None).replace("min_child", "min-child")
+            + (f" --augment {args.augment}" if args.augment else "") + _class_flags(args.classes, args.markings),
+            "classes": args.classes,
             "edges_data": ED.config_dict(dcfg),
             "eval_airports": list(ED.EVAL_AIRPORTS),
             "samples_by_weather": by_class,
@@ -514,7 +534,8 @@ def evaluate_edges(args: EvalEdgesOptions) -> Path:
         raise InputError("--trees", str(args.trees), f"expected 1..{model_trees} (the model's trees)")
     per_class = _positive("--frames-per-class", args.frames_per_class)
     classes = augmentation_classes(args.augment)  # bad names fail before any rendering
-    cfg = ED.eval_config(frames_per_class=per_class, seed=args.seed, merge_markings=args.markings == "merge")
+    merge, relabel = data_classes(args.classes, args.markings)
+    cfg = ED.eval_config(frames_per_class=per_class, seed=args.seed, merge_markings=merge, relabel=relabel)
     if args.quick:
         cfg = replace(cfg, airports=cfg.airports[:1])
     samples = ED.generate(cfg, shared_renderer(), _progress("render", args.quiet))
@@ -526,7 +547,8 @@ def evaluate_edges(args: EvalEdgesOptions) -> Path:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     _write_csv(out / "ods_ois.csv", rows)
-    _plot(curves, out / "pr_curves.png", "paint merged into the runway" if cfg.merge_markings else "paint kept")
+    _plot(curves, out / "pr_curves.png", f"classes {args.classes}, "
+          + ("runway paint merged into the runway" if cfg.merge_markings else "runway paint kept"))
     timing: list[dict] = []
     if not args.no_timing:
         frame = samples[0].image
@@ -539,6 +561,7 @@ def evaluate_edges(args: EvalEdgesOptions) -> Path:
         "tolerance": "0.0075 x crop diagonal (vision.sf.evaluate.default_tolerance)",
         "augment": classes, "canny_roi_noise_k": ROI_NOISE_K,
         "markings": "merge" if cfg.merge_markings else "keep",
+        "classes": args.classes, "relabel": [list(p) for p in cfg.relabel],
         "rows": rows, "timing_ms": timing,
         "curves": {f"{c}/{m}": {k: ev.as_dict()[k] for k in ("thresholds", "precision", "recall", "f")}
                    for (c, m), ev in curves.items()},

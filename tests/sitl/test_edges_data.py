@@ -112,6 +112,65 @@ def test_furniture_classes_merge_on_request() -> None:
         replace(SMALL, relabel=(("SHOULDER", "TARMAC"),))
 
 
+def _strip() -> np.ndarray:
+    """A hand-made id buffer across a shouldered runway, with a pad, its chevron and a lamp fitting:
+    grass | shoulder | runway (a paint bar, a lamp) | shoulder | grass, and a pad (chevron) below."""
+    row = [SurfaceId.GRASS] * 4 + [SurfaceId.SHOULDER] * 3 + [SurfaceId.RUNWAY] * 3 + [SurfaceId.MARKING] * 2 \
+        + [SurfaceId.RUNWAY] * 3 + [SurfaceId.SHOULDER] * 3 + [SurfaceId.GRASS] * 4
+    ids = np.array([row] * 12, np.uint8)
+    ids[3:5, 8] = SurfaceId.LIGHT
+    ids[8:, 4:18] = SurfaceId.PAD
+    ids[10, 9:13] = SurfaceId.TAXIWAY_PAINT
+    return ids
+
+
+def test_class_presets_choose_the_boundaries() -> None:
+    ids = _strip()
+    surface = ED.segmentation_from_ids(ids, *_preset("surface"))
+    # the landing surface's outline only: shoulders and the pad are grass, paint and lamp take their surface
+    assert set(np.unique(surface)) == {SurfaceId.GRASS, SurfaceId.RUNWAY}
+    assert np.array_equal(surface[:8] == SurfaceId.RUNWAY, np.isin(ids[:8], (SurfaceId.RUNWAY, SurfaceId.MARKING,
+                                                                           SurfaceId.LIGHT)))
+    assert (surface[8:] == SurfaceId.GRASS).all()
+    separate = ED.segmentation_from_ids(ids, *_preset("separate"))
+    lamp = ids == SurfaceId.LIGHT
+    assert np.array_equal(separate[~lamp], ids[~lamp]) and (separate[lamp] == SurfaceId.RUNWAY).all()
+    furniture = ED.segmentation_from_ids(ids, *_preset("furniture"))
+    assert SurfaceId.MARKING not in furniture and {SurfaceId.SHOULDER, SurfaceId.PAD} <= set(np.unique(furniture))
+    # each preset's boundaries contain the coarser one's, and more
+    b = {k: boundaries(v) for k, v in (("surface", surface), ("furniture", furniture), ("separate", separate))}
+    assert not (b["surface"] & ~b["furniture"]).any() and not (b["furniture"] & ~b["separate"]).any()
+    assert b["surface"].sum() < b["furniture"].sum() < b["separate"].sum()
+    with pytest.raises(InputError, match="--classes"):
+        ED.class_preset("paved")
+    with pytest.raises(InputError, match="relabel"):
+        replace(SMALL, relabel=(("NEAREST", "RUNWAY"),))  # NEAREST is a target only
+
+
+def _preset(name: str) -> tuple[bool, tuple[tuple[str, str], ...]]:
+    p = ED.class_preset(name)
+    return p.merge_markings, p.relabel
+
+
+def test_classes_and_markings_reach_the_data_config() -> None:
+    from sitl.cli.common import options_from
+    from sitl.cli.main import build_parser
+    from sitl.offline.edge_model import EvalEdgesOptions, TrainEdgesOptions, data_classes
+
+    parser = build_parser()
+    t = options_from(parser.parse_args(["train-edges", "--classes", "separate"]), TrainEdgesOptions)
+    assert (t.classes, t.markings) == ("separate", None)
+    assert data_classes(t.classes, t.markings) == (False, ())
+    e = options_from(parser.parse_args(["eval-edges", "--markings", "keep"]), EvalEdgesOptions)
+    assert e.classes == ED.DEFAULT_CLASSES == "surface"
+    assert data_classes(e.classes, e.markings) == (False, ED.CLASS_PRESETS["surface"].relabel)
+    assert data_classes("separate", "merge") == (True, ())
+    with pytest.raises(InputError, match="--classes"):
+        data_classes("paved", None)
+    with pytest.raises(SystemExit):  # argparse: exit 2, the choices named on stderr
+        parser.parse_args(["eval-edges", "--classes", "paved"])
+
+
 def test_roi_crop_cuts_image_and_labels_alike(night_frame) -> None:
     rgb, _, dark, corners = night_frame
     seg = ED.segmentation_from_ids(dark)
@@ -153,8 +212,10 @@ def _cli(*args: str) -> int:
 @pytest.mark.slow  # ~50 s: trains a forest and scores it three times (make test-slow)
 def test_train_edges_quick_through_the_cli(tmp_path: Path) -> None:
     out = tmp_path / "models" / "sf_quick.yml.gz"
-    assert _cli("train-edges", "--quick", "--workers", "1", "--out", str(out), "--quiet") == 0
+    assert _cli("train-edges", "--quick", "--workers", "1", "--out", str(out), "--quiet", "--classes", "separate") == 0
     meta = json.loads((tmp_path / "models" / "sf_quick.train.json").read_text())
+    assert meta["classes"] == "separate" and "--classes separate" in meta["command"]
+    assert meta["edges_data"]["merge_markings"] is False and meta["edges_data"]["relabel"] == []
     assert meta["seed"] == 0 and meta["config"]["n_trees"] == 2
     assert meta["edges_data"]["airports"] == ["EGFD"] and not set(meta["eval_airports"]) & {"EGFD"}
     assert len(meta["samples"]) >= 5 and all("seg_sha256" in s for s in meta["samples"])
@@ -175,6 +236,7 @@ def test_train_edges_quick_through_the_cli(tmp_path: Path) -> None:
     assert all(0.0 <= float(r["ods_f"]) <= 1.0 for r in rows) and (res / "pr_curves.png").stat().st_size > 10_000
     doc = json.loads((res / "eval.json").read_text())
     assert doc["eval_airports"] == [ED.EVAL_AIRPORTS[0]] and doc["markings"] == "merge"
+    assert doc["classes"] == "surface" and ["SHOULDER", "GRASS"] in doc["relabel"]
     # --trees N scores through our fast path: with the file's own count it gives OpenCV's numbers
     res2 = tmp_path / "results2"
     n = model.options.numberOfTreesToEvaluate
@@ -186,5 +248,7 @@ def test_train_edges_quick_through_the_cli(tmp_path: Path) -> None:
     assert _cli("eval-edges", "--quick", "--model", str(out), "--out", str(tmp_path / "r4"), "--augment", "vhs",
                 "--quiet") == 2 and not (tmp_path / "r4").exists()
     # bad input: exit 2, nothing written
+    assert _cli("eval-edges", "--quick", "--model", str(out), "--out", str(tmp_path / "r5"), "--classes", "paved",
+                "--quiet") == 2 and not (tmp_path / "r5").exists()
     bad = tmp_path / "m.txt"
     assert _cli("train-edges", "--quick", "--out", str(bad), "--quiet") == 2 and not bad.exists()
