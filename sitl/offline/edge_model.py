@@ -516,8 +516,18 @@ def _print_table(rows: list[dict]) -> None:
               f"{by[(c, 'canny_roi')]['ods_f']:>6.3f}")
 
 
-def evaluate_edges(args: EvalEdgesOptions) -> Path:
-    """Held-out boundary P/R of the model vs Canny, per weather class, plus timings."""
+def eval_data_config(args: EvalEdgesOptions) -> ED.EdgeDataConfig:
+    """The held-out set ``args`` asks for (``--frames-per-class``, ``--seed``, ``--classes``, ``--quick``)."""
+    per_class = _positive("--frames-per-class", args.frames_per_class)
+    merge, relabel = data_classes(args.classes, args.markings)
+    cfg = ED.eval_config(frames_per_class=per_class, seed=args.seed, merge_markings=merge, relabel=relabel)
+    return replace(cfg, airports=cfg.airports[:1]) if args.quick else cfg
+
+
+def evaluate_edges(args: EvalEdgesOptions, samples: list[ED.EdgeSample] | None = None) -> Path:
+    """Held-out boundary P/R of the model vs Canny, per weather class, plus timings. ``samples``: the
+    set ``eval_data_config(args)`` gives, when already rendered (rendering is the slow part and does
+    not depend on the model; the same config gives the same bytes); None renders it."""
     from vision.sf.model import validate_model
 
     t0 = time.perf_counter()
@@ -532,13 +542,10 @@ def evaluate_edges(args: EvalEdgesOptions) -> Path:
     model_trees = validate_model(model_path).n_trees
     if args.trees is not None and not 1 <= args.trees <= model_trees:
         raise InputError("--trees", str(args.trees), f"expected 1..{model_trees} (the model's trees)")
-    per_class = _positive("--frames-per-class", args.frames_per_class)
     classes = augmentation_classes(args.augment)  # bad names fail before any rendering
-    merge, relabel = data_classes(args.classes, args.markings)
-    cfg = ED.eval_config(frames_per_class=per_class, seed=args.seed, merge_markings=merge, relabel=relabel)
-    if args.quick:
-        cfg = replace(cfg, airports=cfg.airports[:1])
-    samples = ED.generate(cfg, shared_renderer(), _progress("render", args.quiet))
+    cfg = eval_data_config(args)
+    if samples is None:
+        samples = ED.generate(cfg, shared_renderer(), _progress("render", args.quiet))
     if not samples:
         raise InputError("eval-edges", "samples", "no usable held-out sample was rendered")
     results = evaluate_methods(model_path, samples, args.trees)
