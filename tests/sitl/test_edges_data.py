@@ -252,3 +252,26 @@ def test_train_edges_quick_through_the_cli(tmp_path: Path) -> None:
                 "--quiet") == 2 and not (tmp_path / "r5").exists()
     bad = tmp_path / "m.txt"
     assert _cli("train-edges", "--quick", "--out", str(bad), "--quiet") == 2 and not bad.exists()
+
+
+def test_compare_edge_models_on_the_committed_results() -> None:
+    import copy
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("compare_edge_models", Path("tools/compare_edge_models.py"))
+    assert spec is not None and spec.loader is not None
+    cmp = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(cmp)
+    doc = json.loads(Path("docs/results/edges/eval.json").read_text())
+    same = cmp.compare(doc, doc)
+    assert all(r["delta"] == 0 for r in same["rows"]) and same["clean_ok"] and not same["ship"]  # no +rows
+    changed = copy.deepcopy(doc)
+    for r in changed["rows"]:
+        if r["method"] == "sf" and r["weather"] == "all":
+            r["ods_f"] -= 0.02
+    worse = cmp.compare(doc, changed)
+    assert not worse["clean_ok"] and worse["clean_all_delta"] == pytest.approx(-0.02)
+    assert "| all |" in cmp.markdown(worse)
+    changed["samples"] = changed["samples"][1:]
+    with pytest.raises(ValueError, match="same held-out"):
+        cmp.compare(doc, changed)
