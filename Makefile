@@ -48,9 +48,12 @@ test-slow: $(STAMP)
 bench: $(STAMP)
 	$(PY) -m bench
 
-# Renders runway scenes and trains the shipped Structured Forests model (about 12 min on 2 cores).
+# Renders runway scenes and trains the shipped Structured Forests model as it was trained: 240 frames,
+# 8 trees, 40,000 patches a tree, half the samples again degraded by a sensor class, paint and lamps
+# merged into their surfaces (56 min on 2 slow, shared cores; 2026-12-17).
 train-edges: $(STAMP)
-	$(VENV)/bin/runway-sitl train-edges --out vision/models/sf_runway.yml.gz
+	$(VENV)/bin/runway-sitl train-edges --scale 1 --trees 8 --samples 40000 --augment 0.5 --classes surface \
+	  --out vision/models/sf_runway.yml.gz
 
 # Held-out airports, per weather class, ours against Canny; writes docs/results/edges/.
 eval-edges: $(STAMP)
