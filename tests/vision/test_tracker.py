@@ -7,8 +7,7 @@ import numpy as np
 import pytest
 from vision_synth import Approach, render
 
-from vision.geometry import polygon_bbox
-from vision.geometry import line_from_points
+from vision.geometry import line_from_points, polygon_bbox
 from vision.tracker import RoiTracker, TrackerConfig, anchored_polygon, csrt_params
 from vision.types import Roi
 
