@@ -36,22 +36,14 @@ import numpy as np
 from bench.common import Figure, median_time, pin_one_core, unpin
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "vision"))
-from vision_synth import Approach, Look, render  # noqa: E402
+from vision_synth import SMALL_RUNWAY_POSES, Approach, Look, render  # noqa: E402
 
 from vision.edges import EdgeConfig, EdgeDetector, crop_roi  # noqa: E402
 from vision.geometry import intersect, line_from_points, polygon_bbox  # noqa: E402
 from vision.lines import LinesConfig, find_sidelines  # noqa: E402
 from vision.types import Line, Roi  # noqa: E402
 
-SMALL = (
-    Approach(distance_m=700, width_m=45),
-    Approach(distance_m=900, width_m=45, lateral_m=5, glide_deg=4),
-    Approach(distance_m=400, width_m=20),
-    Approach(distance_m=500, width_m=18, lateral_m=3, glide_deg=5, yaw_deg=1),
-    Approach(distance_m=300, width_m=15),
-    Approach(distance_m=600, width_m=30, lateral_m=-4, glide_deg=5, yaw_deg=-1),
-    Approach(distance_m=800, width_m=45, lateral_m=8, glide_deg=5, yaw_deg=2),
-)
+SMALL = SMALL_RUNWAY_POSES
 EDGE_FIT = LinesConfig()
 REFIT = LinesConfig(subpixel=True)
 # scene poses: (width at the threshold px, glide deg, lateral m, yaw deg, roll deg)

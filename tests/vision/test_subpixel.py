@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from vision_synth import Approach, Look, render
+from vision_synth import SMALL_RUNWAY_POSES, Approach, Look, render
 
 from vision.edges import Crop, EdgeConfig, EdgeDetector, crop_roi
 from vision.geometry import line_from_points, polygon_bbox
@@ -16,15 +16,7 @@ from vision.types import Line, Roi
 
 # A strip edged by the grass alone (no side stripes: the edge is one grey-level step), 320x240.
 PLAIN = Look(side_stripes=False)
-SMALL = [
-    Approach(distance_m=700, width_m=45),
-    Approach(distance_m=900, width_m=45, lateral_m=5, glide_deg=4),
-    Approach(distance_m=400, width_m=20),
-    Approach(distance_m=500, width_m=18, lateral_m=3, glide_deg=5, yaw_deg=1),
-    Approach(distance_m=300, width_m=15),
-    Approach(distance_m=600, width_m=30, lateral_m=-4, glide_deg=5, yaw_deg=-1),
-    Approach(distance_m=800, width_m=45, lateral_m=8, glide_deg=5, yaw_deg=2),
-]
+SMALL = SMALL_RUNWAY_POSES
 HOUGH = LinesConfig(refine_band_px=0.0)  # Hough lines merged, no fit to the pixels
 EDGE_FIT = LinesConfig()  # the default: Huber fit to the binary edge pixels
 SUBPIXEL = LinesConfig(subpixel=True)

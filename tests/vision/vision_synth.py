@@ -175,6 +175,19 @@ def pavements(a: Approach, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np
     return taxi | links | apron, bld
 
 
+
+# Small runways at 320x240 (15-45 m wide, 300-900 m out): the sub-pixel refit's cases (tests and bench).
+SMALL_RUNWAY_POSES = (
+    Approach(distance_m=700, width_m=45),
+    Approach(distance_m=900, width_m=45, lateral_m=5, glide_deg=4),
+    Approach(distance_m=400, width_m=20),
+    Approach(distance_m=500, width_m=18, lateral_m=3, glide_deg=5, yaw_deg=1),
+    Approach(distance_m=300, width_m=15),
+    Approach(distance_m=600, width_m=30, lateral_m=-4, glide_deg=5, yaw_deg=-1),
+    Approach(distance_m=800, width_m=45, lateral_m=8, glide_deg=5, yaw_deg=2),
+)
+
+
 def render(a: Approach, width: int = 640, height: int = 360, hfov_deg: float = 60.0, seed: int = 0,
            noise: float = 2.0, ss: int = 2, look: Look = Look()) -> SynthFrame:
     """One frame and its truth."""
