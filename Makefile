@@ -48,12 +48,11 @@ test-slow: $(STAMP)
 bench: $(STAMP)
 	$(PY) -m bench
 
-# Renders runway scenes and trains the shipped Structured Forests model as it was trained: 240 frames,
-# 8 trees, 40,000 patches a tree, half the samples again degraded by a sensor class, paint and lamps
-# merged into their surfaces (56 min on 2 slow, shared cores; 2026-12-17).
+# Renders runway scenes and trains a Structured Forests model in the shipped model's configuration
+# (1,440 frames, 8 trees, 80,000 patches a tree; about 12 min on 2 fast cores, about 3 h on slow ones),
+# on today's scenes. docs/results/edges/README.md: the shipped model, and a retrained candidate not shipped.
 train-edges: $(STAMP)
-	$(VENV)/bin/runway-sitl train-edges --scale 1 --trees 8 --samples 40000 --augment 0.5 --classes surface \
-	  --out vision/models/sf_runway.yml.gz
+	$(VENV)/bin/runway-sitl train-edges --out vision/models/sf_runway.yml.gz
 
 # Held-out airports, per weather class, ours against Canny; writes docs/results/edges/.
 eval-edges: $(STAMP)
