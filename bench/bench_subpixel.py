@@ -25,7 +25,6 @@ few hundred at most).
 from __future__ import annotations
 
 import math
-import statistics
 import sys
 import time
 from collections.abc import Callable, Iterator
@@ -135,13 +134,7 @@ def _accuracy(group: str, cases: Iterator[Case]) -> list[Figure]:
 
 def _cpu_ms(fn: Callable[[], object], repeat: int = 60) -> float:
     """Median CPU time of ``fn()`` (ms): on a loaded machine the wall time counts other processes."""
-    fn()
-    samples = []
-    for _ in range(repeat):
-        t0 = time.process_time()
-        fn()
-        samples.append(time.process_time() - t0)
-    return statistics.median(samples) * 1e3
+    return median_time(fn, repeat=repeat, warmup=1, clock=time.process_time) * 1e3
 
 
 def _cost() -> list[Figure]:

@@ -52,13 +52,15 @@ def unpin() -> None:
         set_affinity(range(os.cpu_count() or 1))
 
 
-def median_time(fn: Callable[[], object], repeat: int = 20, warmup: int = 2) -> float:
-    """Median wall time of ``fn()`` in seconds."""
+def median_time(fn: Callable[[], object], repeat: int = 20, warmup: int = 2,
+                clock: Callable[[], float] = time.perf_counter) -> float:
+    """Median time of ``fn()`` in seconds: wall time, or ``clock=time.process_time`` for CPU time
+    (on a loaded machine the wall time counts other processes)."""
     for _ in range(warmup):
         fn()
     samples = []
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = clock()
         fn()
-        samples.append(time.perf_counter() - t0)
+        samples.append(clock() - t0)
     return statistics.median(samples)
