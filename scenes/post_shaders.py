@@ -1,9 +1,9 @@
 """GLSL for what is drawn over the finished scene: rain streaks, snowflakes, lens drops, sun
 glare, and the MSAA resolve of ids and depth.
 
-Each overlay touches only the pixels it covers (lines, points, small quads), except the glare,
-which is drawn only when the sun is in or near the frame. Positions come from seeded generators
-on the CPU (``scenes.weather``), so the same seeds give the same bytes.
+Each overlay touches only the pixels it covers (lines, points, small quads, and for the glare
+the rectangle of pixels it can change). Positions come from seeded generators on the CPU
+(``scenes.weather``), so the same seeds give the same bytes.
 """
 
 FULLSCREEN_VS = """
@@ -76,6 +76,18 @@ VEIL_FS = """
 uniform vec4 u_rgba;
 layout(location = 0) out vec4 o_rgb;
 void main() { o_rgb = u_rgba; }
+"""
+
+# A rectangle of pixels (corners in pixels, row 0 at the top as GL's row 0 is the image's top
+# row): the glare is drawn only where it can change a pixel (``scenes.sky_gl.glare_rect``).
+RECT_VS = """
+#version 330
+uniform vec4 u_rect_px;        // x0, y0, x1, y1
+uniform vec2 u_size;
+void main() {
+    vec2 p = vec2((gl_VertexID & 1) == 1 ? u_rect_px.z : u_rect_px.x, gl_VertexID >= 2 ? u_rect_px.w : u_rect_px.y);
+    gl_Position = vec4(2.0 * p / u_size - 1.0, 0.0, 1.0);
+}
 """
 
 GLARE_FS = """

@@ -36,7 +36,7 @@ from scenes.airport import FlatQuad, build_geometry, runway_quad
 from scenes.assets import asset_solid_rows, asset_stamp
 from scenes.geometry import camera_from_world, gl_projection
 from scenes.lights import LIGHT_ID_FS
-from scenes.sky_gl import glare_of, sky_dome, sky_uniforms, sun_behind_clouds
+from scenes.sky_gl import glare_of, glare_rect, sky_dome, sky_uniforms, sun_behind_clouds
 from scenes.surfaces import MARKER_ALBEDO, paint_wear, surface_look
 from scenes.textures import FIELDS_EXTENT_M, fields_texture, runway_texture
 from scenes.types import (
@@ -64,6 +64,13 @@ GROUND_HALF_EXTENT_M = 120_000.0
 
 class RendererUnavailable(RuntimeError):
     """No EGL / OpenGL 3.3 context could be created."""
+
+
+def flat_features(lit: Lighting) -> shaders.FlatFeatures:
+    """What the ground and pavements must shade under ``lit``: each feature left out adds exactly
+    nothing to the frame (its uniform would zero it)."""
+    return shaders.FlatFeatures(clouds=lit.clouds is not None and float(lit.clouds.cover) > 0.0,
+                                snow=lit.snow_cover >= 0.001, wet=lit.wetness > 0.0)
 
 
 def _checked_inputs(airport: Airport, pose: CameraPose, intrinsics: CameraIntrinsics, weather: Weather | None,
@@ -141,9 +148,40 @@ class _Targets:
     depth_buf: np.ndarray
 
 
+class _Flat:
+    """One flat layer's vertices (on z = 0) and a vertex array per program that draws them (the
+    variants of ``shaders.flat_fragment_shader``, the depth-only and occluder passes): the same
+    vertices, so the same rasterisation and depth in every pass."""
+
+    def __init__(self, ctx: moderngl.Context, xy: np.ndarray, local: np.ndarray) -> None:
+        self.ctx = ctx
+        self.vbo = ctx.buffer(np.column_stack([xy, local]).astype("f4").tobytes())
+        self.ibo = ctx.buffer(np.array([0, 1, 2, 0, 2, 3], "i4").tobytes())
+        self._vaos: dict[int, moderngl.VertexArray] = {}
+
+    def vao(self, prog: moderngl.Program) -> moderngl.VertexArray:
+        v = self._vaos.get(prog.glo)
+        if v is None:
+            if "in_local" in prog:
+                v = self.ctx.vertex_array(prog, [(self.vbo, "2f 2f", "in_xy", "in_local")], self.ibo)
+            else:  # in_local unused, optimised away
+                v = self.ctx.vertex_array(prog, [(self.vbo, "2f 8x", "in_xy")], self.ibo)
+            self._vaos[prog.glo] = v
+        return v
+
+    def render(self, prog: moderngl.Program) -> None:
+        self.vao(prog).render()
+
+    def release(self) -> None:
+        for v in self._vaos.values():
+            v.release()
+        self.vbo.release()
+        self.ibo.release()
+
+
 @dataclass
 class _Runway:
-    vao: moderngl.VertexArray
+    layer: _Flat
     paint: moderngl.Texture
     paint_map: tuple[float, float, float, float]
     albedo: tuple[float, float, float]
@@ -157,17 +195,12 @@ class _Runway:
 @dataclass
 class _AirportGPU:
     fields: moderngl.Texture
-    ground: moderngl.VertexArray
-    pavements: list[tuple[moderngl.VertexArray, FlatQuad]]
+    ground: _Flat
+    pavements: list[tuple[_Flat, FlatQuad]]
     runways: list[_Runway]
     solids: moderngl.VertexArray | None
     lights: moderngl.VertexArray | None
     n_lights: int
-    # depth-only vertex arrays of the flat layers (FLAT_VS), and the landing runway's occluder
-    ground_depth: moderngl.VertexArray
-    pavements_depth: list[moderngl.VertexArray]
-    runways_depth: list[moderngl.VertexArray]
-    runway_occluder: moderngl.VertexArray
     light_ids: moderngl.VertexArray | None  # the lamps' discs into the id buffer (SurfaceId.LIGHT)
     terrain: terrain.TerrainGPU | None = None  # the ground when the airport has terrain or imagery
 
@@ -183,8 +216,9 @@ class Renderer:
         self.ctx = create_context(device)
         self.gl_renderer = str(self.ctx.info.get("GL_RENDERER", "?"))  # which device draws (result.json)
         c, ctx = shaders.COMMON, self.ctx
-        self._ground = ctx.program(vertex_shader=c + shaders.FLAT_VS, fragment_shader=c + shaders.GROUND_FS)
-        self._pave = ctx.program(vertex_shader=c + shaders.FLAT_VS, fragment_shader=c + shaders.PAVEMENT_FS)
+        # the ground and pavement programs of this frame's weather (``_use_flat_programs``)
+        self._flat_programs: dict[tuple[str, shaders.FlatFeatures], moderngl.Program] = {}
+        self._use_flat_programs(shaders.FlatFeatures())
         self._solid = ctx.program(vertex_shader=c + shaders.SOLID_VS, fragment_shader=c + shaders.SOLID_FS)
         self._sky = ctx.program(vertex_shader=c + shaders.SKY_VS,
                                 fragment_shader=c + shaders.sky_fragment_shader(False))
@@ -195,7 +229,7 @@ class Renderer:
         self._resolve = ctx.program(vertex_shader=post.FULLSCREEN_VS, fragment_shader=post.RESOLVE_FS)
         self._sprite = ctx.program(vertex_shader=post.SPRITE_VS, fragment_shader=post.SPRITE_FS)
         self._veil = ctx.program(vertex_shader=post.FULLSCREEN_VS, fragment_shader=post.VEIL_FS)
-        self._glare = ctx.program(vertex_shader=post.FULLSCREEN_VS, fragment_shader=post.GLARE_FS)
+        self._glare = ctx.program(vertex_shader=post.RECT_VS, fragment_shader=post.GLARE_FS)
         self._drop = ctx.program(vertex_shader=post.DROP_VS, fragment_shader=post.DROP_FS)
         self._sun = ctx.program(vertex_shader=c + shaders.SUN_VS, fragment_shader=c + shaders.SUN_FS)
         self._flat_depth = ctx.program(vertex_shader=c + shaders.FLAT_VS, fragment_shader=shaders.DEPTH_ONLY_FS)
@@ -203,7 +237,7 @@ class Renderer:
         self._nose_occlude = ctx.program(vertex_shader=shaders.NOSE_VS, fragment_shader=shaders.DEPTH_ONLY_FS)
         self._terrain: dict[str, moderngl.Program] = {}  # terrain programs, compiled when first needed
         self._fullscreen = {id(p): ctx.vertex_array(p, []) for p in (self._resolve, self._veil, self._glare)}
-        self._flat_buffers: dict[int, tuple[moderngl.Buffer, moderngl.Buffer]] = {}  # id(vao) -> vbo, ibo
+        self.glare_crop = True  # draw the glare only where it changes a pixel (the same bytes; False: everywhere)
         self.occlusion = True  # skip what cannot be seen (the same bytes; False: the plain painter's order)
         dome, dome_idx = sky_dome()
         dome_vbo, dome_ibo = ctx.buffer(dome.tobytes()), ctx.buffer(dome_idx.tobytes())
@@ -257,24 +291,17 @@ class Renderer:
         self._targets[key] = t
         return t
 
-    def _flat_vao(self, xy: np.ndarray, local: np.ndarray, prog: moderngl.Program) -> moderngl.VertexArray:
-        data = np.column_stack([xy, local]).astype("f4")
-        vbo = self.ctx.buffer(data.tobytes())
-        ibo = self.ctx.buffer(np.array([0, 1, 2, 0, 2, 3], "i4").tobytes())
-        vao = self._flat_layout(prog, vbo, ibo)
-        self._flat_buffers[id(vao)] = (vbo, ibo)
-        return vao
-
-    def _flat_layout(self, prog: moderngl.Program, vbo: moderngl.Buffer, ibo: moderngl.Buffer) -> moderngl.VertexArray:
-        if "in_local" in prog:
-            return self.ctx.vertex_array(prog, [(vbo, "2f 2f", "in_xy", "in_local")], ibo)
-        return self.ctx.vertex_array(prog, [(vbo, "2f 8x", "in_xy")], ibo)  # unused, optimised away
-
-    def _same_buffers(self, vao: moderngl.VertexArray, prog: moderngl.Program) -> moderngl.VertexArray:
-        """A vertex array of ``prog`` over the buffers of the flat layer ``vao``: the same vertices,
-        so the same rasterisation and depth."""
-        vbo, ibo = self._flat_buffers[id(vao)]
-        return self._flat_layout(prog, vbo, ibo)
+    def _use_flat_programs(self, features: shaders.FlatFeatures) -> None:
+        """Make the ground and pavement programs those compiled for ``features`` (compiled when
+        first asked for: a run sees one or two weathers)."""
+        for kind in ("ground", "pavement"):
+            key = (kind, features)
+            if key not in self._flat_programs:
+                c = shaders.COMMON
+                self._flat_programs[key] = self.ctx.program(
+                    vertex_shader=c + shaders.FLAT_VS, fragment_shader=c + shaders.flat_fragment_shader(kind, features))
+        self._ground = self._flat_programs[("ground", features)]
+        self._pave = self._flat_programs[("pavement", features)]
 
     def _airport(self, airport: Airport) -> _AirportGPU:
         stamps = tuple(asset_stamp(a) for a in airport.assets)
@@ -290,9 +317,9 @@ class Renderer:
         fields.build_mipmaps()
         g = GROUND_HALF_EXTENT_M
         gxy = np.array([[-g, -g], [g, -g], [g, g], [-g, g]])
-        ground = self._flat_vao(gxy, gxy, self._ground)
+        ground = _Flat(ctx, gxy, gxy)
         geo = build_geometry(airport)
-        pavements = [(self._flat_vao(q.xy, q.local, self._pave), q) for q in geo.pavements]
+        pavements = [(_Flat(ctx, q.xy, q.local), q) for q in geo.pavements]
         runways = []
         every = (*airport.other_runways, airport.runway)
         for k, rwy in enumerate(every):
@@ -305,7 +332,7 @@ class Renderer:
             q = runway_quad(rwy)
             runways.append(
                 _Runway(
-                    self._flat_vao(q.xy, q.local, self._pave),
+                    _Flat(ctx, q.xy, q.local),
                     paint,
                     (tex.along_start_m, tex.along_end_m - tex.along_start_m, tex.width_m, 1.0),
                     surface_look(rwy.surface).albedo,
@@ -327,15 +354,8 @@ class Renderer:
             layout = [(vbo, "3f 3f 4f 1f", "in_pos", "in_rgb", "in_dir", "in_papi_deg")]
             lights = ctx.vertex_array(self._light, layout)
             light_ids = ctx.vertex_array(self._light_id, layout)
-        depth = self._flat_depth
-        gpu = _AirportGPU(
-            fields, ground, pavements, runways, solids, lights, len(geo.lights),
-            self._same_buffers(ground, depth), [self._same_buffers(v, depth) for v, _ in pavements],
-            [self._same_buffers(r.vao, depth) for r in runways],
-            self._same_buffers(runways[-1].vao, self._flat_occlude), light_ids,
-            self._terrain_gpu(airport, g),
-        )
-        self._flat_buffers.clear()  # the depth-only arrays hold the buffers now
+        gpu = _AirportGPU(fields, ground, pavements, runways, solids, lights, len(geo.lights), light_ids,
+                          self._terrain_gpu(airport, g))
         if cached is not None:
             _release(cached[1])  # an asset file changed: the old data is not drawn again
         self._airports[airport] = (stamps, gpu)
@@ -425,6 +445,7 @@ class Renderer:
         ctx.enable(moderngl.DEPTH_TEST)
         ctx.depth_func = "1"
         sky, dome = (self._sky_clouds, self._dome_clouds) if lit.clouds is not None else (self._sky, self._dome)
+        self._use_flat_programs(flat_features(lit))
         for p in (self._ground, self._pave, self._solid, sky, self._light, self._light_id, self._sun):
             self._common_uniforms(p, mvp, pose, lit, exposure)
         pv = self._pave
@@ -455,18 +476,18 @@ class Renderer:
         _set(self._ground, "u_fields", 0)
         _set(self._ground, "u_fields_extent", FIELDS_EXTENT_M)
         _set(self._ground, "u_snow_cover", lit.snow_cover)
-        gpu.ground.render()
+        gpu.ground.render(self._ground)
 
     def _draw_pavements(self, gpu: _AirportGPU) -> None:
         pv = self._pave
         for name, v in (("u_paint_map", (0.0, 1.0, 1.0, 0.0)), ("u_wear", 0.0), ("u_grass_edge_m", 0.0),
                         ("u_unpaved", 0.0)):
             _set(pv, name, v)
-        for vao, q in gpu.pavements:
+        for layer, q in gpu.pavements:
             _set(pv, "u_albedo", q.albedo)
             _set(pv, "u_id", int(q.surface_id))
             _set(pv, "u_paint_id", int(q.surface_id))
-            vao.render()
+            layer.render(pv)
 
     def _draw_runway(self, r: _Runway) -> None:
         pv = self._pave
@@ -481,7 +502,7 @@ class Renderer:
         _set(pv, "u_track_albedo", look.track_albedo)
         _set(pv, "u_id", int(r.surface_id))
         _set(pv, "u_paint_id", int(r.paint_id))
-        r.vao.render()
+        r.layer.render(pv)
 
     def _draw_flat_layers_seen(self, gpu: _AirportGPU, fbo: moderngl.Framebuffer, mvp: np.ndarray,
                                intr: CameraIntrinsics, lit: Lighting, occlude: bool,
@@ -511,7 +532,7 @@ class Renderer:
         if occlude:
             self._draw_runway(gpu.runways[-1])  # on top of the other flat layers: drawn first, they skip it
             state(False, True, "1")
-            gpu.runway_occluder.render()
+            gpu.runways[-1].layer.render(self._flat_occlude)
             state(True, False, "<")
         self._draw_ground(gpu, lit)
         self._draw_pavements(gpu)
@@ -519,8 +540,8 @@ class Renderer:
             self._draw_runway(r)
         # the depth the painter's order writes (the same vertices give the same depth)
         state(False, True, "1")
-        for vao in (gpu.ground_depth, *gpu.pavements_depth, *gpu.runways_depth):
-            vao.render()
+        for layer in (gpu.ground, *(p for p, _ in gpu.pavements), *(r.layer for r in gpu.runways)):
+            layer.render(self._flat_depth)
         state(True, True, "1")
 
     def _draw_on_terrain(self, gpu: _AirportGPU, fbo: moderngl.Framebuffer, mvp: np.ndarray, pose: CameraPose,
@@ -669,13 +690,16 @@ class Renderer:
             flake = tuple(float(v) for v in np.clip(np.maximum(fog_seen, 0.75), 0, 1))
             self._sprites(snowflakes(w, h, weather.snow, seed), moderngl.POINTS, flake, w, h)
         glare, sun_px = glare_of(lit, pose, intr)
-        if glare != (0.0, 0.0, 0.0):
+        rect = glare_rect(glare, sun_px, lit.veil, w, h) if self.glare_crop else (0, 0, w, h)
+        if glare != (0.0, 0.0, 0.0) and rect is not None:
             ctx.blend_func = moderngl.ONE, moderngl.ONE
             _set(self._glare, "u_glare_rgb", glare)
             _set(self._glare, "u_sun_px", sun_px)
             _set(self._glare, "u_width", float(w))
             _set(self._glare, "u_veil", lit.veil)
-            self._screen(self._glare)
+            _set(self._glare, "u_rect_px", tuple(float(v) for v in rect))
+            _set(self._glare, "u_size", (float(w), float(h)))
+            self._fullscreen[id(self._glare)].render(moderngl.TRIANGLE_STRIP, vertices=4)
         ctx.disable(moderngl.BLEND)
 
     def exposure_for(self, pose: CameraPose, intrinsics: CameraIntrinsics, weather: Weather) -> float:
@@ -781,15 +805,13 @@ def _fields_image(airport: Airport) -> np.ndarray:
 
 
 def _release(gpu: _AirportGPU) -> None:
-    """Free an airport's textures and vertex arrays (index buffers too; the small vertex buffers
-    stay with the context until it is released)."""
-    for o in (gpu.ground_depth, *gpu.pavements_depth, *gpu.runways_depth, gpu.runway_occluder):
-        o.release()  # their index buffers are the flat layers' own, released below
+    """Free an airport's textures, vertex arrays and the flat layers' buffers (the solids' and
+    lamps' vertex buffers stay with the context until it is released)."""
+    for layer in (gpu.ground, *(p for p, _ in gpu.pavements), *(r.layer for r in gpu.runways)):
+        layer.release()
     if gpu.terrain is not None:
         gpu.terrain.release()
-    objs = [gpu.fields, gpu.ground, *(v for v, _ in gpu.pavements), gpu.solids, gpu.lights, gpu.light_ids]
-    for r in gpu.runways:
-        objs += [r.vao, r.paint]
+    objs = [gpu.fields, gpu.solids, gpu.lights, gpu.light_ids, *(r.paint for r in gpu.runways)]
     for o in objs:
         if o is None:
             continue

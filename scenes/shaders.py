@@ -16,6 +16,8 @@ a depth-only pass (``DEPTH_ONLY_FS``) then writes the depth the layers give in p
 Every visible pixel, id and depth stays as it was.
 """
 
+from dataclasses import dataclass
+
 COMMON = """
 #version 330
 uniform mat4 u_mvp;            // clip from ENU
@@ -168,9 +170,11 @@ void main() {
         float n = value_noise(v_world.xy * 0.45) * 0.6 + value_noise(v_world.xy * 0.11) * 0.4;
         albedo *= mix(0.72 + 0.56 * n, 1.0, smoothstep(400.0, 900.0, d));
     }
+#if SNOW
     float snow = smoothstep(1.0 - u_snow_cover, 1.0 - u_snow_cover + 0.25, f.a);
     albedo = mix(albedo, vec3(0.80, 0.82, 0.86), snow * step(0.001, u_snow_cover));
-    vec3 L = albedo * (u_sun_rgb * (max(u_sun_dir.z, 0.0) * cloud_shadow(v_world)) + u_sky_rgb);
+#endif
+    vec3 L = albedo * (u_sun_rgb * (max(u_sun_dir.z, 0.0) * SUN_SEEN(v_world)) + u_sky_rgb);
     o_rgb = vec4(encode(apply_fog(L, v, d)), 1.0);
     o_id = 1u;
     o_depth = dot(v, u_cam_fwd);
@@ -236,18 +240,24 @@ void main() {
     }
     float paint = p.r * (1.0 - u_wear * smoothstep(0.3, 0.8, g2 + 0.3 * g1));
     albedo = mix(albedo, vec3(u_paint_albedo), paint);
-    // snow lies on the edges first and creeps inwards as the cover grows
     float edge = 0.5 * u_paint_map.z - abs(v_local.y);
+#if SNOW
+    // snow lies on the edges first and creeps inwards as the cover grows
     float band = u_snow_cover * 0.35 * u_paint_map.z;
     float snow = (1.0 - smoothstep(band * 0.6, band, edge + 2.0 * (g2 - 0.5))) * step(0.001, u_snow_cover);
     albedo = mix(albedo, vec3(0.78, 0.80, 0.84), snow);
+#else
+    float snow = 0.0;
+#endif
     if (u_grass_edge_m > 0.0) {
         float grass = 1.0 - smoothstep(0.0, u_grass_edge_m, edge + 1.5 * (g1 - 0.5));
         albedo = mix(albedo, vec3(0.16, 0.26, 0.08) * (0.7 + 0.6 * g2), grass);
     }
+    vec3 L;
+#if WET
     float wet = u_wetness * (1.0 - snow);
     albedo *= 1.0 - 0.45 * wet;
-    vec3 L = albedo * (u_sun_rgb * (max(u_sun_dir.z, 0.0) * cloud_shadow(v_world)) + u_sky_rgb);
+    L = albedo * (u_sun_rgb * (max(u_sun_dir.z, 0.0) * SUN_SEEN(v_world)) + u_sky_rgb);
     if (wet > 0.0) {
         // water film: Fresnel-weighted mirror of the sky, puddles from the noise
         vec3 vd = v / d;
@@ -256,6 +266,9 @@ void main() {
         float puddle = smoothstep(0.35, 0.65, g2 * 0.7 + g1 * 0.3);
         L += wet * (0.35 + 0.65 * puddle) * fres * sky_radiance(vec3(vd.xy, -vd.z));
     }
+#else
+    L = albedo * (u_sun_rgb * (max(u_sun_dir.z, 0.0) * SUN_SEEN(v_world)) + u_sky_rgb);
+#endif
     o_rgb = vec4(encode(apply_fog(L, v, d)), 1.0);
     uint id = u_id;
     if (u_paint_map.w > 0.5) {
@@ -462,6 +475,29 @@ void main() {
     o_rgb = vec4(v_rgb * core + v_glow_rgb * glow, 0.0);
 }
 """
+
+
+@dataclass(frozen=True)
+class FlatFeatures:
+    """What the ground and pavement shaders compile in for a frame. llvmpipe shades both sides of
+    a branch on a uniform, so weather a frame does not have is compiled out rather than skipped
+    (at 1280x720 the cloud shadows alone cost a sixth of a clear frame); a feature that is off
+    adds exactly nothing, so a frame's bytes do not depend on which variant drew it."""
+
+    clouds: bool = True  # cloud shadows on the ground
+    snow: bool = True  # snow cover
+    wet: bool = True  # the water film of a wet runway
+
+    def defines(self) -> str:
+        return (f"#define CLOUDS {int(self.clouds)}\n#define SNOW {int(self.snow)}\n#define WET {int(self.wet)}\n"
+                "#if CLOUDS\n#define SUN_SEEN(p) cloud_shadow(p)\n#else\n#define SUN_SEEN(p) 1.0\n#endif\n")
+
+
+def flat_fragment_shader(kind: str, features: FlatFeatures) -> str:
+    """``GROUND_FS`` (kind "ground") or ``PAVEMENT_FS`` ("pavement") with ``features`` compiled in
+    (append to ``COMMON``)."""
+    body = {"ground": GROUND_FS, "pavement": PAVEMENT_FS}[kind]
+    return features.defines() + body
 
 
 def sky_fragment_shader(clouds: bool) -> str:
