@@ -235,7 +235,7 @@ class Renderer:
         self._flat_depth = ctx.program(vertex_shader=c + shaders.FLAT_VS, fragment_shader=shaders.DEPTH_ONLY_FS)
         self._flat_occlude = ctx.program(vertex_shader=c + shaders.FLAT_VS, fragment_shader=shaders.OCCLUDE_FS)
         self._nose_occlude = ctx.program(vertex_shader=shaders.NOSE_VS, fragment_shader=shaders.DEPTH_ONLY_FS)
-        self._terrain: dict[str, moderngl.Program] = {}  # terrain programs, compiled when first needed
+        self._terrain: dict[tuple[str, bool], moderngl.Program] = {}  # terrain programs, compiled when first needed
         self._fullscreen = {id(p): ctx.vertex_array(p, []) for p in (self._resolve, self._veil, self._glare)}
         self.glare_crop = True  # draw the glare only where it changes a pixel (the same bytes; False: everywhere)
         self.occlusion = True  # skip what cannot be seen (the same bytes; False: the plain painter's order)
@@ -389,19 +389,25 @@ class Renderer:
     def _terrain_gpu(self, airport: Airport, half_extent_m: float) -> terrain.TerrainGPU | None:
         if not terrain.needs_terrain(airport):
             return None
-        land = "photo" if airport.imagery is not None else "land"
-        water = self._terrain_program("water") if terrain.has_water(airport) else None
-        return terrain.build_terrain_gpu(self.ctx, self._terrain_program(land), self._terrain_program(land + "-far"),
-                                         water, airport, half_extent_m)
+        return terrain.build_terrain_gpu(self.ctx, airport, half_extent_m)
 
-    def _terrain_program(self, kind: str) -> moderngl.Program:
-        """'land', 'photo' (land with the orthophoto), either with '-far' (no close-range detail), or 'water'."""
-        if kind not in self._terrain:
+    def _terrain_program(self, kind: str, snow: bool = False) -> moderngl.Program:
+        """'land', 'photo' (land with the orthophoto), either with '-far' (no close-range detail), or
+        'water'; the land with or without snow cover compiled in. Compiled when first asked for."""
+        key = (kind, snow and kind != "water")
+        if key not in self._terrain:
             c = shaders.COMMON
-            fs = terrain.WATER_FS if kind == "water" else terrain.fragment_shader(kind.startswith("photo"),
-                                                                                 not kind.endswith("-far"))
-            self._terrain[kind] = self.ctx.program(vertex_shader=c + terrain.TERRAIN_VS, fragment_shader=c + fs)
-        return self._terrain[kind]
+            fs = terrain.WATER_FS if kind == "water" else terrain.fragment_shader(
+                kind.startswith("photo"), not kind.endswith("-far"), key[1])
+            self._terrain[key] = self.ctx.program(vertex_shader=c + terrain.TERRAIN_VS, fragment_shader=c + fs)
+        return self._terrain[key]
+
+    def _terrain_programs(self, t: terrain.TerrainGPU, lit: Lighting
+                          ) -> tuple[moderngl.Program, moderngl.Program, moderngl.Program | None]:
+        """This frame's near and far land programs and the water's (None without water)."""
+        land, snow = ("photo" if t.photo is not None else "land"), flat_features(lit).snow
+        water = self._terrain_program("water") if t.water_blocks is not None else None
+        return self._terrain_program(land, snow), self._terrain_program(land + "-far", snow), water
 
     # -- drawing ---------------------------------------------------------------------------
     def _common_uniforms(
@@ -564,13 +570,14 @@ class Renderer:
             hidden.render()
             colour(True, True, True)
         gpu.fields.use(0)
-        for prog in t.programs():
+        progs = self._terrain_programs(t, lit)
+        for prog in (p for p in progs if p is not None):
             self._common_uniforms(prog, mvp, pose, lit, exposure)
             for name, v in (("u_fields", 0), ("u_fields_extent", FIELDS_EXTENT_M), ("u_snow_cover", lit.snow_cover)):
                 _set(prog, name, v)
             terrain.set_terrain_uniforms(prog, t, _set)
         ctx.depth_func = "<"
-        terrain.draw_terrain(ctx, t, mvp, pose.position)
+        terrain.draw_terrain(ctx, t, mvp, pose.position, progs)
         if t.imagery_runways and n == 1:  # the photo's own runways show, and no ids are drawn
             return
         fbo.depth_mask = False

@@ -444,12 +444,18 @@ void main() {
     // the lamp shrinks with distance; fog scatters part of its light into a halo around it
     float core_px = max(1.5, u_fy * 0.5 / d);
     float glow_px = u_glow_px * (1.0 - T);
-    gl_PointSize = min(2.0 * core_px + 2.0 * glow_px, 64.0);
-    v_core = core_px / gl_PointSize;
-    v_glow = glow_px / gl_PointSize;
     vec3 lamp = rgb * k * u_gain * u_exposure;
     v_rgb = lamp * T;
     v_glow_rgb = lamp * 0.02 * (1.0 - T) * sqrt(T);
+    // The sprite reaches as far as its core or its glow can lift a pixel by half an 8-bit step
+    // (LIGHT_FS: exp(-10 r^2 / core^2), exp(-8 r^2 / glow^2), r in pixels), plus a pixel: in fog
+    // the far lamps' glow fades to nothing long before its sprite would end.
+    float c = 510.0 * max(v_rgb.r, max(v_rgb.g, v_rgb.b));
+    float g = 510.0 * max(v_glow_rgb.r, max(v_glow_rgb.g, v_glow_rgb.b));
+    float reach = max(c > 1.0 ? core_px * sqrt(log(c) / 10.0) : 0.0, g > 1.0 ? glow_px * sqrt(log(g) / 8.0) : 0.0);
+    gl_PointSize = min(min(2.0 * core_px + 2.0 * glow_px, 64.0), 2.0 * reach + 2.0);
+    v_core = core_px / gl_PointSize;
+    v_glow = glow_px / gl_PointSize;
     // pull the sprite towards the camera so the ground under the lamp does not hide it
     vec3 p = in_pos + tc * min(0.003 * d + 0.5, 30.0);
     gl_Position = u_mvp * vec4(p, 1.0);

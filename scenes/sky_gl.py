@@ -107,7 +107,7 @@ def glare_rect(glare_rgb: tuple[float, float, float], sun_px: tuple[float, float
     frame on a clear day lifts its pixels by less than half a step: no full-frame pass is drawn
     for it."""
     k = max(glare_rgb)
-    if k <= 0.0:
+    if k <= 0.0 or glare_bound(0.0, k, veil) < GLARE_VISIBLE:
         return None
     if glare_bound(1e9, k, veil) >= GLARE_VISIBLE:
         return 0, 0, width, height

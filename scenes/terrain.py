@@ -27,7 +27,7 @@ elsewhere.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import cv2
 import moderngl
@@ -199,8 +199,10 @@ def _decimated(a: np.ndarray) -> np.ndarray:
 # -- GPU side ------------------------------------------------------------------------------------
 @dataclass
 class TerrainGPU:
-    prog: moderngl.Program  # the land, with or without the photo
-    vao: moderngl.VertexArray
+    """The mesh, water mask and photo on the GPU. Vertex arrays are made per program that draws
+    the mesh (the land's variants of ``fragment_shader``, the water's), when first asked for."""
+
+    ctx: moderngl.Context
     vbo: moderngl.Buffer
     ibo: moderngl.Buffer
     blocks: np.ndarray  # TerrainMesh.blocks
@@ -211,16 +213,20 @@ class TerrainGPU:
     photo_map: tuple[float, float, float, float]  # east_min, north_min, east_max, north_max
     photo_border_m: float
     imagery_runways: bool  # the photo shows the runways: their colour is not drawn over it
-    far_vao: moderngl.VertexArray  # the land beyond NEAR_DETAIL_M: no close-range detail compiled in
-    water_vao: moderngl.VertexArray | None = None  # the water pass (WATER_FS) over the same buffers
-    water_blocks: np.ndarray | None = None  # (K,) bool: blocks that hold water
+    water_blocks: np.ndarray | None = None  # (K,) bool: blocks that hold water (None: no water)
+    _vaos: dict[int, moderngl.VertexArray] = field(default_factory=dict)
 
-    def programs(self) -> list[moderngl.Program]:
-        vaos = (self.vao, self.far_vao, self.water_vao)
-        return [v.program for v in vaos if v is not None]
+    def vao(self, prog: moderngl.Program) -> moderngl.VertexArray:
+        v = self._vaos.get(prog.glo)
+        if v is None:
+            layout = "3f 3f" if "in_normal" in prog else "3f 12x"  # the water's needs no normal
+            names = ("in_pos", "in_normal") if "in_normal" in prog else ("in_pos",)
+            v = self.ctx.vertex_array(prog, [(self.vbo, layout, *names)], self.ibo)
+            self._vaos[prog.glo] = v
+        return v
 
     def release(self) -> None:
-        for o in (self.vao, self.far_vao, self.water_vao, self.vbo, self.ibo, self.water, self.photo):
+        for o in (*self._vaos.values(), self.vbo, self.ibo, self.water, self.photo):
             if o is not None:
                 o.release()
 
@@ -236,20 +242,16 @@ def has_water(airport: Airport) -> bool:
     return grid is not None and grid.water is not None and bool(np.any(grid.water))
 
 
-def build_terrain_gpu(ctx: moderngl.Context, prog: moderngl.Program, far_prog: moderngl.Program,
-                      water_prog: moderngl.Program | None, airport: Airport, half_extent_m: float) -> TerrainGPU:
-    """The mesh, water mask and photo of ``airport`` on the GPU; ``prog`` and ``far_prog``: the
-    land's programs (``fragment_shader(photo, near)``), ``water_prog``: the water's (when ``has_water``)."""
+def build_terrain_gpu(ctx: moderngl.Context, airport: Airport, half_extent_m: float) -> TerrainGPU:
+    """The mesh, water mask and photo of ``airport`` on the GPU."""
     grid = airport.terrain
     if grid is None:  # imagery only: flat ground at the runway's level
         grid = TerrainGrid(np.zeros((2, 2), np.float32), -half_extent_m, -half_extent_m, half_extent_m)
     mesh = terrain_mesh(grid, airport.runway, half_extent_m)
     vbo = ctx.buffer(mesh.vertices.tobytes())
     ibo = ctx.buffer(mesh.indices.tobytes())
-    vao = ctx.vertex_array(prog, [(vbo, "3f 3f", "in_pos", "in_normal")], ibo)
-    far_vao = ctx.vertex_array(far_prog, [(vbo, "3f 3f", "in_pos", "in_normal")], ibo)
-    water, water_map, water_vao, water_blocks = None, (0.0, 0.0, 1.0, 1.0), None, None
-    if water_prog is not None and has_water(airport):
+    water, water_map, water_blocks = None, (0.0, 0.0, 1.0, 1.0), None
+    if has_water(airport):
         k = max(1, math.ceil(max(grid.water.shape) / MAX_TEXTURE))
         # Smoothed before the bilinear lookup: the 0.5 contour of a bilinearly interpolated binary
         # mask is still its staircase with rounded corners (up to half a cell off a straight coast);
@@ -264,7 +266,6 @@ def build_terrain_gpu(ctx: moderngl.Context, prog: moderngl.Program, far_prog: m
         # texel (j, i) centre at the grid node east_min + j s, north_min + i s
         water_map = (grid.east_min_m - s / 2, grid.north_min_m - s / 2, 1.0 / (mask.shape[1] * s),
                      1.0 / (mask.shape[0] * s))
-        water_vao = ctx.vertex_array(water_prog, [(vbo, "3f 12x", "in_pos")], ibo)
         water_blocks = _blocks_with_water(mesh.blocks, mask >= 127, water_map)
     photo, photo_map, border = None, (0.0, 0.0, 1.0, 1.0), 1.0
     img = airport.imagery
@@ -277,8 +278,8 @@ def build_terrain_gpu(ctx: moderngl.Context, prog: moderngl.Program, far_prog: m
         photo.anisotropy = PHOTO_ANISOTROPY
         photo_map = (img.east_min_m, img.north_min_m, img.east_max_m, img.north_max_m)
         border = photo_border_m(img)
-    return TerrainGPU(prog, vao, vbo, ibo, mesh.blocks, box_corners(mesh.blocks), water, water_map, photo,
-                      photo_map, border, airport.imagery_runways, far_vao, water_vao, water_blocks)
+    return TerrainGPU(ctx, vbo, ibo, mesh.blocks, box_corners(mesh.blocks), water, water_map, photo,
+                      photo_map, border, airport.imagery_runways, water_blocks)
 
 
 def _blocks_with_water(blocks: np.ndarray, wet: np.ndarray, water_map: tuple[float, float, float, float]) -> np.ndarray:
@@ -295,20 +296,24 @@ def _blocks_with_water(blocks: np.ndarray, wet: np.ndarray, water_map: tuple[flo
     return out
 
 
-def draw_terrain(ctx: moderngl.Context, t: TerrainGPU, mvp: np.ndarray, eye: np.ndarray) -> None:
+def draw_terrain(ctx: moderngl.Context, t: TerrainGPU, mvp: np.ndarray, eye: np.ndarray,
+                 progs: tuple[moderngl.Program, moderngl.Program, moderngl.Program | None]) -> None:
     """The blocks of the mesh the view may see (near ``eye`` with close-range detail, the others
     without), then the water over them; back faces culled (a height field seen from above shows
-    only its front faces, and llvmpipe skips culled triangles before setting them up)."""
+    only its front faces, and llvmpipe skips culled triangles before setting them up). ``progs``:
+    the land's near and far programs (``fragment_shader``) and the water's (or None)."""
     ctx.enable(moderngl.CULL_FACE)
     ctx.front_face, ctx.cull_face = FRONT_FACE, "back"
     near = near_blocks(t.blocks, eye)
-    for vao, select in ((t.vao, near), (t.far_vao, ~near)):
+    for prog, select in ((progs[0], near), (progs[1], ~near)):
+        vao = t.vao(prog)
         for first, count in visible_ranges(t.blocks, mvp, t.corners, select):
             vao.render(moderngl.TRIANGLES, vertices=count, first=first)
-    if t.water_vao is not None and t.water_blocks.any():
+    if progs[2] is not None and t.water_blocks is not None and t.water_blocks.any():
         ctx.depth_func = "<="
+        water = t.vao(progs[2])
         for first, count in visible_ranges(t.blocks[t.water_blocks], mvp, t.corners[t.water_blocks]):
-            t.water_vao.render(moderngl.TRIANGLES, vertices=count, first=first)
+            water.render(moderngl.TRIANGLES, vertices=count, first=first)
         ctx.depth_func = "<"  # the land's, as the caller set it
     ctx.disable(moderngl.CULL_FACE)
     ctx.front_face = "ccw"
@@ -331,23 +336,45 @@ invariant gl_Position;         // the water pass draws the same vertices at the 
 in vec3 in_pos;
 in vec3 in_normal;
 out vec3 v_world;
-out vec3 v_normal;
+// The slope's light and its bare rock, per vertex (Gouraud): the mesh is smooth at its cells'
+// scale, and a per-pixel normal costs llvmpipe a sixth of the land's shading.
+out vec3 v_light;
+out float v_rock;
+// Beyond NEAR_DETAIL_M the haze too (TERRAIN_FS without NEAR): the transmittance and the fog's
+// light of ``apply_fog`` at the vertex. Interpolating them errs by about T (beta s)^2 / 8 over a
+// cell of size s: under one 8-bit step for the far cells in any fog, and the near blocks (large
+// cells close to the camera in dense fog would show it) keep the per-pixel law.
+out float v_fog_T;
+out vec3 v_fog_rgb;
 void main() {
     v_world = in_pos;
-    v_normal = in_normal;
+    vec3 v = in_pos - u_cam_pos;
+    float d = max(length(v), 1e-3);
+    v_fog_T = exp(-u_beta * d);
+    float mu = max(dot(v, u_sun_dir) / d, 0.0);
+    float m2 = mu * mu, m4 = m2 * m2;
+    v_fog_rgb = (u_fog_rgb + u_sun_rgb * (u_sun_disc * 0.15 * m4 * m4)) * (1.0 - v_fog_T);
+    vec3 n = normalize(in_normal);
+    // bare rock and scree where the slope is steeper than about 35 degrees
+    v_rock = smoothstep(0.12, 0.25, 1.0 - n.z);
+    v_light = u_sun_rgb * max(dot(n, u_sun_dir), 0.0) + u_sky_rgb * (0.5 + 0.5 * n.z);
     gl_Position = u_mvp * vec4(in_pos, 1.0);
 }
 """
 
-def fragment_shader(photo: bool, near: bool = True) -> str:
-    """``TERRAIN_FS`` with the photo and the close-range detail compiled in or out (append to
-    ``shaders.COMMON``): not branched on, as llvmpipe runs both sides of a branch for every fragment."""
-    return f"#define PHOTO {int(photo)}\n#define NEAR {int(near)}\n" + TERRAIN_FS
+def fragment_shader(photo: bool, near: bool = True, snow: bool = True) -> str:
+    """``TERRAIN_FS`` with the photo, the close-range detail and the snow cover compiled in or out
+    (append to ``shaders.COMMON``): not branched on, as llvmpipe runs both sides of a branch for
+    every fragment. Snow left out adds exactly nothing (its uniform would zero it)."""
+    return f"#define PHOTO {int(photo)}\n#define NEAR {int(near)}\n#define SNOW {int(snow)}\n" + TERRAIN_FS
 
 
 TERRAIN_FS = SCENE_OUTPUTS + """
 in vec3 v_world;
-in vec3 v_normal;
+in vec3 v_light;
+in float v_rock;
+in float v_fog_T;
+in vec3 v_fog_rgb;
 uniform sampler2D u_fields;
 uniform float u_fields_extent;
 uniform float u_snow_cover;
@@ -369,9 +396,7 @@ void main() {
         albedo *= mix(0.72 + 0.56 * g, 1.0, smoothstep(400.0, 900.0, d));
     }
 #endif
-    vec3 n = normalize(v_normal);
-    // bare rock and scree where the slope is steeper than about 35 degrees
-    float rock = smoothstep(0.12, 0.25, 1.0 - n.z);
+    float rock = v_rock;
     albedo = mix(albedo, vec3(0.13, 0.12, 0.105) * (0.7 + 0.6 * f.a), rock);
     float photo_w = 0.0;
 #if PHOTO
@@ -384,11 +409,17 @@ void main() {
         }
     }
 #endif
+#if SNOW
     float snow = smoothstep(1.0 - u_snow_cover, 1.0 - u_snow_cover + 0.25, f.a) * step(0.001, u_snow_cover);
     albedo = mix(albedo, vec3(0.80, 0.82, 0.86), snow * (1.0 - rock));
-    vec3 L = albedo * (u_sun_rgb * max(dot(n, u_sun_dir), 0.0) + u_sky_rgb * (0.5 + 0.5 * n.z));
+#endif
+    vec3 L = albedo * v_light;
     uint id = abs(v_world.z) < u_flat_m ? 1u : 14u;
+#if NEAR
     o_rgb = vec4(encode(apply_fog(L, v, d)), 1.0);
+#else
+    o_rgb = vec4(encode(L * v_fog_T + v_fog_rgb), 1.0);
+#endif
     o_id = id;
     o_depth = dot(v, u_cam_fwd);
 }
@@ -399,7 +430,6 @@ void main() {
 # pay for its shading.
 WATER_FS = SCENE_OUTPUTS + """
 in vec3 v_world;
-in vec3 v_normal;
 uniform sampler2D u_water;
 uniform vec4 u_water_map;      // origin (e, n), 1 / size (e, n)
 
