@@ -78,8 +78,41 @@ layout(location = 0) out vec4 o_rgb;
 void main() { o_rgb = u_rgba; }
 """
 
-# A rectangle of pixels (corners in pixels, row 0 at the top as GL's row 0 is the image's top
-# row): the glare is drawn only where it can change a pixel (``scenes.sky_gl.glare_rect``).
+# The sun's glare: a narrow core and a six-ray star, a wide halo, and a veil over the frame.
+# Drawn in two parts, each only over the rectangle of pixels it can change
+# (``scenes.sky_gl.glare_rects``, corners in pixels, row 0 at the top as GL's row 0 is the
+# image's top row): the halo and veil are smooth, so a grid of ``GLARE_GRID`` cells over their
+# rectangle carries them per vertex (within a tenth of an 8-bit step of the per-pixel law); the
+# core and star are per pixel. At 1280x720 on llvmpipe the per-pixel law over the whole frame
+# cost as much as a sixth of a frame.
+GLARE_GRID = (40, 24)
+
+GLARE_HALO_VS = """
+#version 330
+in vec2 in_uv;                 // 0..1 over the rectangle
+uniform vec4 u_rect_px;        // x0, y0, x1, y1
+uniform vec2 u_size;
+uniform vec3 u_glare_rgb;
+uniform vec2 u_sun_px;
+uniform float u_width;
+uniform float u_veil;          // low-sun washout: a veil over the whole frame (0 off)
+out vec3 v_rgb;
+void main() {
+    vec2 p = mix(u_rect_px.xy, u_rect_px.zw, in_uv);
+    // the value a pixel centre p + 0.5 takes in GLARE_CORE_FS's frame (gl_FragCoord - 0.5)
+    vec2 d = (p - 0.5 - u_sun_px) / u_width;
+    v_rgb = u_glare_rgb * (0.10 / (1.0 + dot(d, d) / 0.04) + 0.03 + u_veil);
+    gl_Position = vec4(2.0 * p / u_size - 1.0, 0.0, 1.0);
+}
+"""
+
+GLARE_HALO_FS = """
+#version 330
+in vec3 v_rgb;
+layout(location = 0) out vec4 o_rgb;
+void main() { o_rgb = vec4(v_rgb, 0.0); }
+"""
+
 RECT_VS = """
 #version 330
 uniform vec4 u_rect_px;        // x0, y0, x1, y1
@@ -90,12 +123,11 @@ void main() {
 }
 """
 
-GLARE_FS = """
+GLARE_CORE_FS = """
 #version 330
 uniform vec3 u_glare_rgb;
 uniform vec2 u_sun_px;
 uniform float u_width;
-uniform float u_veil;          // low-sun washout: a veil over the whole frame (0 off)
 layout(location = 0) out vec4 o_rgb;
 void main() {
     vec2 d = (gl_FragCoord.xy - 0.5 - u_sun_px) / u_width;
@@ -104,8 +136,7 @@ void main() {
     float c3 = abs(4.0 * c * c * c - 3.0 * c);           // |cos 3a|: a six-ray star
     float s = c3 * c3; s *= s; s *= s; s *= s; s *= s; s *= s;   // ^64
     float core = 0.5 / (1.0 + r * r / 0.000225);
-    float halo = 0.10 / (1.0 + r * r / 0.04);
-    o_rgb = vec4(u_glare_rgb * (core + halo + 0.25 * s * exp(-r * 9.0) + 0.03 + u_veil), 0.0);
+    o_rgb = vec4(u_glare_rgb * (core + 0.25 * s * exp(-r * 9.0)), 0.0);
 }
 """
 

@@ -36,7 +36,7 @@ from scenes.airport import FlatQuad, build_geometry, runway_quad
 from scenes.assets import asset_solid_rows, asset_stamp
 from scenes.geometry import camera_from_world, gl_projection
 from scenes.lights import LIGHT_ID_FS
-from scenes.sky_gl import glare_of, glare_rect, sky_dome, sky_uniforms, sun_behind_clouds
+from scenes.sky_gl import glare_of, glare_rects, sky_dome, sky_uniforms, sun_behind_clouds
 from scenes.surfaces import MARKER_ALBEDO, paint_wear, surface_look
 from scenes.textures import FIELDS_EXTENT_M, fields_texture, runway_texture
 from scenes.types import (
@@ -64,6 +64,14 @@ GROUND_HALF_EXTENT_M = 120_000.0
 
 class RendererUnavailable(RuntimeError):
     """No EGL / OpenGL 3.3 context could be created."""
+
+
+def _unit_grid(nx: int, ny: int) -> np.ndarray:
+    """Triangles (two per cell) of an ``nx`` x ``ny`` grid over [0, 1]^2, as (N, 2) float32."""
+    u, v = np.meshgrid(np.linspace(0.0, 1.0, nx + 1), np.linspace(0.0, 1.0, ny + 1))
+    corner = np.stack([u, v], axis=-1)
+    a, b, c, d = corner[:-1, :-1], corner[:-1, 1:], corner[1:, 1:], corner[1:, :-1]
+    return np.stack([a, b, c, a, c, d], axis=2).reshape(-1, 2).astype("f4")
 
 
 def flat_features(lit: Lighting) -> shaders.FlatFeatures:
@@ -229,7 +237,10 @@ class Renderer:
         self._resolve = ctx.program(vertex_shader=post.FULLSCREEN_VS, fragment_shader=post.RESOLVE_FS)
         self._sprite = ctx.program(vertex_shader=post.SPRITE_VS, fragment_shader=post.SPRITE_FS)
         self._veil = ctx.program(vertex_shader=post.FULLSCREEN_VS, fragment_shader=post.VEIL_FS)
-        self._glare = ctx.program(vertex_shader=post.RECT_VS, fragment_shader=post.GLARE_FS)
+        self._glare = ctx.program(vertex_shader=post.RECT_VS, fragment_shader=post.GLARE_CORE_FS)
+        self._halo = ctx.program(vertex_shader=post.GLARE_HALO_VS, fragment_shader=post.GLARE_HALO_FS)
+        grid = ctx.buffer(_unit_grid(*post.GLARE_GRID).tobytes())
+        self._halo_grid = ctx.vertex_array(self._halo, [(grid, "2f", "in_uv")])
         self._drop = ctx.program(vertex_shader=post.DROP_VS, fragment_shader=post.DROP_FS)
         self._sun = ctx.program(vertex_shader=c + shaders.SUN_VS, fragment_shader=c + shaders.SUN_FS)
         self._flat_depth = ctx.program(vertex_shader=c + shaders.FLAT_VS, fragment_shader=shaders.DEPTH_ONLY_FS)
@@ -697,16 +708,20 @@ class Renderer:
             flake = tuple(float(v) for v in np.clip(np.maximum(fog_seen, 0.75), 0, 1))
             self._sprites(snowflakes(w, h, weather.snow, seed), moderngl.POINTS, flake, w, h)
         glare, sun_px = glare_of(lit, pose, intr)
-        rect = glare_rect(glare, sun_px, lit.veil, w, h) if self.glare_crop else (0, 0, w, h)
-        if glare != (0.0, 0.0, 0.0) and rect is not None:
+        if glare != (0.0, 0.0, 0.0):
+            rects = glare_rects(glare, sun_px, lit.veil, w, h) if self.glare_crop else ((0, 0, w, h),) * 2
             ctx.blend_func = moderngl.ONE, moderngl.ONE
-            _set(self._glare, "u_glare_rgb", glare)
-            _set(self._glare, "u_sun_px", sun_px)
-            _set(self._glare, "u_width", float(w))
-            _set(self._glare, "u_veil", lit.veil)
-            _set(self._glare, "u_rect_px", tuple(float(v) for v in rect))
-            _set(self._glare, "u_size", (float(w), float(h)))
-            self._fullscreen[id(self._glare)].render(moderngl.TRIANGLE_STRIP, vertices=4)
+            for prog, rect in zip((self._halo, self._glare), rects, strict=True):
+                if rect is None:
+                    continue
+                for name, v in (("u_glare_rgb", glare), ("u_sun_px", sun_px), ("u_width", float(w)),
+                                ("u_veil", lit.veil), ("u_rect_px", tuple(float(v) for v in rect)),
+                                ("u_size", (float(w), float(h)))):
+                    _set(prog, name, v)
+                if prog is self._halo:
+                    self._halo_grid.render(moderngl.TRIANGLES)
+                else:
+                    self._fullscreen[id(self._glare)].render(moderngl.TRIANGLE_STRIP, vertices=4)
         ctx.disable(moderngl.BLEND)
 
     def exposure_for(self, pose: CameraPose, intrinsics: CameraIntrinsics, weather: Weather) -> float:

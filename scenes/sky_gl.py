@@ -89,37 +89,51 @@ def glare_of(
     return (float(rgb[0]), float(rgb[1]), float(rgb[2])), (float(u), float(v))
 
 
-# Below half an 8-bit step the additive glare rounds to nothing in the RGBA8 target: the glare
-# pass need only cover the pixels where its bound reaches this (the frame is byte for byte the same).
+# Below half an 8-bit step the additive glare rounds to nothing in the RGBA8 target: each part of
+# the glare is drawn only over the pixels where its bound reaches this (the rest of the frame is
+# byte for byte as if it had been drawn everywhere).
 GLARE_VISIBLE = 0.49 / 255.0
 
 
-def glare_bound(r: float, k: float, veil: float) -> float:
-    """An upper bound of ``post_shaders.GLARE_FS`` at ``r`` frame widths from the sun, for glare of
-    peak channel ``k``: its terms with the six-ray star at full strength (it is at most 1)."""
-    return k * (0.5 / (1.0 + r * r / 0.000225) + 0.10 / (1.0 + r * r / 0.04) + 0.25 * math.exp(-9.0 * r) + 0.03 + veil)
+def halo_bound(r: float, k: float, veil: float) -> float:
+    """``post_shaders.GLARE_HALO_VS`` at ``r`` frame widths from the sun, for glare of peak channel ``k``."""
+    return k * (0.10 / (1.0 + r * r / 0.04) + 0.03 + veil)
 
 
-def glare_rect(glare_rgb: tuple[float, float, float], sun_px: tuple[float, float], veil: float,
-               width: int, height: int) -> tuple[int, int, int, int] | None:
-    """The pixel rectangle (x0, y0, x1, y1; x1, y1 exclusive, row 0 at the top) outside which the
-    glare adds nothing to the image, or None when it adds nothing anywhere. A sun far above the
-    frame on a clear day lifts its pixels by less than half a step: no full-frame pass is drawn
-    for it."""
-    k = max(glare_rgb)
-    if k <= 0.0 or glare_bound(0.0, k, veil) < GLARE_VISIBLE:
+def core_bound(r: float, k: float) -> float:
+    """An upper bound of ``post_shaders.GLARE_CORE_FS`` at ``r``: its six-ray star at full
+    strength (it is at most 1)."""
+    return k * (0.5 / (1.0 + r * r / 0.000225) + 0.25 * math.exp(-9.0 * r))
+
+
+def _reach_rect(bound, sun_px: tuple[float, float], width: int, height: int) -> tuple[int, int, int, int] | None:
+    """The pixel rectangle (x0, y0, x1, y1; x1, y1 exclusive) outside which ``bound(r)`` (falling
+    with ``r``, in frame widths) is below ``GLARE_VISIBLE``; None when it is nowhere above it."""
+    if bound(0.0) < GLARE_VISIBLE:
         return None
-    if glare_bound(1e9, k, veil) >= GLARE_VISIBLE:
+    if bound(1e9) >= GLARE_VISIBLE:
         return 0, 0, width, height
     lo, hi = 0.0, 1.0
-    while glare_bound(hi, k, veil) >= GLARE_VISIBLE:
+    while bound(hi) >= GLARE_VISIBLE:
         hi *= 2.0
-    for _ in range(40):  # the bound falls monotonically with r
+    for _ in range(40):
         mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if glare_bound(mid, k, veil) >= GLARE_VISIBLE else (lo, mid)
+        lo, hi = (mid, hi) if bound(mid) >= GLARE_VISIBLE else (lo, mid)
     reach = hi * width + 1.0  # pixels, with a pixel's margin
     x0, y0 = max(0, math.floor(sun_px[0] - reach)), max(0, math.floor(sun_px[1] - reach))
     x1, y1 = min(width, math.ceil(sun_px[0] + reach) + 1), min(height, math.ceil(sun_px[1] + reach) + 1)
     if x0 >= x1 or y0 >= y1:
         return None
     return x0, y0, x1, y1
+
+
+def glare_rects(glare_rgb: tuple[float, float, float], sun_px: tuple[float, float], veil: float,
+                width: int, height: int) -> tuple[tuple[int, int, int, int] | None, tuple[int, int, int, int] | None]:
+    """The rectangles (x0, y0, x1, y1; row 0 at the top) of the glare's halo-and-veil part and of
+    its core-and-star part outside which each adds nothing to the image (None: nowhere). A sun
+    above the frame on a clear day lifts no pixel by half a step: nothing is drawn for it."""
+    k = max(glare_rgb)
+    if k <= 0.0:
+        return None, None
+    return (_reach_rect(lambda r: halo_bound(r, k, veil), sun_px, width, height),
+            _reach_rect(lambda r: core_bound(r, k), sun_px, width, height))
