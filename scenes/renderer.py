@@ -32,7 +32,7 @@ import numpy as np
 from scenes import camera as camera_model
 from scenes import gl_device, shaders, terrain
 from scenes import post_shaders as post
-from scenes.airport import FlatQuad, build_geometry, runway_quad
+from scenes.airport import build_geometry, runway_quad
 from scenes.assets import asset_solid_rows, asset_stamp
 from scenes.geometry import camera_from_world, gl_projection
 from scenes.lights import LIGHT_ID_FS
@@ -156,24 +156,38 @@ class _Targets:
     depth_buf: np.ndarray
 
 
-class _Flat:
-    """One flat layer's vertices (on z = 0) and a vertex array per program that draws them (the
-    variants of ``shaders.flat_fragment_shader``, the depth-only and occluder passes): the same
-    vertices, so the same rasterisation and depth in every pass."""
+_FLAT_ATTRIBUTES = (("in_xy", 2), ("in_local", 2), ("in_albedo", 3), ("in_id", 1))
 
-    def __init__(self, ctx: moderngl.Context, xy: np.ndarray, local: np.ndarray) -> None:
+
+class _Flat:
+    """Flat quads' vertices (on z = 0; xy, runway-frame local, albedo, surface id) and a vertex
+    array per program that draws them (the variants of ``shaders.flat_fragment_shader``, the
+    depth-only and occluder passes): the same vertices, so the same rasterisation and depth in
+    every pass. Several quads are one draw, in their painter's order."""
+
+    def __init__(self, ctx: moderngl.Context, quads: list[tuple[np.ndarray, np.ndarray]],
+                 albedo: tuple[float, float, float] | list = (0.0, 0.0, 0.0), surface_id: int | list = 0) -> None:
+        n = len(quads)
+        albedos = np.broadcast_to(np.asarray(albedo, np.float64).reshape(-1, 3), (n, 3))
+        ids = np.broadcast_to(np.asarray(surface_id, np.float64).reshape(-1), (n,))
+        rows = [np.column_stack([xy, local, np.tile(a, (4, 1)), np.full(4, i)])
+                for (xy, local), a, i in zip(quads, albedos, ids, strict=True)]
         self.ctx = ctx
-        self.vbo = ctx.buffer(np.column_stack([xy, local]).astype("f4").tobytes())
-        self.ibo = ctx.buffer(np.array([0, 1, 2, 0, 2, 3], "i4").tobytes())
+        self.vbo = ctx.buffer(np.concatenate(rows).astype("f4").tobytes())
+        self.ibo = ctx.buffer((np.array([0, 1, 2, 0, 2, 3]) + 4 * np.arange(n)[:, None]).astype("i4").tobytes())
         self._vaos: dict[int, moderngl.VertexArray] = {}
 
     def vao(self, prog: moderngl.Program) -> moderngl.VertexArray:
         v = self._vaos.get(prog.glo)
         if v is None:
-            if "in_local" in prog:
-                v = self.ctx.vertex_array(prog, [(self.vbo, "2f 2f", "in_xy", "in_local")], self.ibo)
-            else:  # in_local unused, optimised away
-                v = self.ctx.vertex_array(prog, [(self.vbo, "2f 8x", "in_xy")], self.ibo)
+            fmt, names = [], []
+            for name, k in _FLAT_ATTRIBUTES:  # attributes the program does not read are skipped
+                if name in prog:
+                    fmt.append(f"{k}f")
+                    names.append(name)
+                else:
+                    fmt.append(f"{4 * k}x")
+            v = self.ctx.vertex_array(prog, [(self.vbo, " ".join(fmt), *names)], self.ibo)
             self._vaos[prog.glo] = v
         return v
 
@@ -192,11 +206,9 @@ class _Runway:
     layer: _Flat
     paint: moderngl.Texture
     paint_map: tuple[float, float, float, float]
-    albedo: tuple[float, float, float]
     surface: str
     width_m: float
-    surface_id: SurfaceId
-    paint_id: SurfaceId
+    paint_id: SurfaceId  # the paint's id (the surface's own is in the layer's vertices)
     wear: float  # paint wear (scenes.surfaces.paint_wear)
 
 
@@ -204,7 +216,7 @@ class _Runway:
 class _AirportGPU:
     fields: moderngl.Texture
     ground: _Flat
-    pavements: list[tuple[_Flat, FlatQuad]]
+    pavements: _Flat | None  # every pavement quad, one draw in painter's order
     runways: list[_Runway]
     solids: moderngl.VertexArray | None
     lights: moderngl.VertexArray | None
@@ -328,9 +340,12 @@ class Renderer:
         fields.build_mipmaps()
         g = GROUND_HALF_EXTENT_M
         gxy = np.array([[-g, -g], [g, -g], [g, g], [-g, g]])
-        ground = _Flat(ctx, gxy, gxy)
+        ground = _Flat(ctx, [(gxy, gxy)], surface_id=int(SurfaceId.GRASS))
         geo = build_geometry(airport)
-        pavements = [(_Flat(ctx, q.xy, q.local), q) for q in geo.pavements]
+        pavements = None
+        if geo.pavements:
+            pavements = _Flat(ctx, [(q.xy, q.local) for q in geo.pavements], [q.albedo for q in geo.pavements],
+                              [int(q.surface_id) for q in geo.pavements])
         runways = []
         every = (*airport.other_runways, airport.runway)
         for k, rwy in enumerate(every):
@@ -343,13 +358,12 @@ class Renderer:
             q = runway_quad(rwy)
             runways.append(
                 _Runway(
-                    _Flat(ctx, q.xy, q.local),
+                    _Flat(ctx, [(q.xy, q.local)], surface_look(rwy.surface).albedo,
+                          int(SurfaceId.RUNWAY if landing else SurfaceId.OTHER_RUNWAY)),
                     paint,
                     (tex.along_start_m, tex.along_end_m - tex.along_start_m, tex.width_m, 1.0),
-                    surface_look(rwy.surface).albedo,
                     rwy.surface,
                     rwy.width_m,
-                    SurfaceId.RUNWAY if landing else SurfaceId.OTHER_RUNWAY,
                     SurfaceId.MARKING if landing else SurfaceId.OTHER_RUNWAY,
                     paint_wear(rwy.surface, airport.seed + k),
                 )
@@ -500,24 +514,19 @@ class Renderer:
         for name, v in (("u_paint_map", (0.0, 1.0, 1.0, 0.0)), ("u_wear", 0.0), ("u_grass_edge_m", 0.0),
                         ("u_unpaved", 0.0)):
             _set(pv, name, v)
-        for layer, q in gpu.pavements:
-            _set(pv, "u_albedo", q.albedo)
-            _set(pv, "u_id", int(q.surface_id))
-            _set(pv, "u_paint_id", int(q.surface_id))
-            layer.render(pv)
+        if gpu.pavements is not None:
+            gpu.pavements.render(pv)
 
     def _draw_runway(self, r: _Runway) -> None:
         pv = self._pave
         r.paint.use(0)
         _set(pv, "u_paint_map", r.paint_map)
-        _set(pv, "u_albedo", r.albedo)
         look = surface_look(r.surface)
         _set(pv, "u_wear", r.wear)
         _set(pv, "u_paint_albedo", 0.72 - 0.2 * r.wear if look.paved else MARKER_ALBEDO)
         _set(pv, "u_grass_edge_m", 2.5 if r.surface == "grass-edge" else 0.0)
         _set(pv, "u_unpaved", 0.0 if look.paved else 1.0)
         _set(pv, "u_track_albedo", look.track_albedo)
-        _set(pv, "u_id", int(r.surface_id))
         _set(pv, "u_paint_id", int(r.paint_id))
         r.layer.render(pv)
 
@@ -557,7 +566,7 @@ class Renderer:
             self._draw_runway(r)
         # the depth the painter's order writes (the same vertices give the same depth)
         state(False, True, "1")
-        for layer in (gpu.ground, *(p for p, _ in gpu.pavements), *(r.layer for r in gpu.runways)):
+        for layer in _layers(gpu):
             layer.render(self._flat_depth)
         state(True, True, "1")
 
@@ -826,10 +835,15 @@ def _fields_image(airport: Airport) -> np.ndarray:
     return fields_texture(airport)
 
 
+def _layers(gpu: _AirportGPU) -> list[_Flat]:
+    """The flat layers in painter's order: ground, pavements, runways (the landing one last)."""
+    return [gpu.ground, *([gpu.pavements] if gpu.pavements is not None else []), *(r.layer for r in gpu.runways)]
+
+
 def _release(gpu: _AirportGPU) -> None:
     """Free an airport's textures, vertex arrays and the flat layers' buffers (the solids' and
     lamps' vertex buffers stay with the context until it is released)."""
-    for layer in (gpu.ground, *(p for p, _ in gpu.pavements), *(r.layer for r in gpu.runways)):
+    for layer in _layers(gpu):
         layer.release()
     if gpu.terrain is not None:
         gpu.terrain.release()

@@ -139,14 +139,23 @@ layout(location = 1) out uint o_id;
 layout(location = 2) out float o_depth;
 """
 
+# The flat layers carry their albedo and surface id per vertex, so all the taxiways, aprons,
+# shoulders and pads are one draw (a large airport has ~80 of them, each draw costs llvmpipe
+# its own setup).
 FLAT_VS = """
 in vec2 in_xy;        // ENU x, y (z = 0)
 in vec2 in_local;     // runway frame (along, right)
+in vec3 in_albedo;
+in float in_id;       // scenes.types.SurfaceId
 out vec3 v_world;
 out vec2 v_local;
+flat out vec3 v_albedo;
+flat out uint v_id;
 void main() {
     v_world = vec3(in_xy, 0.0);
     v_local = in_local;
+    v_albedo = in_albedo;
+    v_id = uint(in_id + 0.5);
     gl_Position = u_mvp * vec4(v_world, 1.0);
 }
 """
@@ -190,9 +199,10 @@ PAVEMENT_FS = (
     + """
 in vec3 v_world;
 in vec2 v_local;
+flat in vec3 v_albedo;
+flat in uint v_id;
 uniform sampler2D u_paint;       // R paint, G rubber (tracks), B joints/patches/cracks (edge markers), A stain
 uniform vec4 u_paint_map;        // along start, along length, width, has paint (0/1)
-uniform vec3 u_albedo;
 uniform float u_paint_albedo;
 uniform float u_wear;            // 0..1 paint wear (worn variants)
 uniform float u_wetness;
@@ -201,7 +211,6 @@ uniform float u_grass_edge_m;    // grass creeping over the edges (the grass-edg
 uniform float u_unpaved;         // 1: grass, gravel or dirt (the texture's G and B read differently)
 uniform vec3 u_track_albedo;     // unpaved: the colour of the wheel tracks
 uniform int u_taps;              // anisotropic taps, 1 = plain trilinear
-uniform uint u_id;
 uniform uint u_paint_id;
 
 vec4 sample_paint(vec2 uv) {
@@ -229,7 +238,7 @@ void main() {
     float d = length(v);
     float g1 = 0.5, g2 = value_noise(v_world.xy * 0.08);
     if (d < 1500.0) g1 = value_noise(v_world.xy * 1.7);
-    vec3 albedo = u_albedo * (0.85 + 0.3 * g1) * (0.8 + 0.4 * p.a) * (0.9 + 0.2 * g2);
+    vec3 albedo = v_albedo * (0.85 + 0.3 * g1) * (0.8 + 0.4 * p.a) * (0.9 + 0.2 * g2);
     if (u_unpaved > 0.5) {
         // grass, gravel, dirt (scenes.surfaces): G worn wheel tracks, B white edge markers, no paint
         albedo = mix(albedo, u_track_albedo * (0.8 + 0.4 * g1), 0.75 * p.g);
@@ -270,7 +279,7 @@ void main() {
     L = albedo * (u_sun_rgb * (max(u_sun_dir.z, 0.0) * SUN_SEEN(v_world)) + u_sky_rgb);
 #endif
     o_rgb = vec4(encode(apply_fog(L, v, d)), 1.0);
-    uint id = u_id;
+    uint id = v_id;
     if (u_paint_map.w > 0.5) {
         // ids from the level-0 texel under the pixel centre: exact, no filtering
         ivec2 size = textureSize(u_paint, 0);
