@@ -481,7 +481,7 @@ class Renderer:
             self._common_uniforms(p, mvp, pose, lit, exposure)
         pv = self._pave
         for name, v in (("u_paint", 0), ("u_wetness", lit.wetness), ("u_snow_cover", lit.snow_cover),
-                        ("u_taps", int(model.anisotropy))):
+                        ("u_taps", int(model.anisotropy)), ("u_flat_sun", 1.0)):
             _set(pv, name, v)
         if gpu.terrain is not None:
             self._draw_on_terrain(gpu, fbo, mvp, pose, lit, exposure, intr, hidden)
@@ -590,6 +590,8 @@ class Renderer:
             hidden.render()
             colour(True, True, True)
         gpu.fields.use(0)
+        t.light_for(lit.sun_dir)
+        _set(self._pave, "u_flat_sun", t.flat_sun)
         progs = self._terrain_programs(t, lit)
         for prog in (p for p in progs if p is not None):
             self._common_uniforms(prog, mvp, pose, lit, exposure)

@@ -212,6 +212,7 @@ uniform float u_unpaved;         // 1: grass, gravel or dirt (the texture's G an
 uniform vec3 u_track_albedo;     // unpaved: the colour of the wheel tracks
 uniform int u_taps;              // anisotropic taps, 1 = plain trilinear
 uniform uint u_paint_id;
+uniform float u_flat_sun;        // the share of the sun the airfield sees over the terrain (1 without)
 
 vec4 sample_paint(vec2 uv) {
     if (u_taps <= 1) return texture(u_paint, uv);
@@ -266,7 +267,7 @@ void main() {
 #if WET
     float wet = u_wetness * (1.0 - snow);
     albedo *= 1.0 - 0.45 * wet;
-    L = albedo * (u_sun_rgb * (max(u_sun_dir.z, 0.0) * SUN_SEEN(v_world)) + u_sky_rgb);
+    L = albedo * (u_sun_rgb * (max(u_sun_dir.z, 0.0) * SUN_SEEN(v_world) * u_flat_sun) + u_sky_rgb);
     if (wet > 0.0) {
         // water film: Fresnel-weighted mirror of the sky, puddles from the noise
         vec3 vd = v / d;
@@ -276,7 +277,7 @@ void main() {
         L += wet * (0.35 + 0.65 * puddle) * fres * sky_radiance(vec3(vd.xy, -vd.z));
     }
 #else
-    L = albedo * (u_sun_rgb * (max(u_sun_dir.z, 0.0) * SUN_SEEN(v_world)) + u_sky_rgb);
+    L = albedo * (u_sun_rgb * (max(u_sun_dir.z, 0.0) * SUN_SEEN(v_world) * u_flat_sun) + u_sky_rgb);
 #endif
     o_rgb = vec4(encode(apply_fog(L, v, d)), 1.0);
     uint id = v_id;

@@ -13,6 +13,8 @@ either the renderer draws exactly what it drew before). The pieces:
   (taxiways, apron, runways, all at z = 0) follow in painter's order with depth test '<=' and a
   polygon offset towards the camera, without depth writes. Where the terrain is flat at z = 0 they
   win by the offset; where a hill or ridge stands in front of them the terrain's depth hides them.
+- **Shadows** (``scenes.terrain_shadow``): the share of the sun each vertex sees over the ridges
+  towards it, per vertex, once per sun direction.
 - **Water** from ``TerrainGrid.water``: the mask, smoothed by a Gaussian of ``WATER_BLUR_CELLS``,
   is a linearly filtered texture thresholded at 0.5 per pixel, so the coastline follows the line
   the grid's staircase approximates (smooth at any range), anti-aliased over one pixel's footprint.
@@ -34,6 +36,7 @@ import moderngl
 import numpy as np
 
 from scenes.shaders import SCENE_OUTPUTS
+from scenes.terrain_shadow import sun_visibility
 from scenes.types import Airport, Orthophoto, RunwayGeometry, TerrainGrid
 
 NEAR_DETAIL_M = 900.0  # grass detail (value noise) fades out by this range, as on the flat ground
@@ -213,7 +216,13 @@ class TerrainGPU:
     photo_map: tuple[float, float, float, float]  # east_min, north_min, east_max, north_max
     photo_border_m: float
     imagery_runways: bool  # the photo shows the runways: their colour is not drawn over it
-    water_blocks: np.ndarray | None = None  # (K,) bool: blocks that hold water (None: no water)
+    water_blocks: np.ndarray | None  # (K,) bool: blocks that hold water (None: no water)
+    grid: TerrainGrid  # the heights the mesh was made from (the shadows march over them)
+    positions: np.ndarray  # (N, 3) float32: the mesh's vertices, ENU
+    sun_vbo: moderngl.Buffer  # (N,) float32: the share of the sun's disc each vertex sees
+    flat_point: np.ndarray  # (3,) ENU: where the flat layers' share of the sun is taken (mid-runway)
+    sun_for: tuple | None = None  # the sun direction sun_vbo and flat_sun hold
+    flat_sun: float = 1.0  # the share of the sun the airfield's flat layers see
     _vaos: dict[int, moderngl.VertexArray] = field(default_factory=dict)
 
     def vao(self, prog: moderngl.Program) -> moderngl.VertexArray:
@@ -221,12 +230,26 @@ class TerrainGPU:
         if v is None:
             layout = "3f 3f" if "in_normal" in prog else "3f 12x"  # the water's needs no normal
             names = ("in_pos", "in_normal") if "in_normal" in prog else ("in_pos",)
-            v = self.ctx.vertex_array(prog, [(self.vbo, layout, *names)], self.ibo)
+            content = [(self.vbo, layout, *names)]
+            if "in_sun" in prog:
+                content.append((self.sun_vbo, "1f", "in_sun"))
+            v = self.ctx.vertex_array(prog, content, self.ibo)
             self._vaos[prog.glo] = v
         return v
 
+    def light_for(self, sun_dir: np.ndarray) -> None:
+        """The terrain's shadows for ``sun_dir`` (``scenes.terrain_shadow``), and the share of the
+        sun seen at ``flat_point``, which the flat layers (runways, taxiways) take as theirs:
+        computed when the sun differs from the last frame's (a run's sun stays put: once per run)."""
+        key = tuple(round(float(v), 6) for v in sun_dir)
+        if key != self.sun_for:
+            sun = np.asarray(sun_dir, np.float64)
+            self.sun_vbo.write(sun_visibility(self.grid, self.positions, sun).tobytes())
+            self.flat_sun = float(sun_visibility(self.grid, self.flat_point[None], sun)[0])
+            self.sun_for = key
+
     def release(self) -> None:
-        for o in (*self._vaos.values(), self.vbo, self.ibo, self.water, self.photo):
+        for o in (*self._vaos.values(), self.vbo, self.ibo, self.sun_vbo, self.water, self.photo):
             if o is not None:
                 o.release()
 
@@ -278,8 +301,13 @@ def build_terrain_gpu(ctx: moderngl.Context, airport: Airport, half_extent_m: fl
         photo.anisotropy = PHOTO_ANISOTROPY
         photo_map = (img.east_min_m, img.north_min_m, img.east_max_m, img.north_max_m)
         border = photo_border_m(img)
+    positions = np.ascontiguousarray(mesh.vertices[:, :3])
+    sun_vbo = ctx.buffer(np.ones(len(positions), np.float32).tobytes())
+    mid = airport.runway.to_enu(airport.runway.length_m / 2, 0.0)
+    flat_point = np.array([mid[0], mid[1], float(grid.height_at(mid[0], mid[1])) + 1.0])
     return TerrainGPU(ctx, vbo, ibo, mesh.blocks, box_corners(mesh.blocks), water, water_map, photo,
-                      photo_map, border, airport.imagery_runways, water_blocks)
+                      photo_map, border, airport.imagery_runways, water_blocks, grid, positions, sun_vbo,
+                      flat_point)
 
 
 def _blocks_with_water(blocks: np.ndarray, wet: np.ndarray, water_map: tuple[float, float, float, float]) -> np.ndarray:
@@ -335,6 +363,7 @@ TERRAIN_VS = """
 invariant gl_Position;         // the water pass draws the same vertices at the same depth
 in vec3 in_pos;
 in vec3 in_normal;
+in float in_sun;               // the share of the sun's disc the vertex sees (scenes.terrain_shadow)
 out vec3 v_world;
 // The slope's light and its bare rock, per vertex (Gouraud): the mesh is smooth at its cells'
 // scale, and a per-pixel normal costs llvmpipe a sixth of the land's shading.
@@ -357,7 +386,7 @@ void main() {
     vec3 n = normalize(in_normal);
     // bare rock and scree where the slope is steeper than about 35 degrees
     v_rock = smoothstep(0.12, 0.25, 1.0 - n.z);
-    v_light = u_sun_rgb * max(dot(n, u_sun_dir), 0.0) + u_sky_rgb * (0.5 + 0.5 * n.z);
+    v_light = u_sun_rgb * (max(dot(n, u_sun_dir), 0.0) * in_sun) + u_sky_rgb * (0.5 + 0.5 * n.z);
     gl_Position = u_mvp * vec4(in_pos, 1.0);
 }
 """
