@@ -13,7 +13,7 @@ import os
 
 import numpy as np
 
-from bench.common import Figure, median_time
+from bench.common import Figure, median_time, pin_one_core, unpin
 from scenes.geometry import approach_pose
 from scenes.renderer import Renderer
 from scenes.types import Airport, CameraIntrinsics, CameraModel, RunwayGeometry, TerrainGrid, Weather
@@ -76,4 +76,14 @@ def run() -> list[Figure]:
             t = median_time(lambda intr=intr, model=model: r.draw(valley, pose, intr, Weather(), model),
                             repeat=15, warmup=3)
             figures.append(Figure(name, 1.0 / t, "fps", goal, note=load_note))
+        # The same two 1280x720 frames on one core (every thread of the process pinned to it): the
+        # figures above use every core llvmpipe's threads can have.
+        pin_one_core()
+        intr = CameraIntrinsics.from_fov(1280, 720, 60.0)
+        for name, airport, weather in (("1280x720 fog, no AA, one core", AIRPORT, FOG),
+                                       ("1280x720 valley terrain to the horizon, no AA, one core", valley, Weather())):
+            t = min(median_time(lambda a=airport, w=weather: r.draw(a, pose, intr, w), repeat=9, warmup=2)
+                    for _ in range(3))
+            figures.append(Figure(name, 1.0 / t, "fps", ">= 30 fps", note=f"best of 3 medians; {r.gl_renderer}"))
+        unpin()
     return figures
