@@ -23,15 +23,18 @@ def _edge_maps() -> list[np.ndarray]:
         e[rng.random((h, w)) < 0.03 * rng.random()] = 255  # clutter
         maps.append(e)
     maps.append(np.zeros((50, 60), np.uint8))  # no edge at all
+    # every pixel set: the corners vote at the extreme bins of each angle (the per-angle bin range
+    # the accumulation sums over must reach them)
+    maps.append(np.full((37, 53), 255, np.uint8))
     return maps
 
 
-@pytest.mark.parametrize("theta_deg", [0.5, 1.0, 0.25])
-def test_same_array_as_opencv(theta_deg):
+@pytest.mark.parametrize(("rho", "theta_deg"), [(1.0, 0.5), (1.0, 1.0), (1.0, 0.25)])
+def test_same_array_as_opencv(rho, theta_deg):
     for e in _edge_maps():
         for thr in (10, 30, 60):
-            want = cv2.HoughLinesWithAccumulator(e, 1.0, math.radians(theta_deg), thr)
-            got = hough_lines_with_accumulator(e, 1.0, math.radians(theta_deg), thr)
+            want = cv2.HoughLinesWithAccumulator(e, rho, math.radians(theta_deg), thr)
+            got = hough_lines_with_accumulator(e, rho, math.radians(theta_deg), thr)
             if want is None:
                 assert got is None or got.size == 0
                 continue
