@@ -51,9 +51,15 @@ class TrackerConfig:
     scale: float = 0.5
     # Measured on one core at 1280x720, scale 0.5 (bench/bench_vision.py): OpenCV's defaults cost
     # ~14 ms per update; without segmentation and colour names, 9 scales and a 64 px template
-    # ~4 ms, and the runway (a high-contrast, textured box) is followed as well.
+    # ~4 ms, and the runway (a high-contrast, textured box) is followed as well. On the slower
+    # machine of bench/track_profile.py that was ~9 ms an update (CPU clock); 2 ADMM iterations
+    # instead of 4, 5 scales instead of 9 and no channel reliability weights bring it to ~6 ms: the
+    # filter is re-learnt every frame at a low rate and re-seated at each re-detection, so a less
+    # converged solve costs no tracking (box centre within ~1 px of the 4-iteration one on average);
+    # 5 scales of 2 % still span 8 % a frame, more than the runway grows between two frames.
     csrt: Mapping[str, object] = field(default_factory=lambda: {
-        "use_segmentation": False, "use_color_names": False, "number_of_scales": 9, "template_size": 64.0})
+        "use_segmentation": False, "use_color_names": False, "number_of_scales": 5, "template_size": 64.0,
+        "admm_iterations": 2, "use_channel_weights": False})
     min_box_px: int = 6
     max_scale_change: float = 1.6
     # A box of at most 400 px² at ``scale`` (CSRT's 1-px cells, an unscaled template) is tracked at
