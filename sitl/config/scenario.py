@@ -206,6 +206,14 @@ class Vision(_Model):
     detector: Literal["surf", "sift", "orb"] = "surf"
     edges: Literal["sf", "canny"] = "canny"
     sf_trees: int = Field(default=2, ge=1, le=8, description="Structured Forests trees evaluated per location")
+    # a speed option that costs accuracy, so off (2.0, EdgeConfig's) by default: on the 1280x720
+    # tracking frames of bench/track_profile.py (runway ~55 px wide at 900 m, its crop enlarged 2x)
+    # Structured Forests at 1.5 cost ~5.5 ms instead of ~8.3 (CPU clock, one core) and the offset
+    # error went from 0.09 to 0.12 m on average; at 1.0, ~3 ms and 0.28 m
+    edge_max_upscale: float = Field(
+        default=2.0, ge=1.0, le=4.0, description="a small (distant) runway's RoI crop is enlarged at most this "
+        "much before its edges are found (EdgeConfig.max_upscale): lower is faster (the edge stage's cost "
+        "grows with the crop's area) and less precise on distant runways")
     roi_source: Literal["detect", "truth"] = Field(
         default="detect", description="detect: SURF + homography + CSRT (the pipeline); truth: the runway "
         "polygon from the ground truth each frame, to evaluate the edge, Hough and Kalman stages alone")

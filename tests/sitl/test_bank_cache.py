@@ -98,3 +98,17 @@ def test_the_lights_option_reaches_the_pipelines_roi_stage() -> None:
 
     assert pipeline_config(prepare("flight-only", SMALL)).roi.lights is False
     assert pipeline_config(prepare("flight-only", {**SMALL, "vision.lights": True})).roi.lights is True
+
+
+def test_the_edge_upscale_option_reaches_the_pipelines_edge_stage() -> None:
+    import pytest
+
+    from sitl.bridges.vision_seat import pipeline_config
+    from sitl.errors import InputError
+    from sitl.world.setup import prepare
+
+    assert pipeline_config(prepare("flight-only", SMALL)).edges.max_upscale == 2.0
+    cfg = pipeline_config(prepare("flight-only", {**SMALL, "vision.edge_max_upscale": 1.5}))
+    assert cfg.edges.max_upscale == 1.5
+    with pytest.raises(InputError, match="edge_max_upscale"):
+        prepare("flight-only", {**SMALL, "vision.edge_max_upscale": 0.5})
