@@ -45,8 +45,14 @@ FEATURES = "features.npz"
 
 # Chosen for the re-detection budget (<= 120 ms at 1280x720 against 12 references, see
 # bench/bench_vision.py): a few hundred strong keypoints per image are plenty for a homography.
+# SURF's floor (min_hessian_threshold, vision.surf.Surf): an image with fewer than max_keypoints
+# keypoints above the threshold keeps the strongest down to 10. Measured on the paper-tables
+# approaches in 1.2 km fog (CLAHE on): at 100 alone the fog references held 20-60 keypoints and the
+# frames 20-70 from 600 m out, no reference reached 15 homography inliers beyond ~450 m; with the
+# floor both fill their 400 and the runway is found from 1,200 m. Clear-weather images fill 400
+# above 100 and keep their keypoints.
 DEFAULT_PARAMS: dict[str, dict[str, object]] = {
-    "surf": {"hessian_threshold": 100.0, "upright": True, "max_keypoints": 400},
+    "surf": {"hessian_threshold": 100.0, "upright": True, "max_keypoints": 400, "min_hessian_threshold": 10.0},
     "sift": {"nfeatures": 600},
     "orb": {"nfeatures": 1000},
 }

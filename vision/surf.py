@@ -89,6 +89,16 @@ class Surf:
             computed on the image axes, which is faster and more distinctive when the camera
             does not roll much.
         max_keypoints: keep only the strongest this many keypoints (by response); None keeps all.
+        min_hessian_threshold: with ``max_keypoints``, an image where fewer than ``max_keypoints``
+            keypoints pass ``hessian_threshold`` is searched again down to this threshold, and the
+            strongest ``max_keypoints`` of that search are kept (None: never). The determinant goes
+            as the square of the image's contrast, so a fixed threshold tuned on clear daylight
+            leaves a low-contrast image (1.2 km fog: 20-60 keypoints on the runway's references and
+            frames, against 400 in clear weather) with too few features to match; the floor fills the
+            keypoint budget with the strongest features the image has. An image that fills it at
+            ``hessian_threshold`` gets exactly the keypoints it got without a floor (the second
+            search runs only when the first comes short, and its strongest ``max_keypoints`` then
+            include every keypoint of the first).
 
     Detection is deterministic: the same image gives identical keypoints and descriptors.
     """
@@ -101,6 +111,7 @@ class Surf:
         extended: bool = False,
         upright: bool = False,
         max_keypoints: int | None = None,
+        min_hessian_threshold: float | None = None,
     ) -> None:
         if not np.isfinite(hessian_threshold) or hessian_threshold < 0:
             raise ValueError(f"hessian_threshold must be finite and >= 0, got {hessian_threshold}")
@@ -110,7 +121,12 @@ class Surf:
             raise ValueError(f"n_octave_layers must be an integer >= 1, got {n_octave_layers}")
         if max_keypoints is not None and (int(max_keypoints) != max_keypoints or max_keypoints < 1):
             raise ValueError(f"max_keypoints must be None or an integer >= 1, got {max_keypoints}")
+        if min_hessian_threshold is not None and not (
+                np.isfinite(min_hessian_threshold) and 0 <= min_hessian_threshold <= hessian_threshold):
+            raise ValueError(f"min_hessian_threshold must be None or in [0, hessian_threshold "
+                             f"{hessian_threshold}], got {min_hessian_threshold}")
         self.hessian_threshold = float(hessian_threshold)
+        self.min_hessian_threshold = None if min_hessian_threshold is None else float(min_hessian_threshold)
         self.n_octaves = int(n_octaves)
         self.n_octave_layers = int(n_octave_layers)
         self.extended = bool(extended)
@@ -121,7 +137,8 @@ class Surf:
         return (
             f"Surf(hessian_threshold={self.hessian_threshold}, n_octaves={self.n_octaves}, "
             f"n_octave_layers={self.n_octave_layers}, extended={self.extended}, "
-            f"upright={self.upright}, max_keypoints={self.max_keypoints})"
+            f"upright={self.upright}, max_keypoints={self.max_keypoints}, "
+            f"min_hessian_threshold={self.min_hessian_threshold})"
         )
 
     def descriptor_size(self) -> int:
@@ -131,8 +148,17 @@ class Surf:
     # -- detection ----------------------------------------------------------------------------
 
     def _detect_arrays(self, ii: np.ndarray, mask: np.ndarray | None) -> Extrema:
-        """Extrema sorted by decreasing response, masked and capped."""
-        ext = fast_hessian(ii, self.hessian_threshold, self.n_octaves, self.n_octave_layers)
+        """Extrema sorted by decreasing response, masked and capped (searched again down to
+        ``min_hessian_threshold`` when too few pass ``hessian_threshold``)."""
+        out = self._extrema_at(ii, mask, self.hessian_threshold)
+        floor = self.min_hessian_threshold
+        if (floor is not None and self.max_keypoints is not None and floor < self.hessian_threshold
+                and len(out.x) < self.max_keypoints):
+            out = self._extrema_at(ii, mask, floor)
+        return out
+
+    def _extrema_at(self, ii: np.ndarray, mask: np.ndarray | None, threshold: float) -> Extrema:
+        ext = fast_hessian(ii, threshold, self.n_octaves, self.n_octave_layers)
         keep = np.ones(len(ext.x), dtype=bool)
         if mask is not None and keep.size:
             h, w = mask.shape

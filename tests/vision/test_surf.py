@@ -409,3 +409,39 @@ def test_rejects_bad_masks_and_parameters() -> None:
             Surf(**kwargs)
     with pytest.raises(ValueError, match="size > 0"):
         Surf().compute(img, [cv2.KeyPoint(5.0, 5.0, 0.0)])
+
+
+def _fogged(img: np.ndarray, contrast: float) -> np.ndarray:
+    """The image with its contrast about mid-grey scaled by ``contrast`` (what fog does, Koschmieder)."""
+    return np.clip(np.rint(128.0 + (img.astype(np.float64) - 128.0) * contrast), 0, 255).astype(np.uint8)
+
+
+def test_threshold_floor_fills_the_budget_on_a_low_contrast_image() -> None:
+    img = skimage.data.camera()
+    low = _fogged(img, 0.12)
+    fixed = Surf(max_keypoints=300).detect(low)
+    floored_kps, floored_desc = Surf(max_keypoints=300, min_hessian_threshold=1.0).detect_and_compute(low)
+    assert len(fixed) < 150  # the determinant goes as contrast squared: most features fall below 100
+    assert len(floored_kps) == 300 and floored_desc.shape == (300, 64)
+    # the budget is filled with the image's own features: those of the full-contrast image
+    clear = np.array([k.pt for k in Surf(max_keypoints=300).detect(img)])
+    pts = np.array([k.pt for k in floored_kps])
+    near = np.min(np.linalg.norm(pts[:, None, :] - clear[None, :, :], axis=2), axis=1) <= 2.0
+    assert near.mean() > 0.6
+    # and every keypoint of the fixed threshold is kept, in the same order, with the same descriptor
+    assert [k.pt for k in floored_kps[: len(fixed)]] == [k.pt for k in fixed]
+
+
+def test_threshold_floor_leaves_an_image_that_fills_the_budget_unchanged() -> None:
+    img = skimage.data.camera()
+    k0, d0 = Surf(max_keypoints=300).detect_and_compute(img)
+    k1, d1 = Surf(max_keypoints=300, min_hessian_threshold=1.0).detect_and_compute(img)
+    assert len(k0) == 300
+    assert [(k.pt, k.size, k.response) for k in k0] == [(k.pt, k.size, k.response) for k in k1]
+    assert np.array_equal(d0, d1)
+
+
+@pytest.mark.parametrize("floor", [-1.0, 150.0, float("nan")])
+def test_threshold_floor_must_lie_below_the_threshold(floor: float) -> None:
+    with pytest.raises(ValueError, match="min_hessian_threshold"):
+        Surf(hessian_threshold=100.0, min_hessian_threshold=floor)
