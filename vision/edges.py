@@ -24,6 +24,15 @@ percentile of the gradient (rather than of intensity, as "median auto-Canny" doe
 fixed fraction of the strongest gradients whatever the contrast of the day, with a floor
 (``canny_min_high``) so a flat crop yields no edges rather than amplified noise.
 
+Low contrast (``min_span``): fog scales the runway's contrast against its surroundings by the
+transmission ``exp(-3.912 d / V)`` (Koschmieder), 14 % at 600 m in 1.2 km fog, and both detectors
+are tuned on daylight contrast: the forest's strength stays under ``sf_threshold`` and Canny's
+``canny_min_high`` floor takes over, so a runway in plain view gives no edges at all. A crop whose
+grey levels inside the runway polygon (grown by ``mask_margin_px``) span fewer than ``min_span``
+levels between their ``span_percentiles`` is first stretched linearly about its mid-level to that
+span (at most ``max_gain`` times, so the noise of a flat crop is not made into texture). A crop with
+daylight contrast spans more and is left exactly as it was.
+
 ``canny_stats="roi"`` takes those statistics over the runway polygon (grown by ``mask_margin_px``)
 instead of the whole crop, when the polygon is given: the grass, sky and apron around the RoI then
 do not set the thresholds of the runway's own edges. ``canny_noise_k`` > 0 adds a noise floor: high
@@ -73,8 +82,17 @@ class EdgeConfig:
     nms_radius: int = 2
     nms_boundary: int = 0
     nms_multiplier: float = 1.0
+    # low-contrast stretch (module docstring): 0 turns it off
+    min_span: float = 48.0
+    span_percentiles: tuple[float, float] = (2.0, 98.0)
+    max_gain: float = 6.0
 
     def __post_init__(self) -> None:
+        if not self.min_span >= 0 or not self.max_gain >= 1:
+            raise ValueError(f"min_span must be >= 0 and max_gain >= 1, got {self.min_span}, {self.max_gain}")
+        lo, hi = self.span_percentiles
+        if not 0 <= lo < hi <= 100:
+            raise ValueError(f"span_percentiles must be 0 <= low < high <= 100, got {self.span_percentiles}")
         if self.method not in ("canny", "sf"):
             raise ValueError(f"method must be 'canny' or 'sf', got {self.method!r}")
         if self.canny_stats not in ("crop", "roi"):
@@ -215,6 +233,7 @@ class EdgeDetector:
         if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
             raise ValueError(f"expected an (h, w, 3) uint8 BGR crop, got shape {image.shape} dtype {image.dtype}")
         c = self.config
+        image = self.stretched(image, polygon)
         if c.method == "sf":
             if min(image.shape[:2]) < 16:
                 return np.zeros(image.shape[:2], np.uint8)
@@ -232,6 +251,26 @@ class EdgeDetector:
         if polygon is not None:
             edges &= self._mask(edges.shape, polygon)
         return edges
+
+    def stretched(self, image: np.ndarray, polygon: np.ndarray | None = None) -> np.ndarray:
+        """The crop with its contrast stretched to ``min_span`` grey levels when it spans fewer (the
+        statistics from inside the grown ``polygon`` when given); the same array when it spans enough."""
+        c = self.config
+        if c.min_span <= 0:
+            return image
+        gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+        values = gray
+        if polygon is not None:
+            inside = gray[self._mask(gray.shape, polygon) > 0]
+            values = inside if inside.size >= 64 else gray
+        lo, hi = (float(v) for v in np.percentile(values, c.span_percentiles))
+        span = hi - lo
+        if span >= c.min_span:
+            return image
+        gain = min(c.max_gain, c.min_span / max(span, 1.0))
+        mid = 0.5 * (lo + hi)
+        out = (image.astype(np.float32) - mid) * gain + mid
+        return np.clip(np.rint(out), 0, 255).astype(np.uint8)
 
     def _mask(self, shape: tuple[int, int], polygon: np.ndarray) -> np.ndarray:
         """The convex polygon grown by ``mask_margin_px``, 255 inside."""

@@ -153,3 +153,41 @@ def test_canny_noise_floor_and_roi_statistics() -> None:
         EdgeConfig(canny_stats="frame")
     with pytest.raises(ValueError, match="canny_noise_k must be >= 0"):
         EdgeConfig(canny_noise_k=-1)
+
+
+def _fogged(image: np.ndarray, transmission: float, airlight: float = 190.0) -> np.ndarray:
+    """Koschmieder's model: each pixel keeps ``transmission`` of itself, the rest is the fog's light."""
+    return np.clip(np.rint(transmission * image + (1.0 - transmission) * airlight), 0, 255).astype(np.uint8)
+
+
+def _traced(frame, crop, edges) -> tuple[float, float]:
+    """Edge pixels within 1.5 px of each sideline, as a fraction of the sideline's length (crop px)."""
+    vs, us = np.nonzero(edges)
+    pts = np.stack([us, vs], 1) / crop.scale + np.array(crop.origin)
+    expected = np.linalg.norm(frame.polygon[0] - frame.polygon[3]) * crop.scale
+    return ((np.abs(frame.left.distance(pts)) < 1.5).sum() / expected,
+            (np.abs(frame.right.distance(pts)) < 1.5).sum() / expected)
+
+
+@pytest.mark.parametrize("method", ["sf", "canny"])
+def test_a_fogged_runway_is_stretched_back_to_its_edges(frame, method) -> None:
+    foggy = _fogged(frame.image, 0.05)
+    cfg = EdgeConfig(method=method)
+    crop = crop_roi(foggy, _roi(frame), cfg)
+    plain = EdgeDetector(EdgeConfig(method=method, min_span=0)).detect(crop.image, crop.polygon)
+    assert max(_traced(frame, crop, plain)) < 0.2  # daylight-tuned thresholds see (almost) nothing
+    det = EdgeDetector(cfg)
+    assert min(_traced(frame, crop, det.detect(crop.image, crop.polygon))) > 0.6
+    clear = crop_roi(frame.image, _roi(frame), cfg)
+    assert det.stretched(clear.image, clear.polygon) is clear.image  # daylight contrast: untouched
+
+
+def test_the_stretch_is_bounded_and_configurable() -> None:
+    flat = np.full((64, 64, 3), 120, np.uint8)
+    flat[::7, ::5] = 123  # a nearly flat crop: a 3-level span is raised by max_gain at most
+    out = EdgeDetector(EdgeConfig(max_gain=4.0)).stretched(flat)
+    assert int(out.max()) - int(out.min()) <= 4 * 3 + 1
+    with pytest.raises(ValueError, match="span_percentiles"):
+        EdgeConfig(span_percentiles=(50.0, 10.0))
+    with pytest.raises(ValueError, match="max_gain"):
+        EdgeConfig(max_gain=0.5)
