@@ -285,6 +285,7 @@ class OnboardComputer:
         # What the vehicle told us
         self.roll_deg = 0.0
         self.pitch_deg = 0.0
+        self.attitude_seen = False  # roll and pitch above are placeholders until ATTITUDE arrives
         self.relative_alt_m: float | None = None
         self.crab_deg: float | None = None
         self.lat_deg: float | None = None
@@ -327,7 +328,8 @@ class OnboardComputer:
         if self.layout is not None and self.lat_deg is not None and self.lon_deg is not None:
             gnss = self.layout.lateral_offset_m(self.lat_deg, self.lon_deg)
         return Telemetry(self.roll_deg, self.pitch_deg, None if h is None else max(0.0, h),
-                         self.clock() if now_s is None else now_s, self.crab_deg, gnss)
+                         self.clock() if now_s is None else now_s, self.crab_deg, gnss,
+                         attitude_known=self.attitude_seen)
 
     # Signing -------------------------------------------------------------------------------------
 
@@ -413,6 +415,7 @@ class OnboardComputer:
         if kind == "ATTITUDE":
             self.roll_deg = _clamp_deg(math.degrees(msg.roll))
             self.pitch_deg = _clamp_deg(math.degrees(msg.pitch))
+            self.attitude_seen = True
         elif kind == "GLOBAL_POSITION_INT":
             self.relative_alt_m = msg.relative_alt / 1000.0
             if msg.lat != 0 or msg.lon != 0:  # 0, 0: no fix (MAVLink's "unknown")

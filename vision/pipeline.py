@@ -40,7 +40,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
@@ -99,6 +99,14 @@ class PipelineConfig:
         (:meth:`VisionPipeline._undistorted_edges`); False fits straight lines to the distorted image
         (a chord of each curved sideline), the lines then in the camera's pixels. No effect on a
         pinhole lens.
+    max_roi_elevation_deg: with telemetry, a re-detected RoI with a corner more than this above the
+        horizon (its viewing ray's elevation, from the attitude and the camera mount) is refused as
+        "not found": the runway lies on the ground, and its far end, the corner nearest the horizon,
+        is still ~0.8 deg below it 2 km out at 30 m. Such polygons come from homographies fitted to a
+        few inliers against a reference taken much farther out (measured in 1.2 km fog at 230-250 m,
+        18 inliers against the 473 m reference: far corners 2.9 and 18 deg above the horizon, where
+        the true far end lies 0.9 deg below it), and the tracker would be re-seated on them. The 1 deg
+        margin covers attitude error and a runway sloping up by 1 %. None: no check.
     anchor_min_overlap: while tracking with both sides trusted, a tracked polygon covering less
         than this share of the runway's width between the predicted sidelines (over its rows) has
         drifted off the runway (a turn pad or an apron beside the threshold carries CSRT's box
@@ -123,6 +131,7 @@ class PipelineConfig:
     lost_redetect_every: int = 1
     undistort_edges: bool = True
     anchor_min_overlap: float = 0.6
+    max_roi_elevation_deg: float | None = 1.0
 
     def __post_init__(self) -> None:
         if self.scale_source not in ("auto", "height", "width"):
@@ -135,6 +144,8 @@ class PipelineConfig:
             raise ValueError(f"trust_frames must be >= 0, got {self.trust_frames}")
         if not 0.0 <= self.anchor_min_overlap <= 1.0:
             raise ValueError(f"anchor_min_overlap must be in [0, 1], got {self.anchor_min_overlap}")
+        if self.max_roi_elevation_deg is not None and not math.isfinite(self.max_roi_elevation_deg):
+            raise ValueError(f"max_roi_elevation_deg must be None or finite, got {self.max_roi_elevation_deg}")
         if self.lost_redetect_every < 1:
             raise ValueError(f"lost_redetect_every must be >= 1, got {self.lost_redetect_every}")
 
@@ -252,7 +263,7 @@ class VisionPipeline:
             self._roi_quality = 1.0
             status, note = Status.DETECTING, "RoI supplied"
         else:
-            roi, status, note = self._locate(img, timings)
+            roi, status, note = self._locate(img, timings, telemetry)
             if status is Status.TRACKING and roi is not None:
                 roi = self._anchored(img, roi, pred)
         if roi is None:
@@ -437,7 +448,22 @@ class VisionPipeline:
                 best[s] = line
         return best[-1], best[1]
 
-    def _locate(self, img: np.ndarray, timings: dict[str, float]) -> tuple[Roi | None, Status, str]:
+    def _above_horizon(self, roi: Roi, tel: Telemetry | None) -> str | None:
+        """Why ``roi`` cannot be the runway (a corner too far above the horizon), or None."""
+        limit = self.config.max_roi_elevation_deg
+        if limit is None or tel is None or not tel.attitude_known:
+            return None
+        up = camera_up_vector(tel.roll_deg, tel.pitch_deg, self.config.mount_pitch_deg)
+        corners = undistort_points(roi.polygon, self.intrinsics) if self.intrinsics.distorted else roi.polygon
+        rays = np.hstack([corners, np.ones((len(corners), 1))]) @ np.linalg.inv(self.intrinsics.K).T
+        sin_el = rays @ (up / np.linalg.norm(up)) / np.linalg.norm(rays, axis=1)
+        top = math.degrees(math.asin(float(np.clip(sin_el.max(), -1.0, 1.0))))
+        if top <= limit:
+            return None
+        return f"RoI corner {top:.1f} deg above the horizon (> {limit:g} deg): not the runway"
+
+    def _locate(self, img: np.ndarray, timings: dict[str, float],
+                telemetry: Telemetry | None = None) -> tuple[Roi | None, Status, str]:
         """Track the RoI, or re-detect it when due or when tracking fails."""
         if self.detector is None:
             return None, Status.COASTING, "no RoI supplied and no reference bank to find one"
@@ -456,6 +482,8 @@ class VisionPipeline:
         t = time.perf_counter()
         res = self.detector.detect(img)
         timings["detect"] = (time.perf_counter() - t) * 1e3
+        if res.roi is not None and (why := self._above_horizon(res.roi, telemetry)):
+            res = replace(res, roi=None, reason=why)
         if res.roi is not None:
             self._not_found = self._backoff = 0
         elif not self.tracker.active:

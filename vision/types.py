@@ -215,6 +215,9 @@ class Telemetry:
     # GNSS position against the intended runway's surveyed threshold (vision.layout): the aircraft's
     # offset (m, + right) from the intended centreline; None when either is unknown
     gnss_lateral_offset_m: float | None = None
+    # False: roll and pitch are placeholders (no ATTITUDE received yet); checks that need the true
+    # attitude (the RoI against the horizon, vision.pipeline) are then not made
+    attitude_known: bool = True
 
     def __post_init__(self) -> None:
         for name in ("roll_deg", "pitch_deg"):

@@ -252,3 +252,26 @@ def test_after_the_decision_a_lost_runway_backs_off_from_the_first_failure(frame
     for _ in range(21):
         onboard.on_frame(blank, 0.0)
     assert 4 <= len(calls) <= 6, len(calls)  # not 15 in a row
+
+
+def test_a_re_detected_polygon_above_the_horizon_is_refused(frames) -> None:
+    """The runway lies on the ground: with the attitude the RoI's corners must lie below the horizon."""
+    f = frames[0]
+    ok = VisionPipeline(PipelineConfig(), reference_bank(), INTR).process(f.image, f.telemetry)
+    assert ok.status is Status.DETECTING
+    # the same view with the attitude saying the nose is 15 deg higher: the horizon then runs below
+    # the runway's far end in the image, which no runway on the ground can do
+    t = f.telemetry
+    lifted = Telemetry(t.roll_deg, t.pitch_deg + 15.0, t.height_above_runway_m)
+    refused = VisionPipeline(PipelineConfig(), reference_bank(), INTR).process(f.image, lifted)
+    assert refused.status is not Status.DETECTING and refused.roi is None
+    assert "above the horizon" in refused.note
+    unchecked = VisionPipeline(PipelineConfig(max_roi_elevation_deg=None), reference_bank(), INTR)
+    assert unchecked.process(f.image, lifted).status is Status.DETECTING
+    # without telemetry there is no horizon to check against
+    assert VisionPipeline(PipelineConfig(), reference_bank(), INTR).process(f.image).status is Status.DETECTING
+    with pytest.raises(ValueError, match="max_roi_elevation_deg"):
+        PipelineConfig(max_roi_elevation_deg=float("nan"))
+    # nor with an attitude that is only a placeholder (the onboard module before its first ATTITUDE)
+    unknown = Telemetry(t.roll_deg, t.pitch_deg + 15.0, t.height_above_runway_m, attitude_known=False)
+    assert VisionPipeline(PipelineConfig(), reference_bank(), INTR).process(f.image, unknown).status is Status.DETECTING
