@@ -11,9 +11,11 @@ from vision.references import BankError, ReferenceBank, normalise_contrast
 from vision.roi import RoiDetector
 
 
-def _bank(contrast: str) -> ReferenceBank:
+def _bank(contrast: str, floor: bool = True) -> ReferenceBank:
+    """``floor`` False: SURF's fixed threshold alone (no min_hessian_threshold), as before the floor."""
     refs = reference_frames()
-    return ReferenceBank.build([f.image for f in refs], [f.polygon for f in refs], contrast=contrast)
+    params = None if floor else {"min_hessian_threshold": None}
+    return ReferenceBank.build([f.image for f in refs], [f.polygon for f in refs], params=params, contrast=contrast)
 
 
 def _hazed(image: np.ndarray, keep: float = 0.2, veil: float = 190.0) -> np.ndarray:
@@ -36,11 +38,16 @@ def test_hazed_runway_is_found_with_clahe_and_not_without() -> None:
     a = Approach(distance_m=1100, lateral_m=15, yaw_deg=1.5, glide_deg=5.0)
     f = render(a, seed=0)
     hazed = _hazed(f.image)
-    plain = RoiDetector(_bank("none")).detect(hazed)
+    # at SURF's fixed threshold
+    plain = RoiDetector(_bank("none", floor=False)).detect(hazed)
     assert plain.roi is None and "ratio-test matches" in plain.reason
-    res = RoiDetector(_bank("clahe")).detect(hazed)
+    res = RoiDetector(_bank("clahe", floor=False)).detect(hazed)
     assert res.roi is not None, res.reason
     assert polygon_iou(res.roi.polygon, f.polygon) > 0.8
+    # the threshold floor (the default) finds it without CLAHE too: it fills the keypoint budget
+    floored = RoiDetector(_bank("none")).detect(hazed)
+    assert floored.roi is not None, floored.reason
+    assert polygon_iou(floored.roi.polygon, f.polygon) > 0.8
 
 
 def test_contrast_is_saved_checked_and_in_the_digest(tmp_path) -> None:  # noqa: ANN001 - pytest fixture

@@ -169,8 +169,10 @@ def _traced(frame, crop, edges) -> tuple[float, float]:
             (np.abs(frame.right.distance(pts)) < 1.5).sum() / expected)
 
 
-@pytest.mark.parametrize("method", ["sf", "canny"])
-def test_a_fogged_runway_is_stretched_back_to_its_edges(frame, method) -> None:
+def test_a_fogged_runway_is_stretched_back_to_its_edges(frame) -> None:
+    # Canny here: the forest still traces this crisp synthetic runway at 5 % transmission; on the
+    # scene renderer's fog it does not (tests/sitl/test_fog_edges.py)
+    method = "canny"
     foggy = _fogged(frame.image, 0.05)
     cfg = EdgeConfig(method=method)
     crop = crop_roi(foggy, _roi(frame), cfg)
