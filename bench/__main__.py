@@ -1,7 +1,7 @@
 """Run the benchmarks and write their figures to docs/bench/.
 
 Each module ``bench/bench_<name>.py`` exposes ``run() -> list[Figure]``. Run all with
-``python -m bench`` or some with ``python -m bench flight render``.
+``python -m bench`` or some with ``python -m bench flight render`` (each in a process of its own).
 """
 
 from __future__ import annotations
@@ -11,6 +11,7 @@ import json
 import os
 import pkgutil
 import platform
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -35,8 +36,17 @@ def _modules(selected: list[str]) -> list[str]:
 
 def main(argv: list[str]) -> int:
     OUT_DIR.mkdir(parents=True, exist_ok=True)
+    names = _modules(argv)
+    if len(names) > 1:
+        # Each benchmark in a process of its own: one that pins itself to a core leaves the GL
+        # driver's threads of the process on it (render's all-core figures measured half their
+        # value after airport's one-core ones in the same process), and a crash stays its own.
+        failed = [n for n in names if subprocess.run([sys.executable, "-m", "bench", n]).returncode != 0]
+        if failed:
+            print(f"bench: failed: {failed}", file=sys.stderr)
+        return 1 if failed else 0
     cores = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
-    for name in _modules(argv):
+    for name in names:
         # Benchmarks pin themselves to one core; the next one (and its worker processes, which
         # inherit the affinity) must start with every core again.
         if cores is not None:
