@@ -58,6 +58,7 @@ def test_closed_loop_decision_full(name, data_dir):
     _check(name, fly(prepare(name)), min_found=0.95)
 
 
+@pytest.mark.slow  # 17-26 s: the default suite stays within its 15 minutes
 def test_the_matrix_fails_when_a_decision_is_wrong(data_dir):
     # Dense fog with a scenario that expects a landing: the run goes around, so the criteria fail.
     wrong = {"expect.outcome": "landed", "expect.decision": "land"}

@@ -52,6 +52,7 @@ def test_the_wheel_carries_the_package_data(installed: Path, tmp_path: Path) -> 
     assert (Path(data) / "ourairports-runways.parquet").is_file() and Path(model).is_file()
 
 
+@pytest.mark.slow  # 17-26 s: the default suite stays within its 15 minutes
 def test_the_installed_wheel_runs_a_scenario_and_a_sweep_anywhere(installed: Path, tmp_path: Path) -> None:
     p = _run(installed, "run", "circuit", "--out", "r", "--quiet", cwd=tmp_path)  # a mission file inside
     assert p.returncode in (0, 1), p.stderr
