@@ -34,6 +34,7 @@ from scenes import gl_device, shaders, terrain
 from scenes import post_shaders as post
 from scenes.airport import build_geometry, runway_quad
 from scenes.assets import asset_solid_rows, asset_stamp
+from scenes.flat_layers import FlatLayer, flat_features, unit_grid
 from scenes.geometry import camera_from_world, gl_projection
 from scenes.lights import LIGHT_ID_FS
 from scenes.sky_gl import glare_of, glare_rects, sky_dome, sky_uniforms, sun_behind_clouds
@@ -64,21 +65,6 @@ GROUND_HALF_EXTENT_M = 120_000.0
 
 class RendererUnavailable(RuntimeError):
     """No EGL / OpenGL 3.3 context could be created."""
-
-
-def _unit_grid(nx: int, ny: int) -> np.ndarray:
-    """Triangles (two per cell) of an ``nx`` x ``ny`` grid over [0, 1]^2, as (N, 2) float32."""
-    u, v = np.meshgrid(np.linspace(0.0, 1.0, nx + 1), np.linspace(0.0, 1.0, ny + 1))
-    corner = np.stack([u, v], axis=-1)
-    a, b, c, d = corner[:-1, :-1], corner[:-1, 1:], corner[1:, 1:], corner[1:, :-1]
-    return np.stack([a, b, c, a, c, d], axis=2).reshape(-1, 2).astype("f4")
-
-
-def flat_features(lit: Lighting) -> shaders.FlatFeatures:
-    """What the ground and pavements must shade under ``lit``: each feature left out adds exactly
-    nothing to the frame (its uniform would zero it)."""
-    return shaders.FlatFeatures(clouds=lit.clouds is not None and float(lit.clouds.cover) > 0.0,
-                                snow=lit.snow_cover >= 0.001, wet=lit.wetness > 0.0)
 
 
 def _checked_inputs(airport: Airport, pose: CameraPose, intrinsics: CameraIntrinsics, weather: Weather | None,
@@ -156,54 +142,9 @@ class _Targets:
     depth_buf: np.ndarray
 
 
-_FLAT_ATTRIBUTES = (("in_xy", 2), ("in_local", 2), ("in_albedo", 3), ("in_id", 1))
-
-
-class _Flat:
-    """Flat quads' vertices (on z = 0; xy, runway-frame local, albedo, surface id) and a vertex
-    array per program that draws them (the variants of ``shaders.flat_fragment_shader``, the
-    depth-only and occluder passes): the same vertices, so the same rasterisation and depth in
-    every pass. Several quads are one draw, in their painter's order."""
-
-    def __init__(self, ctx: moderngl.Context, quads: list[tuple[np.ndarray, np.ndarray]],
-                 albedo: tuple[float, float, float] | list = (0.0, 0.0, 0.0), surface_id: int | list = 0) -> None:
-        n = len(quads)
-        albedos = np.broadcast_to(np.asarray(albedo, np.float64).reshape(-1, 3), (n, 3))
-        ids = np.broadcast_to(np.asarray(surface_id, np.float64).reshape(-1), (n,))
-        rows = [np.column_stack([xy, local, np.tile(a, (4, 1)), np.full(4, i)])
-                for (xy, local), a, i in zip(quads, albedos, ids, strict=True)]
-        self.ctx = ctx
-        self.vbo = ctx.buffer(np.concatenate(rows).astype("f4").tobytes())
-        self.ibo = ctx.buffer((np.array([0, 1, 2, 0, 2, 3]) + 4 * np.arange(n)[:, None]).astype("i4").tobytes())
-        self._vaos: dict[int, moderngl.VertexArray] = {}
-
-    def vao(self, prog: moderngl.Program) -> moderngl.VertexArray:
-        v = self._vaos.get(prog.glo)
-        if v is None:
-            fmt, names = [], []
-            for name, k in _FLAT_ATTRIBUTES:  # attributes the program does not read are skipped
-                if name in prog:
-                    fmt.append(f"{k}f")
-                    names.append(name)
-                else:
-                    fmt.append(f"{4 * k}x")
-            v = self.ctx.vertex_array(prog, [(self.vbo, " ".join(fmt), *names)], self.ibo)
-            self._vaos[prog.glo] = v
-        return v
-
-    def render(self, prog: moderngl.Program) -> None:
-        self.vao(prog).render()
-
-    def release(self) -> None:
-        for v in self._vaos.values():
-            v.release()
-        self.vbo.release()
-        self.ibo.release()
-
-
 @dataclass
 class _Runway:
-    layer: _Flat
+    layer: FlatLayer
     paint: moderngl.Texture
     paint_map: tuple[float, float, float, float]
     surface: str
@@ -215,8 +156,8 @@ class _Runway:
 @dataclass
 class _AirportGPU:
     fields: moderngl.Texture
-    ground: _Flat
-    pavements: _Flat | None  # every pavement quad, one draw in painter's order
+    ground: FlatLayer
+    pavements: FlatLayer | None  # every pavement quad, one draw in painter's order
     runways: list[_Runway]
     solids: moderngl.VertexArray | None
     lights: moderngl.VertexArray | None
@@ -251,7 +192,7 @@ class Renderer:
         self._veil = ctx.program(vertex_shader=post.FULLSCREEN_VS, fragment_shader=post.VEIL_FS)
         self._glare = ctx.program(vertex_shader=post.RECT_VS, fragment_shader=post.GLARE_CORE_FS)
         self._halo = ctx.program(vertex_shader=post.GLARE_HALO_VS, fragment_shader=post.GLARE_HALO_FS)
-        grid = ctx.buffer(_unit_grid(*post.GLARE_GRID).tobytes())
+        grid = ctx.buffer(unit_grid(*post.GLARE_GRID).tobytes())
         self._halo_grid = ctx.vertex_array(self._halo, [(grid, "2f", "in_uv")])
         self._drop = ctx.program(vertex_shader=post.DROP_VS, fragment_shader=post.DROP_FS)
         self._sun = ctx.program(vertex_shader=c + shaders.SUN_VS, fragment_shader=c + shaders.SUN_FS)
@@ -340,11 +281,11 @@ class Renderer:
         fields.build_mipmaps()
         g = GROUND_HALF_EXTENT_M
         gxy = np.array([[-g, -g], [g, -g], [g, g], [-g, g]])
-        ground = _Flat(ctx, [(gxy, gxy)], surface_id=int(SurfaceId.GRASS))
+        ground = FlatLayer(ctx, [(gxy, gxy)], surface_id=int(SurfaceId.GRASS))
         geo = build_geometry(airport)
         pavements = None
         if geo.pavements:
-            pavements = _Flat(ctx, [(q.xy, q.local) for q in geo.pavements], [q.albedo for q in geo.pavements],
+            pavements = FlatLayer(ctx, [(q.xy, q.local) for q in geo.pavements], [q.albedo for q in geo.pavements],
                               [int(q.surface_id) for q in geo.pavements])
         runways = []
         every = (*airport.other_runways, airport.runway)
@@ -358,7 +299,7 @@ class Renderer:
             q = runway_quad(rwy)
             runways.append(
                 _Runway(
-                    _Flat(ctx, [(q.xy, q.local)], surface_look(rwy.surface).albedo,
+                    FlatLayer(ctx, [(q.xy, q.local)], surface_look(rwy.surface).albedo,
                           int(SurfaceId.RUNWAY if landing else SurfaceId.OTHER_RUNWAY)),
                     paint,
                     (tex.along_start_m, tex.along_end_m - tex.along_start_m, tex.width_m, 1.0),
@@ -837,7 +778,7 @@ def _fields_image(airport: Airport) -> np.ndarray:
     return fields_texture(airport)
 
 
-def _layers(gpu: _AirportGPU) -> list[_Flat]:
+def _layers(gpu: _AirportGPU) -> list[FlatLayer]:
     """The flat layers in painter's order: ground, pavements, runways (the landing one last)."""
     return [gpu.ground, *([gpu.pavements] if gpu.pavements is not None else []), *(r.layer for r in gpu.runways)]
 
