@@ -86,8 +86,16 @@ class EdgeConfig:
     min_span: float = 48.0
     span_percentiles: tuple[float, float] = (2.0, 98.0)
     max_gain: float = 6.0
+    # Gaussian blur (sigma in crop px, 5x5) of the crop before the forest: 0 leaves it as it is. The
+    # shipped forest was trained on clean renders and fires on sensor noise. Measured with the RoI
+    # given (paper-tables-roi, SF, EGFD + EGHF): realistic-camera (noise 6, motion blur, haze)
+    # F1 0.671 -> 0.750 (1.0) -> 0.777 (1.6); clear 0.925 -> 0.920 -> 0.914. Canny blurs by
+    # blur_sigma always.
+    sf_blur_sigma: float = 0.0
 
     def __post_init__(self) -> None:
+        if not 0 <= self.sf_blur_sigma <= 5:
+            raise ValueError(f"sf_blur_sigma must be in [0, 5], got {self.sf_blur_sigma}")
         if not self.min_span >= 0 or not self.max_gain >= 1:
             raise ValueError(f"min_span must be >= 0 and max_gain >= 1, got {self.min_span}, {self.max_gain}")
         lo, hi = self.span_percentiles
@@ -237,6 +245,8 @@ class EdgeDetector:
         if c.method == "sf":
             if min(image.shape[:2]) < 16:
                 return np.zeros(image.shape[:2], np.uint8)
+            if c.sf_blur_sigma > 0:
+                image = cv2.GaussianBlur(image, (5, 5), c.sf_blur_sigma)
             edges = self._sf_edges(image)
         else:
             gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)

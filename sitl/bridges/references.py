@@ -54,8 +54,8 @@ from sitl.world.setup import Prepared
 from sitl.world.terrain import auto_sea_km
 from vision.references import BankError, ReferenceBank, check_polygon
 
-__all__ = ["ReferenceView", "add_video_frame", "bank_cache_key", "build_bank", "build_reference_bank", "check_views",
-           "layout_meta", "reference_views", "render_references"]
+__all__ = ["ReferenceView", "add_video_frame", "bank_cache_key", "bank_range", "build_bank", "build_reference_bank",
+           "check_views", "layout_meta", "reference_views", "render_references"]
 
 CACHE_VERSION = 3  # bump when the bank format changes (code changes are hashed in by code_version)
 DEFAULT_NEAR_M, DEFAULT_FAR_M = BANK_NEAR_M, BANK_FAR_M
@@ -261,14 +261,16 @@ def build_reference_bank(
     detector: str = "surf",
     cache_dir: str | Path | None = None,
     renderer: Renderer | None = None,
-    near_m: float = DEFAULT_NEAR_M,
-    far_m: float = DEFAULT_FAR_M,
+    near_m: float | None = None,
+    far_m: float | None = None,
     use_cache: bool = True,
 ) -> ReferenceBank:
     """The scenario's rendered reference bank, from the cache (``cache_dir``, default the user's
     cache directory) when built there before, else built and saved there. Processes that need the
-    same bank at once take a lock: one builds, the others load what it saved."""
+    same bank at once take a lock: one builds, the others load what it saved. ``near_m``/``far_m``
+    default to the scenario's ``vision.bank_near_m``/``bank_far_m``."""
     world, scenario = prep.world, prep.scenario
+    near_m, far_m = bank_range(scenario, near_m, far_m)
     if detector not in DETECTORS:
         raise InputError("--detector", detector, f"unknown detector; choose one of {', '.join(DETECTORS)}")
     if not use_cache:
@@ -291,9 +293,16 @@ def build_reference_bank(
 
 
 def bank_dir_for(prep: Prepared, count: int, detector: str, cache_dir: str | Path | None = None) -> Path:
-    """Where :func:`build_reference_bank` keeps the scenario's bank."""
+    """Where :func:`build_reference_bank` keeps the scenario's bank (its range the scenario's)."""
     root = Path(cache_dir) if cache_dir is not None else default_cache_dir()
-    return root / bank_cache_key(prep.world, prep.scenario, count, detector, source=prep.source)
+    near_m, far_m = bank_range(prep.scenario)
+    return root / bank_cache_key(prep.world, prep.scenario, count, detector, near_m, far_m, source=prep.source)
+
+
+def bank_range(scenario: Scenario, near_m: float | None = None, far_m: float | None = None) -> tuple[float, float]:
+    """The bank's nearest and farthest views: those given, else the scenario's."""
+    v = scenario.vision
+    return (float(v.bank_near_m if near_m is None else near_m), float(v.bank_far_m if far_m is None else far_m))
 
 
 def _render_bank(world: World, scenario: Scenario, count: int, detector: str, near_m: float, far_m: float,
@@ -394,11 +403,12 @@ def _check_bank_folder(out: Path, option: str, overwrite: bool = False) -> bool:
     return existing
 
 
-def build_bank(prep: Prepared, out: Path, count: int = 12, detector: str = "surf", near_m: float = DEFAULT_NEAR_M,
-               far_m: float = DEFAULT_FAR_M, overwrite: bool = False) -> tuple[ReferenceBank, list[ReferenceView]]:
+def build_bank(prep: Prepared, out: Path, count: int = 12, detector: str = "surf", near_m: float | None = None,
+               far_m: float | None = None, overwrite: bool = False) -> tuple[ReferenceBank, list[ReferenceView]]:
     """Render a bank along the scenario's approach into the folder ``out`` (every view is checked
-    first; nothing is written on bad input)."""
+    first; nothing is written on bad input). ``near_m``/``far_m``: the scenario's by default."""
     out = Path(out)
+    near_m, far_m = bank_range(prep.scenario, near_m, far_m)
     _check_bank_folder(out, "--out", overwrite)
     if detector not in DETECTORS:
         raise InputError("--detector", detector, f"unknown detector; choose one of {', '.join(DETECTORS)}")

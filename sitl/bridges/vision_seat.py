@@ -48,7 +48,8 @@ def pipeline_config(prep: Prepared) -> PipelineConfig:
     cfg = PipelineConfig(
         roi=RoiConfig(lights=v.lights),
         tracker=replace(TrackerConfig(), redetect_every=v.redetect_every),
-        edges=EdgeConfig(method=v.edges, sf_trees=v.sf_trees, max_upscale=v.edge_max_upscale),
+        edges=EdgeConfig(method=v.edges, sf_trees=v.sf_trees, max_upscale=v.edge_max_upscale,
+                         sf_blur_sigma=v.sf_blur_sigma),
         mount_pitch_deg=-sc.camera.pitch_deg,
         runway_width_m=prep.world.runway.width_m,
         # a distorted lens: lines fitted in the undistorted image (Detection.undistorted), which the

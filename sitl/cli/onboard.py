@@ -32,6 +32,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     o.add_argument("--edges", choices=EDGE_DETECTORS, default="canny")
     o.add_argument("--sf-trees", type=int, default=2, dest="sf_trees", metavar="N",
                    help="Structured Forests trees evaluated per location (default 2)")
+    o.add_argument("--sf-blur", type=float, default=0.0, dest="sf_blur", metavar="SIGMA",
+                   help="Gaussian blur before Structured Forests, for noisy cameras (default 0: off)")
     o.add_argument("--sf-model", metavar="FILE", dest="sf_model")
     o.add_argument("--lights", action="store_true",
                    help="when no reference matches a frame, find the runway from its edge-light rows (night)")

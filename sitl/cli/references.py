@@ -15,7 +15,8 @@ def cmd_build(args: argparse.Namespace) -> int:
     from sitl.config.overrides import parse_set
     from sitl.world.setup import prepare
 
-    _check_count_range(args.count, args.near, args.far)
+    if args.near is not None and args.far is not None:  # bad numbers fail before the scenario is prepared
+        _check_count_range(args.count, args.near, args.far)
     prep = prepare(args.scenario, parse_set(args.set))
     bank, views = build_bank(prep, Path(args.out), args.count, args.detector, args.near, args.far, args.overwrite)
     if not args.quiet:
@@ -95,8 +96,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--count", type=int, default=12, metavar="N", help="number of references (default 12)")
     b.add_argument("--out", required=True, metavar="DIR", help="bank folder to write")
     b.add_argument("--detector", default="surf", choices=DETECTORS, help="feature detector (default surf)")
-    b.add_argument("--near", type=float, default=BANK_NEAR_M, metavar="M", help="nearest distance (m)")
-    b.add_argument("--far", type=float, default=BANK_FAR_M, metavar="M", help="farthest distance (m)")
+    b.add_argument("--near", type=float, default=None, metavar="M",
+                   help=f"nearest distance (m; default the scenario's vision.bank_near_m, {BANK_NEAR_M:.0f})")
+    b.add_argument("--far", type=float, default=None, metavar="M",
+                   help=f"farthest distance (m; default the scenario's vision.bank_far_m, {BANK_FAR_M:.0f})")
     add_set(b)
     b.add_argument("--overwrite", action="store_true", help="replace a non-empty folder that is not a bank")
     add_quiet(b)

@@ -14,6 +14,7 @@ import yaml
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, StrictInt, ValidationError, model_validator
 
 from sitl.config import paths
+from sitl.config.defaults import BANK_FAR_M, BANK_NEAR_M
 from sitl.config.overrides import apply_overrides
 from sitl.config.yamlio import load_yaml
 from sitl.errors import InputError
@@ -214,10 +215,21 @@ class Vision(_Model):
         default=2.0, ge=1.0, le=4.0, description="a small (distant) runway's RoI crop is enlarged at most this "
         "much before its edges are found (EdgeConfig.max_upscale): lower is faster (the edge stage's cost "
         "grows with the crop's area) and less precise on distant runways")
+    sf_blur_sigma: float = Field(
+        default=0.0, ge=0.0, le=5.0, description="Gaussian blur (sigma, crop px) before Structured Forests: "
+        "for noisy cameras (the shipped forest was trained on clean renders; realistic-camera F1 0.67 -> 0.78 "
+        "at 1.6 with the RoI given, clear 0.925 -> 0.914); 0 off")
     roi_source: Literal["detect", "truth"] = Field(
         default="detect", description="detect: SURF + homography + CSRT (the pipeline); truth: the runway "
         "polygon from the ground truth each frame, to evaluate the edge, Hough and Kalman stages alone")
     references: int = Field(default=12, ge=1, le=30, description="reference images in the bank")
+    # The bank's views run from bank_far_m to bank_near_m before the threshold. Nearer references
+    # help when the approach is crabbed close in: a frame yawed 13 deg at 250 m matched the 400 m
+    # reference on 7-11 inliers in 1.2 km fog and 10 kt crosswind, a 150 m one on 53-79.
+    bank_near_m: float = Field(default=BANK_NEAR_M, ge=50.0, le=19_999.0,
+                               description="the nearest reference view, metres before the threshold")
+    bank_far_m: float = Field(default=BANK_FAR_M, ge=51.0, le=20_000.0,
+                              description="the farthest reference view, metres before the threshold")
     contrast: Literal["none", "clahe"] = Field(
         default="none", description="contrast normalisation of the grey image before feature detection, in the "
         "bank and in every frame (clahe: for fog and night)")
@@ -246,6 +258,8 @@ class Vision(_Model):
     def _distinct_conditions(self) -> Vision:
         if len(set(self.bank_conditions)) != len(self.bank_conditions):
             raise ValueError(f"bank_conditions lists a condition twice: {list(self.bank_conditions)}")
+        if not self.bank_near_m < self.bank_far_m:
+            raise ValueError(f"bank_near_m ({self.bank_near_m}) must be less than bank_far_m ({self.bank_far_m})")
         return self
 
 

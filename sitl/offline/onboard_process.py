@@ -46,6 +46,7 @@ class OnboardOptions:
     size: str | None = None
     edges: str = "canny"
     sf_trees: int = 2
+    sf_blur: float = 0.0
     sf_model: str | None = None
     lights: bool = False  # fall back on the runway's light pattern when matching fails (vision.lights)
     undistort_edges: bool = True  # a distorted lens: lines fitted in the undistorted image (vision.undistort_edges)
@@ -112,7 +113,8 @@ def run_onboard(args: OnboardOptions) -> int:
 
     sf_model = sf_model_path(args.sf_model) if args.edges == "sf" else None
     try:
-        edges = EdgeConfig(method=args.edges, model_path=sf_model, sf_trees=args.sf_trees)
+        edges = EdgeConfig(method=args.edges, model_path=sf_model, sf_trees=args.sf_trees,
+                           sf_blur_sigma=args.sf_blur)
         pipe = VisionPipeline(PipelineConfig(edges=edges, mount_pitch_deg=-args.camera_pitch,
                                              roi=RoiConfig(lights=args.lights),
                                              undistort_edges=args.undistort_edges), bank, intr)

@@ -52,6 +52,7 @@ class VisionReplayOptions:
     references: str | None = None
     edges: str = "canny"
     sf_trees: int = 2
+    sf_blur: float = 0.0
     sf_model: str | None = None
     intrinsics: str | None = None
     hfov: float | None = None
@@ -181,12 +182,13 @@ def run_vision(args: VisionReplayOptions) -> dict:
             rois = load_roi_table(args.roi_table, w, h)
         sf_model = sf_model_path(args.sf_model) if args.edges == "sf" else None
         try:
-            edges = EdgeConfig(method=args.edges, model_path=sf_model, sf_trees=args.sf_trees)
+            edges = EdgeConfig(method=args.edges, model_path=sf_model, sf_trees=args.sf_trees, sf_blur_sigma=args.sf_blur)
             cfg = PipelineConfig(edges=edges, tracker=TrackerConfig(redetect_every=args.redetect_every),
                                  coast_frames=args.coast_frames)
             pipe = VisionPipeline(cfg, bank, intr)
         except ValueError as exc:  # a model file OpenCV must not see, bad numbers
-            raise InputError("--edges" if args.edges == "sf" else "config", "", str(exc)) from None
+            flag = "--sf-blur" if "sf_blur_sigma" in str(exc) else "--edges" if args.edges == "sf" else "config"
+            raise InputError(flag, str(args.sf_blur) if flag == "--sf-blur" else "", str(exc)) from None
         fps = args.fps or src.fps or 30.0
         return _process(args, out, pipe, _replay(seen, it), fixed, rois, (w, h), fps, src)
 

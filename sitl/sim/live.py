@@ -98,6 +98,7 @@ def run_live(
         sys.executable, "-m", "sitl.cli", "onboard",
         "--mavlink", f"udpout:127.0.0.1:{mavlink_port}", "--video", str(sdp), "--references", str(bank_dir),
         "--intrinsics", str(intrinsics), "--edges", sc.vision.edges, "--sf-trees", str(sc.vision.sf_trees),
+        "--sf-blur", str(sc.vision.sf_blur_sigma),
         "--redetect-after-decision", str(sc.vision.redetect_after_decision_every),
         f"--camera-pitch={cam.pitch_deg}",
         "--decision-height", str(sc.approach.decision_height_m), "--window", str(d.window_frames),

@@ -112,3 +112,7 @@ def test_the_edge_upscale_option_reaches_the_pipelines_edge_stage() -> None:
     assert cfg.edges.max_upscale == 1.5
     with pytest.raises(InputError, match="edge_max_upscale"):
         prepare("flight-only", {**SMALL, "vision.edge_max_upscale": 0.5})
+    assert pipeline_config(prepare("flight-only", SMALL)).edges.sf_blur_sigma == 0.0
+    assert pipeline_config(prepare("flight-only", {**SMALL, "vision.sf_blur_sigma": 1.6})).edges.sf_blur_sigma == 1.6
+    with pytest.raises(InputError, match="sf_blur_sigma"):
+        prepare("flight-only", {**SMALL, "vision.sf_blur_sigma": 9})

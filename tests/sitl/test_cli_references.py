@@ -13,6 +13,8 @@ from scenes.truth import runway_truth, sort_corners_lard
 from sitl.bridges import scenes as bridge
 from sitl.bridges.references import (
     _polygon_px,
+    bank_dir_for,
+    bank_range,
     bank_cache_key,
     build_reference_bank,
     reference_views,
@@ -171,3 +173,27 @@ def test_bad_input_is_one_line_exit_2_nothing_written(case, video, tmp_path, cap
                 "video_missing": "does not exist", "bank_not_a_bank": "not a reference bank"}[case]
     assert expected in err, err
     assert not out.exists() and sorted(p.name for p in junk.iterdir()) == ["notes.txt"]
+
+
+def test_the_scenarios_bank_range_sets_the_views_the_cache_folder_and_the_cli_default(tmp_path):
+    near = prepare("flight-only", {**OVERRIDES, "vision.bank_near_m": 150.0, "vision.bank_far_m": 1800.0})
+    views = reference_views(near.scenario, 4, *bank_range(near.scenario))
+    assert [-v.along_m for v in views] == pytest.approx([1800.0, 1800.0 * (150 / 1800) ** (1 / 3),
+                                                         1800.0 * (150 / 1800) ** (2 / 3), 150.0])
+    cache = tmp_path / "cache"
+    bank = build_reference_bank(near, count=4, detector="orb", cache_dir=cache)
+    assert [r.name for r in bank.references][-1] == "ref03_150m"
+    assert (bank_dir_for(near, 4, "orb", cache) / "manifest.json").is_file()  # where the run looks for it
+    default = prepare("flight-only", OVERRIDES)
+    assert bank_dir_for(default, 4, "orb", cache) != bank_dir_for(near, 4, "orb", cache)
+    assert bank_range(default.scenario) == (400.0, 2500.0) and bank_range(near.scenario, far_m=900.0) == (150.0, 900.0)
+    out = tmp_path / "cli"
+    assert main(["references", "build", "flight-only", "--count", "3", "--detector", "orb", "--out", str(out), "--quiet",
+                 *SIZE, "--set", "vision.bank_near_m=200", "--set", "vision.bank_far_m=800"]) == 0
+    names = [e["name"] for e in json.loads((out / "manifest.json").read_text())["entries"]]
+    assert names == ["ref00_800m", "ref01_400m", "ref02_200m"]
+
+
+def test_a_bank_range_the_wrong_way_round_is_refused_naming_both_fields():
+    with pytest.raises(Exception, match=r"bank_near_m \(900.0\) must be less than bank_far_m \(800.0\)"):
+        prepare("flight-only", {**OVERRIDES, "vision.bank_near_m": 900.0, "vision.bank_far_m": 800.0})

@@ -193,3 +193,27 @@ def test_the_stretch_is_bounded_and_configurable() -> None:
         EdgeConfig(span_percentiles=(50.0, 10.0))
     with pytest.raises(ValueError, match="max_gain"):
         EdgeConfig(max_gain=0.5)
+
+
+def test_a_blur_before_the_forest_takes_sensor_noise_out_and_keeps_the_sidelines(frame) -> None:
+    rng = np.random.default_rng(3)
+    noisy = np.clip(frame.image + rng.normal(0.0, 10.0, frame.image.shape), 0, 255).astype(np.uint8)
+    cfg = EdgeConfig(method="sf")
+    crop = crop_roi(noisy, _roi(frame), cfg)
+    clean = crop_roi(frame.image, _roi(frame), cfg)
+    out = {}
+    for sigma, image in ((0.0, crop.image), (1.6, crop.image), ("clean", clean.image)):
+        s = 0.0 if sigma == "clean" else sigma
+        edges = EdgeDetector(EdgeConfig(method="sf", sf_blur_sigma=s)).detect(image, crop.polygon)
+        vs, us = np.nonzero(edges)
+        pts = np.stack([us, vs], 1) / crop.scale + np.array(crop.origin)
+        off = (np.abs(frame.left.distance(pts)) > 3) & (np.abs(frame.right.distance(pts)) > 3)
+        out[sigma] = (int(off.sum()), min(_traced(frame, crop, edges)))
+    # edges away from the sidelines that the noise added (the clean crop has paint and horizon
+    # edges too): 256 without the blur, 159 with it
+    assert out[1.6][0] - out["clean"][0] < 0.75 * (out[0.0][0] - out["clean"][0])
+    assert out[1.6][1] > 0.6  # both sidelines still traced along most of their length
+    plain = EdgeDetector(EdgeConfig(method="sf")).detect(crop.image, crop.polygon)
+    assert np.array_equal(plain, EdgeDetector(EdgeConfig(method="sf", sf_blur_sigma=0.0)).detect(crop.image, crop.polygon))
+    with pytest.raises(ValueError, match="sf_blur_sigma"):
+        EdgeConfig(method="sf", sf_blur_sigma=-1.0)
