@@ -1,6 +1,7 @@
 """The tracking frame of ``bench vision``, alone: per-stage medians, a cProfile, and the decisions.
 
-``python -m bench.track_profile [--method canny|sf] [--rounds N] [--cpu] [--profile] [--dump out.json]``
+``python -m bench.track_profile [--method canny|sf] [--rounds N] [--cpu] [--profile] [--band PX] [--trees N]
+[--dump out.json]``
 
 Builds the same pipeline and frames as :mod:`bench.bench_vision` (pinned to one core, one OpenCV
 thread), runs the ping-pong sequence and prints the median per-stage timings of the tracked frames.
@@ -10,6 +11,8 @@ on a machine shared with other jobs the wall clock counts the time spent waiting
 the CPU clock (nearly) only this process's work. ``--dump`` writes every frame's decisions
 (status, measured, filtered and centre lines, offset, heading, the Hough lines and their
 labels) as JSON, so two versions of the code can be compared for identical decisions (``--compare a.json b.json``).
+Every run also prints its errors against the synthetic truth (:func:`errors`). ``--band`` and
+``--trees`` set ``EdgeConfig.sf_band_px`` and ``sf_trees`` for ``--method sf``.
 """
 
 from __future__ import annotations
@@ -54,7 +57,34 @@ def _record(d: object) -> dict:
     }
 
 
-def run(method: str, rounds: int, profile: bool, cpu: bool = False) -> tuple[dict[str, float], list[dict], str]:
+def _line_error_px(line: object, truth: object, rows: tuple[float, float]) -> float:
+    """Largest horizontal distance (px) between ``line`` and the true sideline on two rows."""
+    if line is None:
+        return float("nan")
+    return max(abs(line.u_at(v) - truth.u_at(v)) for v in rows)
+
+
+def errors(shots: list, dets: list, order: list[int]) -> dict[str, float]:
+    """Against the synthetic truth, over the tracked frames: the median and largest sideline error
+    (px, the filtered lines on the true polygon's near and far rows) and lateral offset error (m),
+    and the count of tracked frames."""
+    idx = [0] + order * ((len(dets) - 1) // max(1, len(order)))
+    lines, offs = [], []
+    for k, d in zip(idx, dets, strict=True):
+        if d.status is not Status.TRACKING:
+            continue
+        sh = shots[k]
+        rows = (float(sh.polygon[0, 1]), float(sh.polygon[3, 1]))
+        for fl, tl in ((d.left, sh.left), (d.right, sh.right)):
+            lines.append(_line_error_px(fl.line if fl else None, tl, rows))
+        if d.lateral_offset_m is not None:
+            offs.append(abs(d.lateral_offset_m - sh.approach.lateral_m))
+    return {"tracked": float(len(offs)), "line_med_px": statistics.median(lines), "line_max_px": max(lines),
+            "offset_med_m": statistics.median(offs), "offset_max_m": max(offs)}
+
+
+def run(method: str, rounds: int, profile: bool, cpu: bool = False, band_px: float = 0.0,
+        trees: int | None = None) -> tuple[dict[str, float], list[dict], str, dict[str, float]]:
     if cpu:  # the pipeline's stage clock: vision.pipeline calls time.perf_counter
         vision.pipeline.time = types.SimpleNamespace(perf_counter=time.thread_time)
     pin_one_core()
@@ -63,7 +93,8 @@ def run(method: str, rounds: int, profile: bool, cpu: bool = False) -> tuple[dic
     refs = reference_frames(W, H, 12)
     bank = ReferenceBank.build([f.image for f in refs], [f.polygon for f in refs], detector="surf", work_scale=0.5)
     edges = (EdgeConfig(method="canny") if method == "canny"
-             else EdgeConfig(method="sf", model_path=str(DEFAULT_SF_MODEL)))
+             else EdgeConfig(method="sf", model_path=str(DEFAULT_SF_MODEL), sf_band_px=band_px,
+                             sf_trees=trees or EdgeConfig.sf_trees))
     cfg = PipelineConfig(tracker=TrackerConfig(redetect_every=10_000), edges=edges)
     pipe = VisionPipeline(cfg, bank, Intrinsics.from_fov(W, H, 60.0))
     dets = [pipe.process(shots[0].image, shots[0].telemetry)]
@@ -85,7 +116,7 @@ def run(method: str, rounds: int, profile: bool, cpu: bool = False) -> tuple[dic
         st.sort_stats("tottime").print_stats(30)
         st.sort_stats("cumulative").print_stats(40)
         text = out.getvalue()
-    return med, [_record(d) for d in dets], text
+    return med, [_record(d) for d in dets], text, errors(shots, dets, order)
 
 
 def main(argv: list[str]) -> int:
@@ -94,6 +125,8 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--rounds", type=int, default=4)
     ap.add_argument("--profile", action="store_true")
     ap.add_argument("--cpu", action="store_true", help="time by the thread's CPU clock")
+    ap.add_argument("--band", type=float, default=0.0, help="EdgeConfig.sf_band_px (0: off, the default)")
+    ap.add_argument("--trees", type=int, help="EdgeConfig.sf_trees (default: EdgeConfig's)")
     ap.add_argument("--dump")
     ap.add_argument("--compare", nargs=2)
     a = ap.parse_args(argv)
@@ -102,8 +135,9 @@ def main(argv: list[str]) -> int:
         diff = [k for k, (p, q) in enumerate(zip(x, y, strict=True)) if p != q]
         print(f"{len(x)} frames, {len(diff)} differ: {diff[:20]}")
         return 1 if diff else 0
-    med, recs, text = run(a.method, a.rounds, a.profile, a.cpu)
+    med, recs, text, err = run(a.method, a.rounds, a.profile, a.cpu, a.band, a.trees)
     print(a.method, " ".join(f"{k} {v:.2f}" for k, v in med.items()))
+    print("errors", " ".join(f"{k} {v:.3f}" for k, v in err.items()))
     if text:
         print(text)
     if a.dump:

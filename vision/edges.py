@@ -43,18 +43,21 @@ least ``canny_noise_k / 2`` times it, so a noisy or compressed frame does not tu
 
 from __future__ import annotations
 
+import math
 import tempfile
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
 import numpy as np
 
+from vision import _mask_kernels as MK
 from vision.sf.fast import FastEdgeDetector
 from vision.sf.model import save_model, validate_model
-from vision.types import Roi
+from vision.types import Line, Roi
 
-__all__ = ["DEFAULT_SF_MODEL", "Crop", "EdgeConfig", "EdgeDetector", "crop_roi"]
+__all__ = ["DEFAULT_SF_MODEL", "Crop", "EdgeConfig", "EdgeDetector", "band_mask", "crop_roi", "line_to_crop"]
 
 # The shipped model, trained on rendered runway scenes (``runway-sitl train-edges``).
 DEFAULT_SF_MODEL = Path(__file__).resolve().parent / "models" / "sf_runway.yml.gz"
@@ -79,6 +82,9 @@ class EdgeConfig:
     sf_threshold: float = 0.1  # on the NMS'd Structured Forests edge strength
     sf_trees: int | None = 2  # trees evaluated per location; None: the model file's numberOfTreesToEvaluate
     sf_backend: str = "fast"  # "fast" (vision.sf.fast: OpenCV's output, faster) or "opencv" (cv2.ximgproc)
+    # > 0: with the fast backend, when the caller gives the predicted sidelines (bands), edges only
+    # within this distance (work px) of them, the forest run only there (module docstring); 0: off
+    sf_band_px: float = 0.0
     nms_radius: int = 2
     nms_boundary: int = 0
     nms_multiplier: float = 1.0
@@ -101,6 +107,8 @@ class EdgeConfig:
             raise ValueError(f"canny_noise_k must be >= 0, got {self.canny_noise_k}")
         if self.sf_backend not in ("fast", "opencv"):
             raise ValueError(f"sf_backend must be 'fast' or 'opencv', got {self.sf_backend!r}")
+        if not self.sf_band_px >= 0:
+            raise ValueError(f"sf_band_px must be >= 0, got {self.sf_band_px}")
         if self.sf_trees is not None and self.sf_trees < 1:
             raise ValueError(f"sf_trees must be None or >= 1, got {self.sf_trees}")
         if self.method == "sf" and not self.model_path:
@@ -149,6 +157,45 @@ def crop_roi(frame: np.ndarray, roi: Roi, cfg: EdgeConfig) -> Crop | None:
     return Crop(np.ascontiguousarray(img), origin, float(s), poly)
 
 
+def line_to_crop(line: Line, crop: Crop) -> Line:
+    """``line`` (frame px) in the crop's pixels (crop = (frame - origin) * scale)."""
+    n = line.normal
+    return Line((line.r - crop.origin[0] * n[0] - crop.origin[1] * n[1]) * crop.scale, line.theta)
+
+
+def band_mask(shape: tuple[int, int], lines: Sequence[Line], half_width: float) -> np.ndarray:
+    """``(h, w)`` uint8, 255 on the pixels within ``half_width`` px of at least one of ``lines``
+    (same pixels as the lines)."""
+    h, w = shape
+    u = np.arange(w, dtype=np.float64)
+    v = np.arange(h, dtype=np.float64)
+    out = np.zeros(shape, bool)
+    for ln in lines:
+        c, s = math.cos(ln.theta), math.sin(ln.theta)
+        out |= np.abs((v * s - ln.r)[:, None] + (u * c)[None, :]) <= half_width
+    return out.view(np.uint8) * np.uint8(255)
+
+
+def _symmetric_half_widths(element: np.ndarray) -> np.ndarray | None:
+    """Per row of a square, odd-sided structuring element centred on its middle, the half-width of
+    its one run of set pixels centred on the middle column (-1 for an empty row); None when a row
+    is not such a run (the row-run dilation does not apply)."""
+    k = element.shape[0]
+    if element.shape != (k, k) or k % 2 == 0:
+        return None
+    r = (k - 1) // 2
+    half = np.full(k, -1, np.int64)
+    for y in range(k):
+        xs = np.flatnonzero(element[y])
+        if xs.size == 0:
+            continue
+        a = r - int(xs[0])
+        if xs.size != 2 * a + 1 or int(xs[-1]) != r + a:
+            return None
+        half[y] = a
+    return half
+
+
 class EdgeDetector:
     """Binary edge maps of RoI crops with the configured method (the SF model is loaded once)."""
 
@@ -156,6 +203,8 @@ class EdgeDetector:
         self.config = config or EdgeConfig()
         self._sf = None
         self._fast: FastEdgeDetector | None = None
+        self._element: np.ndarray | None = None  # the mask's structuring element, made on first use
+        self._half: np.ndarray | None = None
         c = self.config
         if c.method == "sf":
             path = Path(c.model_path or "")
@@ -195,15 +244,22 @@ class EdgeDetector:
         o = self._sf.computeOrientation(e)
         return self._sf.edgesNms(e, o, r=c.nms_radius, s=c.nms_boundary, m=c.nms_multiplier)
 
-    def _sf_edges(self, image: np.ndarray) -> np.ndarray:
-        """``strength(image) > sf_threshold`` as 0 / 255, NMS only where it can matter."""
+    def _sf_edges(self, image: np.ndarray, keep: np.ndarray | None = None) -> np.ndarray:
+        """``strength(image) > sf_threshold`` as 0 / 255, NMS only where it can matter; with ``keep``
+        (uint8, 255 where wanted) the same map on those pixels, 0 elsewhere, the fast backend then
+        running the forest and NMS only where those pixels need them."""
         c = self.config
         if self._fast is None:
-            return (self.strength(image) > c.sf_threshold).astype(np.uint8) * 255
-        e = self._fast(self._rgb(image))
+            edges = (self.strength(image) > c.sf_threshold).astype(np.uint8) * 255
+            return edges if keep is None else edges & keep
+        # the forest and NMS only where a kept pixel needs them: the edge map exact within NMS's
+        # reach of it (a boundary suppression, nms_boundary > 0, would read the borders: everywhere)
+        region = keep if keep is not None and c.nms_boundary <= 0 else None
+        e = self._fast(self._rgb(image), region, self._fast.nms_reach(c.nms_radius))
         nms = self._fast.nms(e, r=c.nms_radius, s=c.nms_boundary, m=c.nms_multiplier,
-                             gate=c.sf_threshold if c.sf_threshold >= 0 else None)
-        return (nms > c.sf_threshold).astype(np.uint8) * 255
+                             gate=c.sf_threshold if c.sf_threshold >= 0 else None, region=region)
+        edges = (nms > c.sf_threshold).astype(np.uint8) * 255
+        return edges if keep is None else edges & keep
 
     def canny_thresholds(self, gray: np.ndarray, region: np.ndarray | None = None) -> tuple[float, float]:
         """(low, high) Canny thresholds for a blurred grey crop, from the gradient statistics of
@@ -226,42 +282,50 @@ class EdgeDetector:
             low = min(high, max(low, 0.5 * c.canny_noise_k * med))
         return low, high
 
-    def detect(self, image: np.ndarray, polygon: np.ndarray | None = None) -> np.ndarray:
+    def detect(self, image: np.ndarray, polygon: np.ndarray | None = None,
+               bands: Sequence[Line] | None = None) -> np.ndarray:
         """``(h, w)`` uint8 edge map (0 / 255) of a ``(h, w, 3)`` uint8 BGR crop, masked to the
         convex ``(N, 2)`` polygon (crop px; the runway's, or a hull around it) grown by
-        ``mask_margin_px`` when one is given."""
+        ``mask_margin_px`` when one is given.
+
+        ``bands``: lines in crop px (the predicted sidelines); with ``sf_band_px`` > 0 and method
+        "sf" the edges are kept only within ``sf_band_px`` of one of them (see the module docstring).
+        Ignored otherwise."""
         if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
             raise ValueError(f"expected an (h, w, 3) uint8 BGR crop, got shape {image.shape} dtype {image.dtype}")
         c = self.config
-        image = self.stretched(image, polygon)
+        mask = self._mask(image.shape[:2], polygon) if polygon is not None else None
+        image = self.stretched(image, polygon, mask)
         if c.method == "sf":
             if min(image.shape[:2]) < 16:
                 return np.zeros(image.shape[:2], np.uint8)
-            edges = self._sf_edges(image)
-        else:
-            gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
-            if c.blur_sigma > 0:
-                gray = cv2.GaussianBlur(gray, (5, 5), c.blur_sigma)
-            mask = self._mask(image.shape[:2], polygon) if polygon is not None else None
-            lo, hi = self.canny_thresholds(gray, mask if c.canny_stats == "roi" else None)
-            edges = cv2.Canny(gray, lo, hi, L2gradient=True)
-            if mask is not None:
-                edges &= mask
-            return edges
-        if polygon is not None:
-            edges &= self._mask(edges.shape, polygon)
+            if bands and c.sf_band_px > 0:
+                band = band_mask(image.shape[:2], bands, c.sf_band_px)
+                mask = band if mask is None else mask & band
+            return self._sf_edges(image, mask)
+        gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+        if c.blur_sigma > 0:
+            gray = cv2.GaussianBlur(gray, (5, 5), c.blur_sigma)
+        lo, hi = self.canny_thresholds(gray, mask if c.canny_stats == "roi" else None)
+        edges = cv2.Canny(gray, lo, hi, L2gradient=True)
+        if mask is not None:
+            edges &= mask
         return edges
 
-    def stretched(self, image: np.ndarray, polygon: np.ndarray | None = None) -> np.ndarray:
+    def stretched(self, image: np.ndarray, polygon: np.ndarray | None = None,
+                  mask: np.ndarray | None = None) -> np.ndarray:
         """The crop with its contrast stretched to ``min_span`` grey levels when it spans fewer (the
-        statistics from inside the grown ``polygon`` when given); the same array when it spans enough."""
+        statistics from inside the grown ``polygon`` when given); the same array when it spans enough.
+        ``mask``: that grown polygon's mask (:meth:`_mask`) when the caller has it."""
         c = self.config
         if c.min_span <= 0:
             return image
         gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
         values = gray
         if polygon is not None:
-            inside = gray[self._mask(gray.shape, polygon) > 0]
+            if mask is None:
+                mask = self._mask(gray.shape, polygon)
+            inside = gray[mask > 0]
             values = inside if inside.size >= 64 else gray
         lo, hi = (float(v) for v in np.percentile(values, c.span_percentiles))
         span = hi - lo
@@ -273,11 +337,23 @@ class EdgeDetector:
         return np.clip(np.rint(out), 0, 255).astype(np.uint8)
 
     def _mask(self, shape: tuple[int, int], polygon: np.ndarray) -> np.ndarray:
-        """The convex polygon grown by ``mask_margin_px``, 255 inside."""
+        """The convex polygon grown by ``mask_margin_px``, 255 inside: ``cv2.dilate`` of the filled
+        polygon by an ellipse, done by row runs (:mod:`vision._mask_kernels`, the same pixels)
+        when the filled rows are single runs, as a convex polygon's are."""
         c = self.config
         mask = np.zeros(shape, np.uint8)
         cv2.fillConvexPoly(mask, np.round(polygon).astype(np.int32), 255)
-        if c.mask_margin_px > 0:
+        if c.mask_margin_px <= 0:
+            return mask
+        if self._element is None:
             k = 2 * c.mask_margin_px + 1
-            mask = cv2.dilate(mask, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
-        return mask
+            self._element = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
+            self._half = _symmetric_half_widths(self._element) if MK.HAVE_NUMBA else None
+        if self._half is not None:
+            lo = np.empty(shape[0], np.int64)
+            hi = np.empty(shape[0], np.int64)
+            if MK.row_runs(mask, lo, hi):
+                out = np.zeros(shape, np.uint8)
+                MK.dilate_runs(lo, hi, self._half, out)
+                return out
+        return cv2.dilate(mask, self._element)

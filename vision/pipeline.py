@@ -45,7 +45,7 @@ from dataclasses import dataclass, field, replace
 import cv2
 import numpy as np
 
-from vision.edges import Crop, EdgeConfig, EdgeDetector, crop_roi
+from vision.edges import Crop, EdgeConfig, EdgeDetector, crop_roi, line_to_crop
 from vision.geometry import (
     RunwayEstimate,
     body_forward_in_camera,
@@ -279,7 +279,8 @@ class VisionPipeline:
             crop = crop_roi(img, region, self.config.edges)
             edge_map = None
             if crop is not None:
-                edge_map = self.edges.detect(crop.image, (mask - np.array(crop.origin)) * crop.scale)
+                edge_map = self.edges.detect(crop.image, (mask - np.array(crop.origin)) * crop.scale,
+                                             self._bands(crop, pred))
         timings["edges"] = (time.perf_counter() - t) * 1e3
         t = time.perf_counter()
         meas = None
@@ -405,6 +406,16 @@ class VisionPipeline:
         x0, y0 = min(x, box[0]), min(y, box[1])
         x1, y1 = max(x + w, box[0] + box[2]), max(y + h, box[1] + box[3])
         return Roi(p, (x0, y0, x1 - x0, y1 - y0), roi.reference, roi.inliers, roi.homography), hull
+
+    def _bands(self, crop: Crop, pred: tuple[Line | None, Line | None]) -> list[Line] | None:
+        """The predicted sidelines in crop px, around which the Structured Forests run alone
+        (``EdgeConfig.sf_band_px``), when both are predicted and trusted; None (the whole crop)
+        otherwise: a side that has not been measured lately may be anywhere."""
+        c = self.config.edges
+        if c.method != "sf" or c.sf_band_px <= 0 or pred[0] is None or pred[1] is None \
+                or not all(self._trusted()):
+            return None
+        return [line_to_crop(ln, crop) for ln in pred]
 
     def _expectation(self, tel: Telemetry | None) -> Expectation:
         """What telemetry and the runway data tell the pair selection: the horizon (attitude and

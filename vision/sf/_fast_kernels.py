@@ -350,7 +350,7 @@ def orientation(oxx, oxy, oyy, out):  # pragma: no cover - compiled
 
 
 @njit(**_OPTS)
-def nms_prepare(e_img, o_img, oxx, oxy, oyy, gate, xs, ys, cs, sn):  # pragma: no cover - compiled
+def nms_prepare(e_img, sel, o_img, oxx, oxy, oyy, gate, xs, ys, cs, sn):  # pragma: no cover - compiled
     """First pass of OpenCV's ``edgesNms``: the pixels it examines and their orientation.
 
     Pixels of ``e_img`` ``(H, W)`` with ``value > gate`` and ``value != 0`` (OpenCV skips zeros) are
@@ -358,17 +358,19 @@ def nms_prepare(e_img, o_img, oxx, oxy, oyy, gate, xs, ys, cs, sn):  # pragma: n
     their orientation (computed in double, like the C++: ``cos(o_ptr[y])`` with a float argument
     calls the double ``::cos``; the float32 ``cosf`` differs in the last bit for some angles).
     The orientation is ``o_img`` if it has the shape of ``e_img``, else ``computeOrientation``'s,
-    from its Sobel images ``oxx``, ``oxy``, ``oyy``, only where needed. Returns the count.
+    from its Sobel images ``oxx``, ``oxy``, ``oyy``, only where needed. ``sel`` (uint8, the shape
+    of ``e_img``, or empty for every pixel): only the pixels where it is nonzero. Returns the count.
     """
     h, w = e_img.shape
     have_o = o_img.shape[0] == h and o_img.shape[1] == w
+    have_sel = sel.shape[0] == h and sel.shape[1] == w
     e = e_img.reshape(h * w)
     zero = np.float32(0.0)
     n = 0
     for y in range(h):
         for x in range(w):
             v = e[y * w + x]
-            if v > gate and v != zero:
+            if v > gate and v != zero and (not have_sel or sel[y, x] != 0):
                 o = o_img[y, x] if have_o else _orientation_px(oxx[y, x], oxy[y, x], oyy[y, x])
                 cs[n] = np.float32(math.cos(np.float64(o)))
                 sn[n] = np.float32(math.sin(np.float64(o)))
@@ -419,16 +421,96 @@ def nms_suppress(e_img, n, xs, ys, cs, sn, r, m, keep):  # pragma: no cover - co
 
 
 @njit(**_OPTS)
-def nms_write(e_img, gate, n, xs, ys, keep, out):  # pragma: no cover - compiled
-    """Third pass: ``out`` = the edge value where it exceeds ``gate`` (0 elsewhere), 0 where
-    suppressed."""
+def nms_write(e_img, sel, gate, n, xs, ys, keep, out):  # pragma: no cover - compiled
+    """Third pass: ``out`` = the edge value where it exceeds ``gate`` (0 elsewhere, and where ``sel``,
+    unless empty, is 0), 0 where suppressed."""
     h, w = e_img.shape
+    have_sel = sel.shape[0] == h and sel.shape[1] == w
     e = e_img.reshape(h * w)
     o = out.reshape(h * w)
     zero = np.float32(0.0)
-    for p in range(h * w):
-        v = e[p]
-        o[p] = v if v > gate else zero
+    if have_sel:
+        s = sel.reshape(h * w)
+        for p in range(h * w):
+            v = e[p]
+            o[p] = v if (v > gate and s[p] != 0) else zero
+    else:
+        for p in range(h * w):
+            v = e[p]
+            o[p] = v if v > gate else zero
     for k in range(n):
         if not keep[k]:
             o[ys[k] * w + xs[k]] = zero
+
+
+@njit(**_OPTS)
+def traverse_items(buf, nodes, thr, items, gw, bi, bj, nte, n_trees, n_nodes, leaves, lanes):  # pragma: no cover
+    """:func:`traverse` over the work items listed in ``items`` (in that order), not all of them.
+
+    Listing the items tree by tree keeps one tree's nodes hot in the cache at a time, and a
+    subset of the items evaluates the forest only at some locations; each item's leaf, written
+    to ``leaves[w]``, does not depend on the order or on which other items run."""
+    n_items = items.size
+    lnode = np.empty(lanes, np.int64)
+    lbase = np.empty(lanes, np.int64)
+    litem = np.empty(lanes, np.int64)
+    nxt = 0
+    active = 0
+    two = 2 * nte
+    for g in range(lanes):
+        if nxt < n_items:
+            w = np.int64(items[nxt])
+            nxt += 1
+            active += 1
+            loc = w // nte
+            i = loc // gw
+            j = loc - i * gw
+            lnode[g] = (((i + j) % two + (w - loc * nte)) % n_trees) * n_nodes
+            lbase[g] = i * bi + j * bj
+            litem[g] = w
+        else:
+            lnode[g] = -1
+    while active > 0:
+        for g in range(lanes):
+            nd = lnode[g]
+            if nd < 0:
+                continue
+            left = nodes[nd, 0]
+            if left < 0:
+                leaves[litem[g]] = nd
+                if nxt < n_items:
+                    w = np.int64(items[nxt])
+                    nxt += 1
+                    loc = w // nte
+                    i = loc // gw
+                    j = loc - i * gw
+                    lnode[g] = (((i + j) % two + (w - loc * nte)) % n_trees) * n_nodes
+                    lbase[g] = i * bi + j * bj
+                    litem[g] = w
+                else:
+                    lnode[g] = -1
+                    active -= 1
+            else:
+                base = lbase[g]
+                oa = nodes[nd, 1]
+                ob = nodes[nd, 2]
+                is_ss = ob >= 0
+                x = buf[base + oa]
+                y = buf[base + (ob if is_ss else oa)]
+                v = x - y if is_ss else x
+                lnode[g] = left + (0 if v < thr[nd] else 1)
+
+
+@njit(**_OPTS)
+def vote_items(leaves, items, nodes, gw, nte, oi, oj, bin_off, counts):  # pragma: no cover - compiled
+    """:func:`vote` for the work items listed in ``items`` only (their leaves from
+    :func:`traverse_items`)."""
+    for q in range(items.size):
+        w = np.int64(items[q])
+        loc = w // nte
+        i = loc // gw
+        j = loc - i * gw
+        ob = i * oi + j * oj
+        nd = leaves[w]
+        for p in range(nodes[nd, 1], nodes[nd, 2]):
+            counts[ob + bin_off[p]] += 1

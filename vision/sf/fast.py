@@ -67,6 +67,7 @@ _N_ORIENT = 4  # the validator enforces the 13-channel layout: 3 + 2 * (1 + 4)
 
 
 _NO_ORIENTATION = np.zeros((0, 0), np.float32)
+_NO_REGION = np.zeros((0, 0), np.uint8)
 
 
 def _check_edge_map(edges: np.ndarray) -> np.ndarray:
@@ -309,7 +310,38 @@ class FastEdgeDetector:
 
     # ------------------------------------------------------------------ inference
 
-    def __call__(self, img: np.ndarray) -> np.ndarray:
+    def locations(self, region: np.ndarray, grow: int = 0) -> np.ndarray:
+        """The work items (``(i * gw + j) * nte + k``, ascending) of the patch locations whose votes
+        reach a pixel within ``grow + 1`` px (either axis) of one set in ``region`` (``(H, W)``,
+        nonzero = needed), for an image of that size: location ``(i, j)`` votes into rows
+        ``stride i .. stride i + inner - 1`` and columns ``stride j .. stride j + inner - 1`` of the
+        vote map, which a 1-px triangle filter then smooths into the edge map (the extra 1 px)."""
+        h, w = region.shape
+        o = self.model.options
+        (hp, wp), (sh, sw) = self._shapes(h, w)
+        gh, gw = patch_grid(sh, sw, self.model)
+        if gh == 0 or gw == 0:
+            return np.zeros(0, np.int32)
+        inner, st = o.patchInnerSize, o.stride
+        # any(region[y - g : y + inner + g, x - g : x + inner + g]) at every (y, x), g = grow + 1: a
+        # max filter anchored at (g, g)
+        g = int(grow) + 1
+        k = inner + 2 * g
+        hit = cv2.dilate((region != 0).view(np.uint8), np.ones((k, k), np.uint8), anchor=(g, g),
+                         borderType=cv2.BORDER_CONSTANT, borderValue=0)
+        ys = np.minimum(np.arange(gh) * st, h - 1)
+        xs = np.minimum(np.arange(gw) * st, w - 1)
+        loc = np.flatnonzero(hit[np.ix_(ys, xs)])
+        nte = self.n_trees_eval
+        return (loc[:, None] * nte + np.arange(nte)).ravel().astype(np.int32)
+
+    def __call__(self, img: np.ndarray, region: np.ndarray | None = None, grow: int = 0) -> np.ndarray:
+        """The edge map of ``img``; with ``region`` (``(H, W)``, nonzero where needed) the forest
+        runs only at the locations whose votes reach those pixels or the ones within ``grow`` px
+        of them (either axis; :meth:`locations`): the map is then exact (the same bits as without
+        ``region``) there, and lower (fewer votes) or 0 elsewhere. A filter's output on a pixel
+        depends only on the pixels under its kernel there, so the final smoothing keeps the bits
+        of every pixel whose neighbourhood is exact."""
         chans = self.channels(img)
         h, w = img.shape[:2]
         o = self.model.options
@@ -328,10 +360,19 @@ class FastEdgeDetector:
             fw_cap = ws.feat.shape[2]
             row = 2 * fw_cap * N_CHANNELS
             leaves = ws.leaves[: gh * gw * nte]
-            K.traverse(ws.feat.reshape(-1), self._nodes, self._thr, gh, gw, s * row, s * N_CHANNELS, nte,
-                       o.numberOfTrees, self.model.n_nodes, leaves, self.lanes)
-            K.vote(leaves, self._nodes, gh, gw, nte, o.stride * ws.counts.shape[1], o.stride, self._bin_off,
-                   ws.counts.reshape(-1))
+            if region is None:
+                K.traverse(ws.feat.reshape(-1), self._nodes, self._thr, gh, gw, s * row, s * N_CHANNELS, nte,
+                           o.numberOfTrees, self.model.n_nodes, leaves, self.lanes)
+                K.vote(leaves, self._nodes, gh, gw, nte, o.stride * ws.counts.shape[1], o.stride, self._bin_off,
+                       ws.counts.reshape(-1))
+            else:
+                if region.shape != (h, w):
+                    raise ValueError(f"region is {region.shape}, the image {(h, w)}")
+                items = self.locations(region, grow)
+                K.traverse_items(ws.feat.reshape(-1), self._nodes, self._thr, items, gw, s * row, s * N_CHANNELS,
+                                 nte, o.numberOfTrees, self.model.n_nodes, leaves, self.lanes)
+                K.vote_items(leaves, items, self._nodes, gw, nte, o.stride * ws.counts.shape[1], o.stride,
+                             self._bin_off, ws.counts.reshape(-1))
         K.counts_to_edges(counts, self._table, edges)
         return cv2.sepFilter2D(edges, -1, self._k1, self._k1)
 
@@ -351,7 +392,7 @@ class FastEdgeDetector:
         return out
 
     def nms(self, edges: np.ndarray, r: int = 2, s: int = 0, m: float = 1.0, gate: float | None = None,
-            orientation: np.ndarray | None = None) -> np.ndarray:
+            orientation: np.ndarray | None = None, region: np.ndarray | None = None) -> np.ndarray:
         """``edgesNms(edges, computeOrientation(edges), r, s, m)``, same bits, with the orientation
         computed only where NMS reads it (``orientation``: use that one instead, as
         ``edgesNms(edges, orientation, ...)`` does).
@@ -360,6 +401,10 @@ class FastEdgeDetector:
         thresholding the result at any ``t >= gate`` then gives exactly what thresholding the full
         map gives (a pixel's NMS value is its edge value or 0, times a boundary factor <= 1), at a
         fraction of the cost. None: the full map.
+
+        ``region`` (``(H, W)`` uint8 or bool, nonzero where wanted): only those pixels are examined
+        and written, the others come out 0. The result there is the full map's when ``edges`` is
+        exact on ``region`` grown by :meth:`nms_reach` px (what NMS and the orientation read).
         """
         edges = _check_edge_map(edges)
         h, w = edges.shape
@@ -376,10 +421,15 @@ class FastEdgeDetector:
             self._nms_buf = (np.empty(n_px, np.int32), np.empty(n_px, np.int32), np.empty(n_px, np.float32),
                              np.empty(n_px, np.float32), np.empty(n_px, np.bool_))
         xs, ys, cs, sn, keep = self._nms_buf
-        n = K.nms_prepare(edges, o_img, *sobels, g, xs, ys, cs, sn)
+        sel = _NO_REGION
+        if region is not None:
+            if region.shape != edges.shape:
+                raise ValueError(f"region is {region.shape}, edges {edges.shape}")
+            sel = np.ascontiguousarray(region).view(np.uint8)
+        n = K.nms_prepare(edges, sel, o_img, *sobels, g, xs, ys, cs, sn)
         K.nms_suppress(edges, n, xs, ys, cs, sn, int(r), np.float32(m), keep)
         out = np.empty_like(edges)
-        K.nms_write(edges, g, n, xs, ys, keep, out)
+        K.nms_write(edges, sel, g, n, xs, ys, keep, out)
         s = min(int(s), w // 2, h // 2)  # OpenCV clamps to half the transposed image's sides
         for x in range(max(s, 0)):  # boundary suppression, in OpenCV's order (columns, then rows)
             f = np.float32(x) / np.float32(s)
@@ -390,6 +440,12 @@ class FastEdgeDetector:
             out[y, :] *= f
             out[h - 1 - y, :] *= f
         return out
+
+    def nms_reach(self, r: int = 2) -> int:
+        """How far (px, either axis) :meth:`nms` with radius ``r`` reads the edge map around a pixel:
+        its neighbours up to ``r`` px along the orientation, interpolated (``r + 1``), and the
+        orientation's triangle smoothing and 3x3 Sobel (``gradientNormalizationRadius + 1``)."""
+        return max(int(r) + 1, self.model.options.gradientNormalizationRadius + 1)
 
     def _numpy_inference(self, chans: np.ndarray, h: int, w: int, gh: int,
                          gw: int) -> np.ndarray:  # pragma: no cover - environment without numba
