@@ -1,7 +1,7 @@
 """The tracking frame of ``bench vision``, alone: per-stage medians, a cProfile, and the decisions.
 
 ``python -m bench.track_profile [--method canny|sf] [--rounds N] [--cpu] [--profile] [--band PX] [--trees N]
-[--dump out.json]``
+[--stride PX] [--dump out.json]``
 
 Builds the same pipeline and frames as :mod:`bench.bench_vision` (pinned to one core, one OpenCV
 thread), runs the ping-pong sequence and prints the median per-stage timings of the tracked frames.
@@ -11,8 +11,8 @@ on a machine shared with other jobs the wall clock counts the time spent waiting
 the CPU clock (nearly) only this process's work. ``--dump`` writes every frame's decisions
 (status, measured, filtered and centre lines, offset, heading, the Hough lines and their
 labels) as JSON, so two versions of the code can be compared for identical decisions (``--compare a.json b.json``).
-Every run also prints its errors against the synthetic truth (:func:`errors`). ``--band`` and
-``--trees`` set ``EdgeConfig.sf_band_px`` and ``sf_trees`` for ``--method sf``.
+Every run also prints its errors against the synthetic truth (:func:`errors`). ``--band``,
+``--trees`` and ``--stride`` set ``EdgeConfig.sf_band_px``, ``sf_trees`` and ``sf_stride`` for ``--method sf``.
 """
 
 from __future__ import annotations
@@ -84,7 +84,8 @@ def errors(shots: list, dets: list, order: list[int]) -> dict[str, float]:
 
 
 def run(method: str, rounds: int, profile: bool, cpu: bool = False, band_px: float = 0.0,
-        trees: int | None = None) -> tuple[dict[str, float], list[dict], str, dict[str, float]]:
+        trees: int | None = None, stride: int | None = None, upscale: float | None = None
+        ) -> tuple[dict[str, float], list[dict], str, dict[str, float]]:
     if cpu:  # the pipeline's stage clock: vision.pipeline calls time.perf_counter
         vision.pipeline.time = types.SimpleNamespace(perf_counter=time.thread_time)
     pin_one_core()
@@ -94,7 +95,8 @@ def run(method: str, rounds: int, profile: bool, cpu: bool = False, band_px: flo
     bank = ReferenceBank.build([f.image for f in refs], [f.polygon for f in refs], detector="surf", work_scale=0.5)
     edges = (EdgeConfig(method="canny") if method == "canny"
              else EdgeConfig(method="sf", model_path=str(DEFAULT_SF_MODEL), sf_band_px=band_px,
-                             sf_trees=trees or EdgeConfig.sf_trees))
+                             sf_trees=trees or EdgeConfig.sf_trees, sf_stride=stride or EdgeConfig.sf_stride,
+                             max_upscale=upscale or EdgeConfig.max_upscale))
     cfg = PipelineConfig(tracker=TrackerConfig(redetect_every=10_000), edges=edges)
     pipe = VisionPipeline(cfg, bank, Intrinsics.from_fov(W, H, 60.0))
     dets = [pipe.process(shots[0].image, shots[0].telemetry)]
@@ -127,6 +129,8 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--cpu", action="store_true", help="time by the thread's CPU clock")
     ap.add_argument("--band", type=float, default=0.0, help="EdgeConfig.sf_band_px (0: off, the default)")
     ap.add_argument("--trees", type=int, help="EdgeConfig.sf_trees (default: EdgeConfig's)")
+    ap.add_argument("--stride", type=int, help="EdgeConfig.sf_stride (default: EdgeConfig's)")
+    ap.add_argument("--upscale", type=float, help="EdgeConfig.max_upscale for --method sf (default: EdgeConfig's)")
     ap.add_argument("--dump")
     ap.add_argument("--compare", nargs=2)
     a = ap.parse_args(argv)
@@ -135,7 +139,7 @@ def main(argv: list[str]) -> int:
         diff = [k for k, (p, q) in enumerate(zip(x, y, strict=True)) if p != q]
         print(f"{len(x)} frames, {len(diff)} differ: {diff[:20]}")
         return 1 if diff else 0
-    med, recs, text, err = run(a.method, a.rounds, a.profile, a.cpu, a.band, a.trees)
+    med, recs, text, err = run(a.method, a.rounds, a.profile, a.cpu, a.band, a.trees, a.stride, a.upscale)
     print(a.method, " ".join(f"{k} {v:.2f}" for k, v in med.items()))
     print("errors", " ".join(f"{k} {v:.3f}" for k, v in err.items()))
     if text:

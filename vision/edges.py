@@ -81,6 +81,7 @@ class EdgeConfig:
     canny_noise_k: float = 0.0  # >0: high >= k * median gradient (a noise floor), low >= k/2 * median
     sf_threshold: float = 0.1  # on the NMS'd Structured Forests edge strength
     sf_trees: int | None = 2  # trees evaluated per location; None: the model file's numberOfTreesToEvaluate
+    sf_stride: int | None = None  # px between forest locations; None: the model file's (2)
     sf_backend: str = "fast"  # "fast" (vision.sf.fast: OpenCV's output, faster) or "opencv" (cv2.ximgproc)
     # > 0: with the fast backend, when the caller gives the predicted sidelines (bands), edges only
     # within this distance (work px) of them, the forest run only there (module docstring); 0: off
@@ -111,6 +112,9 @@ class EdgeConfig:
             raise ValueError(f"sf_band_px must be >= 0, got {self.sf_band_px}")
         if self.sf_trees is not None and self.sf_trees < 1:
             raise ValueError(f"sf_trees must be None or >= 1, got {self.sf_trees}")
+        if self.sf_stride is not None and (self.sf_stride < 2 or self.sf_stride % 2):
+            raise ValueError(f"sf_stride must be None or an even number >= 2 (a multiple of the forest's "
+                             f"shrink, 2), got {self.sf_stride}")
         if self.method == "sf" and not self.model_path:
             object.__setattr__(self, "model_path", str(DEFAULT_SF_MODEL))
         if (self.canny_low is None) != (self.canny_high is None):
@@ -212,15 +216,21 @@ class EdgeDetector:
             trees = c.sf_trees or model.options.numberOfTreesToEvaluate
             if trees > model.n_trees:
                 raise ValueError(f"sf_trees = {trees} but {path} has only {model.n_trees} trees")
+            stride = c.sf_stride or model.options.stride
+            if stride % model.options.shrinkNumber:
+                raise ValueError(f"sf_stride = {stride} is not a multiple of {path}'s shrinkNumber "
+                                 f"{model.options.shrinkNumber}")
+            as_is = trees == model.options.numberOfTreesToEvaluate and stride == model.options.stride
+            model = model.with_trees_to_evaluate(trees).with_stride(stride)
             if c.sf_backend == "fast":
                 side = c.work_size_px or 320  # crops are at most work_size_px on their longer side
-                self._fast = FastEdgeDetector(model, side, side, n_trees_eval=trees)
+                self._fast = FastEdgeDetector(model, side, side)
                 self._fast.nms(self._fast(np.zeros((32, 32, 3), np.float32)), gate=0.0)  # load the kernels now
-            elif trees == model.options.numberOfTreesToEvaluate:
+            elif as_is:
                 self._sf = cv2.ximgproc.createStructuredEdgeDetection(str(path))
-            else:  # OpenCV reads the number of trees to evaluate from the file
+            else:  # OpenCV reads the trees to evaluate and the stride from the file
                 with tempfile.TemporaryDirectory() as tmp:
-                    p = save_model(model.with_trees_to_evaluate(trees), Path(tmp) / "model.yml.gz")
+                    p = save_model(model, Path(tmp) / "model.yml.gz")
                     self._sf = cv2.ximgproc.createStructuredEdgeDetection(str(p))
 
     @staticmethod

@@ -125,9 +125,11 @@ if HAVE_NUMBA:
         return k
 
 
-def hough_lines_with_accumulator(edges: np.ndarray, rho: float, theta: float, threshold: int) -> np.ndarray | None:
+def hough_lines_with_accumulator(edges: np.ndarray, rho: float, theta: float, threshold: int,
+                                 pixels: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray | None:
     """``cv2.HoughLinesWithAccumulator(edges, rho, theta, threshold)``: ``(N, 3)`` float32
-    ``(rho, theta, votes)`` strongest first (ties by accumulator index); ``(0, 3)`` when no line."""
+    ``(rho, theta, votes)`` strongest first (ties by accumulator index); ``(0, 3)`` when no line.
+    ``pixels``: ``np.nonzero(edges)`` when the caller has it."""
     if not HAVE_NUMBA or edges.dtype != np.uint8 or edges.ndim != 2:
         return cv2.HoughLinesWithAccumulator(edges, rho, theta, int(threshold))
     h, w = edges.shape
@@ -136,7 +138,7 @@ def hough_lines_with_accumulator(edges: np.ndarray, rho: float, theta: float, th
     numangle = _num_angles(float(theta32))
     numrho = int(np.rint(np.float32((w + h) * 2 + 1) / rho32))
     tab_sin, tab_cos = _trig_table(numangle, theta32, irho)
-    ys, xs = np.nonzero(edges)
+    ys, xs = np.nonzero(edges) if pixels is None else pixels
     accum = np.zeros((numangle + 2) * (numrho + 2), np.int32)
     _accumulate(xs.astype(np.float32), ys.astype(np.float32), tab_cos, tab_sin, numrho, accum, w, h)
     idx = np.empty(numangle * numrho, np.int64)

@@ -110,11 +110,12 @@ class SidelineMeasurement:
     v_ref: float
 
 
-def hough_lines(edges: np.ndarray, threshold: int, cfg: LinesConfig) -> list[tuple[float, float, int]]:
+def hough_lines(edges: np.ndarray, threshold: int, cfg: LinesConfig,
+                pixels: tuple[np.ndarray, np.ndarray] | None = None) -> list[tuple[float, float, int]]:
     """``(rho, theta, votes)`` of the strongest lines in a ``(h, w)`` uint8 edge map (OpenCV
     convention, crop pixels), strongest first (``cv2.HoughLinesWithAccumulator``'s lines, from
-    :mod:`vision.hough`)."""
-    out = hough_lines_with_accumulator(edges, cfg.rho_px, math.radians(cfg.theta_deg), int(threshold))
+    :mod:`vision.hough`). ``pixels``: ``np.nonzero(edges)`` when the caller has it."""
+    out = hough_lines_with_accumulator(edges, cfg.rho_px, math.radians(cfg.theta_deg), int(threshold), pixels)
     if out is None or len(out) == 0:
         return []
     arr = out.reshape(-1, 3)
@@ -244,10 +245,10 @@ def _threshold(edges: np.ndarray, crop: Crop, cfg: LinesConfig) -> int:
 
 
 def _refine_all(merged: dict[int, Line | None], edges: np.ndarray, crop: Crop, cfg: LinesConfig,
-                near: np.ndarray, far: np.ndarray) -> None:
+                near: np.ndarray, far: np.ndarray, pixels: tuple[np.ndarray, np.ndarray] | None = None) -> None:
+    """``pixels``: ``np.nonzero(edges)`` when the caller has it (else found once for both sides)."""
     if cfg.refine_band_px <= 0:
         return
-    pixels = None  # the edge pixels, found once for both sides
     for k, m in merged.items():
         if m is None:
             continue
@@ -329,7 +330,8 @@ def _find_by_geometry(edges: np.ndarray, crop: Crop, roi: Roi, cfg: LinesConfig,
                  vanishing_point=vp, width_px=width_px)
     kept: list[tuple[Line, int, int, float]] = []  # line, votes, side, u on the reference row
     cands: dict[int, list[tuple[Line, float]]] = {-1: [], 1: []}
-    for rho, theta, votes in hough_lines(edges, thr, cfg):
+    pixels = np.nonzero(edges)  # the edge pixels, for the Hough transform and the refinement
+    for rho, theta, votes in hough_lines(edges, thr, cfg, pixels):
         line = line_to_frame(Line.canonical(rho, theta), crop.origin, crop.scale)
         u = line.u_at(v_ref)
         s = _side_at(u, near, far, v_ref)
@@ -356,7 +358,7 @@ def _find_by_geometry(edges: np.ndarray, crop: Crop, roi: Roi, cfg: LinesConfig,
     for s in (-1, 1):
         group = [(hl.line, float(hl.votes)) for hl in labelled if hl.side == s]
         merged[s] = merge_lines(group, v_ref) if group else chosen[s]
-    _refine_all(merged, edges, crop, cfg, near, far)
+    _refine_all(merged, edges, crop, cfg, near, far, pixels)
     _subpixel_all(merged, crop, cfg)
     return SidelineMeasurement(merged[-1], merged[1], tuple(labelled), v_ref)
 

@@ -33,6 +33,7 @@ slower). Speed knob: ``n_trees_eval`` (1, 2 or 4 trees per location).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import cv2
@@ -133,7 +134,7 @@ class _Workspace:
     leaves: np.ndarray
 
     def view(self, name: str, shape: tuple[int, ...]) -> np.ndarray:
-        n = int(np.prod(shape))
+        n = math.prod(shape)  # not np.prod: a dozen views a call, numpy's reduction costs ~20 us each
         return self.flat[name][:n].reshape(shape)
 
 

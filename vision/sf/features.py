@@ -45,14 +45,19 @@ def shrunk_size(height: int, width: int, shrink: int = SHRINK) -> tuple[int, int
     return _round_half_even(height / shrink), _round_half_even(width / shrink)
 
 
+@functools.lru_cache(maxsize=16)
 def triangle_kernel(radius: int) -> np.ndarray:
-    """1-D triangle kernel of OpenCV's ``imsmooth``: ``(2r+1,)`` float32, sums to 1."""
+    """1-D triangle kernel of OpenCV's ``imsmooth``: ``(2r+1,)`` float32, sums to 1 (made once per
+    radius, read-only: the per-frame filters share it)."""
     if radius <= 1:
         p = _F32(12.0) / _F32(radius) / _F32(radius + 2) - _F32(2.0)
-        return np.array([1 / (p + 2), p / (p + 2), 1 / (p + 2)], dtype=_F32)
-    nrml = _F32((radius + 1.0) ** 2)
-    half = np.arange(1, radius + 2, dtype=_F32) / nrml
-    return np.concatenate([half, half[-2::-1]]).astype(_F32)
+        k = np.array([1 / (p + 2), p / (p + 2), 1 / (p + 2)], dtype=_F32)
+    else:
+        nrml = _F32((radius + 1.0) ** 2)
+        half = np.arange(1, radius + 2, dtype=_F32) / nrml
+        k = np.concatenate([half, half[-2::-1]]).astype(_F32)
+    k.setflags(write=False)
+    return k
 
 
 def triangle_smooth(img: np.ndarray, radius: int) -> np.ndarray:

@@ -89,6 +89,14 @@ class Model:
                      self.edge_boundaries, self.edge_bins)
 
 
+    def with_stride(self, stride: int) -> Model:
+        """Same forest, evaluated every ``stride`` px (a multiple of ``shrinkNumber``; a speed/quality
+        knob of inference only: the trees do not depend on it)."""
+        opts = ForestOptions(**{**vars(self.options), "stride": int(stride)})
+        return Model(opts, self.childs, self.feature_ids, self.thresholds,
+                     self.edge_boundaries, self.edge_bins)
+
+
 def pad_trees(
     trees: list[tuple[np.ndarray, np.ndarray, np.ndarray, list[np.ndarray]]],
     options: ForestOptions,
