@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import statistics
 import time
-from collections.abc import Callable
+import types
+from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass
 
 
@@ -50,6 +52,21 @@ def unpin() -> None:
     """Every core again, for every thread (see :func:`set_affinity`)."""
     if hasattr(os, "sched_setaffinity"):
         set_affinity(range(os.cpu_count() or 1))
+
+
+@contextlib.contextmanager
+def cpu_stage_clock() -> Iterator[None]:
+    """Within the block, :mod:`vision.pipeline` times its stages (``Detection.timings_ms``) by this
+    thread's CPU clock (``time.thread_time``) instead of the wall clock: on a machine shared with
+    other jobs the wall clock also counts the time spent waiting for the core."""
+    import vision.pipeline
+
+    saved = vision.pipeline.time
+    vision.pipeline.time = types.SimpleNamespace(perf_counter=time.thread_time)
+    try:
+        yield
+    finally:
+        vision.pipeline.time = saved
 
 
 def median_time(fn: Callable[[], object], repeat: int = 20, warmup: int = 2,

@@ -18,20 +18,18 @@ Every run also prints its errors against the synthetic truth (:func:`errors`). `
 from __future__ import annotations
 
 import argparse
+import contextlib
 import cProfile
 import io
 import json
 import pstats
 import statistics
 import sys
-import time
-import types
 
 import cv2
 
-import vision.pipeline
 from bench.bench_vision import STAGES, _sequence, reference_frames
-from bench.common import pin_one_core
+from bench.common import cpu_stage_clock, pin_one_core
 from vision.edges import DEFAULT_SF_MODEL, EdgeConfig
 from vision.pipeline import PipelineConfig, VisionPipeline
 from vision.references import ReferenceBank
@@ -86,8 +84,12 @@ def errors(shots: list, dets: list, order: list[int]) -> dict[str, float]:
 def run(method: str, rounds: int, profile: bool, cpu: bool = False, band_px: float = 0.0,
         trees: int | None = None, stride: int | None = None, upscale: float | None = None
         ) -> tuple[dict[str, float], list[dict], str, dict[str, float]]:
-    if cpu:  # the pipeline's stage clock: vision.pipeline calls time.perf_counter
-        vision.pipeline.time = types.SimpleNamespace(perf_counter=time.thread_time)
+    with cpu_stage_clock() if cpu else contextlib.nullcontext():
+        return _run(method, rounds, profile, band_px, trees, stride, upscale)
+
+
+def _run(method: str, rounds: int, profile: bool, band_px: float, trees: int | None, stride: int | None,
+         upscale: float | None) -> tuple[dict[str, float], list[dict], str, dict[str, float]]:
     pin_one_core()
     cv2.setNumThreads(1)
     shots = _sequence()

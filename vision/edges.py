@@ -13,8 +13,26 @@ the same bits as OpenCV several times faster: the forest evaluates ``sf_trees`` 
 file's 4 and 0.633 with 1) on buffers preallocated for the working size (the crop is at most
 ``work_size_px`` on its longer side), and in :meth:`EdgeDetector.detect` the orientation and NMS
 are computed only at pixels whose edge value exceeds ``sf_threshold`` (the others cannot pass
-the threshold, so the binary map is unchanged). ``sf_backend="opencv"`` runs ``cv2.ximgproc``
-itself. The model file is checked by :func:`vision.sf.model.validate_model` first, because
+the threshold, so the binary map is unchanged). With a polygon, only the pixels of its mask are
+kept, so the fast backend runs the forest only at the locations whose votes reach the mask grown by
+NMS's reach (the orientation's smoothing and Sobel, the interpolated neighbours: 5 px) and NMS only
+on the mask: the same bits as the whole crop, masked (~10 % of the locations skipped on the bench's
+crops). ``sf_stride`` evaluates the forest every so many pixels (None: the file's 2). Stride 4 has a
+quarter of the locations but loses quality: on eval-edges' default held-out set (216 crops) ODS
+0.395 with 4 trees and 0.387 with 2, against 0.398 at stride 2 with 2 trees, and on the bench's
+approach the largest sideline error doubles (bench/track_profile.py ``--stride``).
+``sf_backend="opencv"`` runs ``cv2.ximgproc`` itself.
+
+Bands (``sf_band_px`` > 0, off by default): the caller passes the predicted sidelines (crop px;
+the pipeline does when both sides are predicted and trusted) and the SF edges are kept only within
+``sf_band_px`` of one of them, so the forest skips the runway's middle and its surroundings; inside
+the bands the edges are the whole crop's, bit for bit. Off by default because it drops every edge
+away from the prediction (markings, a second edge of a wide stripe, a sideline the filter has lost
+track of by more than the band), which the Hough and pair stages would otherwise see; on the bench's
+approach (bench/track_profile.py ``--band``) the decisions are identical at 8 px and the edge stage
+~0.6 ms faster.
+
+The model file is checked by :func:`vision.sf.model.validate_model` first, because
 OpenCV's loader trusts it blindly (a bad file can crash the process).
 
 Canny: on the grey crop after a 5x5 Gaussian (sigma 1.0). Thresholds are either fixed

@@ -3,11 +3,15 @@ one in test_sf_shipped.py), whose fast path gives exactly what cv2.ximgproc give
 
 from __future__ import annotations
 
+from dataclasses import replace
+
+import cv2
 import numpy as np
 import pytest
 from vision_synth import Approach, render
 
-from vision.edges import EdgeConfig, EdgeDetector, crop_roi
+from vision import _mask_kernels as MK
+from vision.edges import EdgeConfig, EdgeDetector, band_mask, crop_roi, line_to_crop
 from vision.geometry import polygon_bbox
 from vision.sf.model import ModelError, random_model, save_model
 from vision.types import Roi
@@ -79,14 +83,15 @@ def test_structured_forests_with_a_random_model(frame, tmp_path) -> None:
     assert ((strength > 0.05) * 255 >= edges).all()  # the mask only removes
 
 
-@pytest.mark.parametrize("trees", [1, 2, None])
-def test_fast_sf_path_equals_opencv(frame, tmp_path, trees) -> None:
-    """The default backend (vision.sf.fast, gated NMS in detect) against cv2.ximgproc's detectEdges +
-    computeOrientation + edgesNms on the same crop, for the number of trees evaluated (None: the
-    file's 4)."""
+@pytest.mark.parametrize("trees,stride", [(1, None), (2, None), (None, None), (2, 4)])
+def test_fast_sf_path_equals_opencv(frame, tmp_path, trees, stride) -> None:
+    """The default backend (vision.sf.fast, gated NMS in detect, the forest and NMS only where the
+    mask needs them) against cv2.ximgproc's detectEdges + computeOrientation + edgesNms on the same
+    crop, for the number of trees evaluated (None: the file's 4) and the stride (None: the file's 2)."""
     path = save_model(random_model(np.random.default_rng(2), n_trees=4, depth=7), tmp_path / "m.yml")
-    fast_cfg = EdgeConfig(method="sf", model_path=str(path), sf_threshold=0.05, sf_trees=trees)
-    cv_cfg = EdgeConfig(method="sf", model_path=str(path), sf_threshold=0.05, sf_trees=trees, sf_backend="opencv")
+    fast_cfg = EdgeConfig(method="sf", model_path=str(path), sf_threshold=0.05, sf_trees=trees, sf_stride=stride)
+    cv_cfg = EdgeConfig(method="sf", model_path=str(path), sf_threshold=0.05, sf_trees=trees, sf_stride=stride,
+                        sf_backend="opencv")
     fast, ref = EdgeDetector(fast_cfg), EdgeDetector(cv_cfg)
     assert fast._fast is not None and ref._sf is not None
     crop = crop_roi(frame.image, _roi(frame), fast_cfg)
@@ -119,6 +124,10 @@ def test_config_errors() -> None:
         EdgeConfig(method="sf", sf_backend="gpu")
     with pytest.raises(ValueError, match="sf_trees"):
         EdgeConfig(method="sf", sf_trees=0)
+    with pytest.raises(ValueError, match="sf_stride"):
+        EdgeConfig(method="sf", sf_stride=3)
+    with pytest.raises(ValueError, match="sf_band_px"):
+        EdgeConfig(method="sf", sf_band_px=-1.0)
     with pytest.raises(ValueError, match="uint8 BGR crop"):
         EdgeDetector().detect(np.zeros((10, 10), np.uint8))
 
@@ -193,3 +202,57 @@ def test_the_stretch_is_bounded_and_configurable() -> None:
         EdgeConfig(span_percentiles=(50.0, 10.0))
     with pytest.raises(ValueError, match="max_gain"):
         EdgeConfig(max_gain=0.5)
+
+
+def test_the_grown_mask_is_cv2_dilate_of_the_filled_polygon() -> None:
+    """The row-run dilation of the mask gives cv2.dilate's pixels (random convex polygons, partly off
+    the crop, several margins); rows of more than one run are left to cv2.dilate."""
+    rng = np.random.default_rng(7)
+    for margin in (0, 1, 4, 12):
+        det = EdgeDetector(EdgeConfig(mask_margin_px=margin))
+        for _ in range(60):
+            h, w = (int(v) for v in rng.integers(8, 160, 2))
+            pts = rng.uniform(-25, max(h, w) + 25, (int(rng.integers(3, 8)), 2)).astype(np.float32)
+            hull = cv2.convexHull(pts).reshape(-1, 2).astype(np.float64)
+            ref = np.zeros((h, w), np.uint8)
+            cv2.fillConvexPoly(ref, np.round(hull).astype(np.int32), 255)
+            if margin:
+                k = 2 * margin + 1
+                ref = cv2.dilate(ref, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
+            assert np.array_equal(det._mask((h, w), hull), ref)
+    two_runs = np.zeros((4, 10), np.uint8)
+    two_runs[1, [2, 3, 7]] = 255
+    lo, hi = np.empty(4, np.int64), np.empty(4, np.int64)
+    assert not MK.row_runs(two_runs, lo, hi)
+    assert MK.row_runs(two_runs[:, :5], lo, hi) and (lo[1], hi[1]) == (2, 3) and hi[0] < lo[0]
+
+
+def test_band_mask_and_line_to_crop(frame) -> None:
+    crop = crop_roi(frame.image, _roi(frame), EdgeConfig())
+    line = line_to_crop(frame.left, crop)
+    pts = (frame.polygon[[0, 3]] - np.array(crop.origin)) * crop.scale  # the left side's corners, crop px
+    assert np.allclose(line.distance(pts), 0.0, atol=1e-9)
+    band = band_mask(crop.image.shape[:2], [line], 3.0)
+    vs, us = np.nonzero(band)
+    assert band.dtype == np.uint8 and set(np.unique(band)) == {0, 255}
+    assert np.abs(line.distance(np.stack([us, vs], axis=1))).max() <= 3.0
+    assert (band > 0).sum() > 5 * crop.image.shape[0]  # ~7 px of every row
+
+
+def test_sf_bands_keep_the_full_crop_edges_inside_them(frame, tmp_path) -> None:
+    """With ``sf_band_px``, SF edges only near the given lines, and there exactly the full crop's
+    (the forest runs on fewer locations); Canny, or sf_band_px 0, ignores the bands."""
+    path = save_model(random_model(np.random.default_rng(2), n_trees=4, depth=7), tmp_path / "m.yml")
+    base = EdgeConfig(method="sf", model_path=str(path), sf_threshold=0.05)
+    full, banded = EdgeDetector(base), EdgeDetector(replace(base, sf_band_px=6.0))
+    crop = crop_roi(frame.image, _roi(frame), base)
+    bands = [line_to_crop(frame.left, crop), line_to_crop(frame.right, crop)]
+    ref = full.detect(crop.image, crop.polygon)
+    got = banded.detect(crop.image, crop.polygon, bands)
+    inside = band_mask(crop.image.shape[:2], bands, 6.0)
+    assert got.any() and np.array_equal(got, ref & inside)
+    assert (ref & ~inside).any()  # the bands did remove edges
+    assert np.array_equal(banded.detect(crop.image, crop.polygon), ref)  # no bands given: the whole crop
+    assert np.array_equal(full.detect(crop.image, crop.polygon, bands), ref)  # sf_band_px 0
+    canny = EdgeDetector(EdgeConfig(sf_band_px=6.0))
+    assert np.array_equal(canny.detect(crop.image, crop.polygon, bands), canny.detect(crop.image, crop.polygon))

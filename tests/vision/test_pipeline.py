@@ -5,11 +5,13 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
+from dataclasses import replace
 
 import numpy as np
 import pytest
 from vision_synth import Approach, reference_bank, render, up_vector
 
+from vision.edges import EdgeConfig, crop_roi, line_to_crop
 from vision.geometry import body_forward_in_camera, estimate_runway
 from vision.pipeline import PipelineConfig, VisionPipeline, validate_frame
 from vision.tracker import TrackerConfig
@@ -275,3 +277,32 @@ def test_a_re_detected_polygon_above_the_horizon_is_refused(frames) -> None:
     # nor with an attitude that is only a placeholder (the onboard module before its first ATTITUDE)
     unknown = Telemetry(t.roll_deg, t.pitch_deg + 15.0, t.height_above_runway_m, attitude_known=False)
     assert VisionPipeline(PipelineConfig(), reference_bank(), INTR).process(f.image, unknown).status is Status.DETECTING
+
+
+def test_sf_bands_around_the_predicted_sidelines(frames) -> None:
+    """``EdgeConfig.sf_band_px``: once both sides are predicted and trusted, the forest runs only near
+    the predicted sidelines; on this approach the statuses and the measured lines stay as with the
+    whole crop. Before a prediction (and for an untrusted side) the whole crop is used."""
+    sf = EdgeConfig(method="sf")
+    runs = {}
+    for band in (0.0, 8.0):
+        cfg = PipelineConfig(tracker=TrackerConfig(redetect_every=5), edges=replace(sf, sf_band_px=band))
+        pipe = VisionPipeline(cfg, reference_bank(), INTR)
+        runs[band] = (pipe, [pipe.process(f.image, f.telemetry) for f in frames[:8]])
+    (_, full), (pipe, banded) = runs[0.0], runs[8.0]
+    assert [d.status for d in banded] == [d.status for d in full]
+    for a, b in zip(full, banded, strict=True):
+        for la, lb in ((a.measured_left, b.measured_left), (a.measured_right, b.measured_right)):
+            assert (la is None) == (lb is None)
+            if la is not None:
+                v = a.roi.polygon[:, 1].mean()
+                assert abs(la.u_at(v) - lb.u_at(v)) < 0.5
+    crop = crop_roi(frames[7].image, banded[-1].roi, pipe.config.edges)
+    pred = (pipe.kalman.left, pipe.kalman.right)
+    bands = pipe._bands(crop, pred)
+    assert bands is not None and len(bands) == 2
+    assert bands[0] == line_to_crop(pred[0], crop)
+    assert pipe._bands(crop, (pred[0], None)) is None
+    assert runs[0.0][0]._bands(crop, pred) is None  # sf_band_px 0: never
+    pipe.kalman.misses[1] = pipe.config.trust_frames + 1  # the right side unmeasured for too long
+    assert pipe._bands(crop, pred) is None

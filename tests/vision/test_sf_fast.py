@@ -19,6 +19,7 @@ from vision.edges import DEFAULT_SF_MODEL
 from vision.sf import fast, synthetic
 from vision.sf import features as F
 from vision.sf import model as M
+from vision.sf.inference import patch_grid
 
 TREES = (1, 2, 4)
 
@@ -183,3 +184,48 @@ def test_bad_inputs_named(shipped: M.Model) -> None:
         det.nms(np.zeros((20, 20, 3), np.float32))
     with pytest.raises(ValueError, match="features"):
         fast.FastEdgeDetector(shipped, 16, 16, features="gpu")
+
+
+def _square_grow(region: np.ndarray, px: int) -> np.ndarray:
+    return cv2.dilate(region, np.ones((2 * px + 1, 2 * px + 1), np.uint8)) if px else region
+
+
+@pytest.mark.parametrize("grow", [0, 5])
+def test_a_region_gives_the_same_map_there_from_fewer_locations(shipped: M.Model, images: dict, grow: int) -> None:
+    """``det(img, region, grow)``: the forest at the locations whose votes reach the region (grown
+    by ``grow``) only; the map is the full one's, bit for bit, there, and lower elsewhere."""
+    det = fast.FastEdgeDetector(shipped, 240, 320, n_trees_eval=2)
+    for name in ("rendered_320x240", "photo_177x121", "shapes_163x121"):
+        img = images[name]
+        h, w = img.shape[:2]
+        full = det(img).copy()
+        region = np.zeros((h, w), np.uint8)  # a slanted band, as around a predicted sideline
+        cv2.line(region, (w // 3, h - 1), (w // 2, 0), 255, thickness=9)
+        items = det.locations(region, grow)
+        every = det.locations(np.full((h, w), 255, np.uint8))
+        gh, gw = patch_grid(*F.shrunk_size(h + 16, w + 16), det.model)  # every location: (h, w) padded by 8
+        assert every.size == gh * gw * det.n_trees_eval
+        assert 0 < items.size < every.size and set(items.tolist()) <= set(every.tolist())
+        part = det(img, region, grow)
+        inside = _square_grow(region, grow) > 0
+        assert np.array_equal(part[inside], full[inside]), name
+        assert (part <= full).all() and (part < full).any(), name
+    empty = np.zeros((121, 163), np.uint8)
+    assert det.locations(empty).size == 0 and not det(images["shapes_163x121"], empty).any()
+    with pytest.raises(ValueError, match="region"):
+        det(images["shapes_163x121"], np.ones((10, 10), np.uint8))
+
+
+def test_nms_in_a_region_equals_the_full_nms_there(shipped: M.Model, images: dict) -> None:
+    """NMS examines and writes the region only; fed a map exact within ``nms_reach`` of it (what
+    the edge stage asks the forest for), it gives the full NMS's values there and 0 elsewhere."""
+    det = fast.FastEdgeDetector(shipped, 240, 320, n_trees_eval=2)
+    img = images["rendered_320x240"]
+    full_nms = det.nms(det(img), gate=0.1)
+    region = np.zeros(img.shape[:2], np.uint8)
+    cv2.fillConvexPoly(region, np.array([[40, 230], [300, 220], [200, 20], [120, 10]], np.int32), 255)
+    reach = det.nms_reach(2)
+    assert reach == shipped.options.gradientNormalizationRadius + 1
+    part = det.nms(det(img, region, reach), gate=0.1, region=region)
+    assert np.array_equal(part[region > 0], full_nms[region > 0]) and full_nms[region > 0].any()
+    assert not part[region == 0].any()

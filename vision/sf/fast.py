@@ -19,6 +19,9 @@ Same arithmetic as OpenCV's ``StructuredEdgeDetection.detectEdges`` (and
 - traversals of several locations are interleaved (``lanes``), so their cache misses overlap;
   votes are integer counts, turned into OpenCV's float32 sums by a table (every vote adds the
   same step, so the float32 total depends only on the count);
+- a ``region`` (``__call__(img, region, grow)``) limits the forest to the locations whose votes
+  reach it: the map is then exact there only, for a caller that keeps only those pixels
+  (:meth:`FastEdgeDetector.nms` takes the same ``region``);
 - buffers are allocated once for the capacity (grown if a larger image comes): no allocation
   per call apart from the returned map. A detector is therefore not thread-safe: one per thread.
 
