@@ -410,7 +410,8 @@ class VisionPipeline:
     def _bands(self, crop: Crop, pred: tuple[Line | None, Line | None]) -> list[Line] | None:
         """The predicted sidelines in crop px, around which the Structured Forests run alone
         (``EdgeConfig.sf_band_px``), when both are predicted and trusted; None (the whole crop)
-        otherwise: a side that has not been measured lately may be anywhere."""
+        otherwise: a side that has not been measured lately may be anywhere. (A distorted lens's
+        edges, :meth:`_undistorted_edges`, take the whole crop: its lines are curves there.)"""
         c = self.config.edges
         if c.method != "sf" or c.sf_band_px <= 0 or pred[0] is None or pred[1] is None \
                 or not all(self._trusted()):
