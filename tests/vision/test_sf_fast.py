@@ -201,17 +201,16 @@ def test_a_region_gives_the_same_map_there_from_fewer_locations(shipped: M.Model
         full = det(img).copy()
         region = np.zeros((h, w), np.uint8)  # a slanted band, as around a predicted sideline
         cv2.line(region, (w // 3, h - 1), (w // 2, 0), 255, thickness=9)
-        items = det.locations(region, grow)
-        every = det.locations(np.full((h, w), 255, np.uint8))
+        need = det.locations(region, grow)
         gh, gw = patch_grid(*F.shrunk_size(h + 16, w + 16), det.model)  # every location: (h, w) padded by 8
-        assert every.size == gh * gw * det.n_trees_eval
-        assert 0 < items.size < every.size and set(items.tolist()) <= set(every.tolist())
+        assert need.shape == (gh, gw) and det.locations(np.full((h, w), 255, np.uint8)).all()
+        assert 0 < need.sum() < gh * gw
         part = det(img, region, grow)
         inside = _square_grow(region, grow) > 0
         assert np.array_equal(part[inside], full[inside]), name
         assert (part <= full).all() and (part < full).any(), name
     empty = np.zeros((121, 163), np.uint8)
-    assert det.locations(empty).size == 0 and not det(images["shapes_163x121"], empty).any()
+    assert not det.locations(empty).any() and not det(images["shapes_163x121"], empty).any()
     with pytest.raises(ValueError, match="region"):
         det(images["shapes_163x121"], np.ones((10, 10), np.uint8))
 

@@ -443,33 +443,44 @@ def nms_write(e_img, sel, gate, n, xs, ys, keep, out):  # pragma: no cover - com
             o[ys[k] * w + xs[k]] = zero
 
 
-@njit(**_OPTS)
-def traverse_items(buf, nodes, thr, items, gw, bi, bj, nte, n_trees, n_nodes, leaves, lanes):  # pragma: no cover
-    """:func:`traverse` over the work items listed in ``items`` (in that order), not all of them.
 
-    Listing the items tree by tree keeps one tree's nodes hot in the cache at a time, and a
-    subset of the items evaluates the forest only at some locations; each item's leaf, written
-    to ``leaves[w]``, does not depend on the order or on which other items run."""
-    n_items = items.size
+@njit(**_OPTS)
+def traverse_grid(buf, nodes, thr, need, bi, bj, nte, n_trees, n_nodes, leaves, lanes):  # pragma: no cover
+    """:func:`traverse` at the locations ``(i, j)`` where ``need[i, j]`` (``(gh, gw)`` uint8) is
+    nonzero only, in the same order; the other items' ``leaves`` are left as they were. Each
+    item's leaf does not depend on which other items run."""
+    gh, gw = need.shape
     lnode = np.empty(lanes, np.int64)
     lbase = np.empty(lanes, np.int64)
     litem = np.empty(lanes, np.int64)
-    nxt = 0
-    active = 0
     two = 2 * nte
+    # the next item: location (ni, nj), tree k = nk; ni == gh when none is left
+    ni, nj, nk = 0, 0, 0
+    while ni < gh and need[ni, nj] == 0:
+        nj += 1
+        if nj == gw:
+            nj = 0
+            ni += 1
+    active = 0
     for g in range(lanes):
-        if nxt < n_items:
-            w = np.int64(items[nxt])
-            nxt += 1
+        lnode[g] = -1
+        if ni < gh:
+            lnode[g] = (((ni + nj) % two + nk) % n_trees) * n_nodes
+            lbase[g] = ni * bi + nj * bj
+            litem[g] = (ni * gw + nj) * nte + nk
             active += 1
-            loc = w // nte
-            i = loc // gw
-            j = loc - i * gw
-            lnode[g] = (((i + j) % two + (w - loc * nte)) % n_trees) * n_nodes
-            lbase[g] = i * bi + j * bj
-            litem[g] = w
-        else:
-            lnode[g] = -1
+            nk += 1
+            if nk == nte:
+                nk = 0
+                nj += 1
+                if nj == gw:
+                    nj = 0
+                    ni += 1
+                while ni < gh and need[ni, nj] == 0:
+                    nj += 1
+                    if nj == gw:
+                        nj = 0
+                        ni += 1
     while active > 0:
         for g in range(lanes):
             nd = lnode[g]
@@ -478,15 +489,22 @@ def traverse_items(buf, nodes, thr, items, gw, bi, bj, nte, n_trees, n_nodes, le
             left = nodes[nd, 0]
             if left < 0:
                 leaves[litem[g]] = nd
-                if nxt < n_items:
-                    w = np.int64(items[nxt])
-                    nxt += 1
-                    loc = w // nte
-                    i = loc // gw
-                    j = loc - i * gw
-                    lnode[g] = (((i + j) % two + (w - loc * nte)) % n_trees) * n_nodes
-                    lbase[g] = i * bi + j * bj
-                    litem[g] = w
+                if ni < gh:
+                    lnode[g] = (((ni + nj) % two + nk) % n_trees) * n_nodes
+                    lbase[g] = ni * bi + nj * bj
+                    litem[g] = (ni * gw + nj) * nte + nk
+                    nk += 1
+                    if nk == nte:
+                        nk = 0
+                        nj += 1
+                        if nj == gw:
+                            nj = 0
+                            ni += 1
+                        while ni < gh and need[ni, nj] == 0:
+                            nj += 1
+                            if nj == gw:
+                                nj = 0
+                                ni += 1
                 else:
                     lnode[g] = -1
                     active -= 1
@@ -502,15 +520,17 @@ def traverse_items(buf, nodes, thr, items, gw, bi, bj, nte, n_trees, n_nodes, le
 
 
 @njit(**_OPTS)
-def vote_items(leaves, items, nodes, gw, nte, oi, oj, bin_off, counts):  # pragma: no cover - compiled
-    """:func:`vote` for the work items listed in ``items`` only (their leaves from
-    :func:`traverse_items`)."""
-    for q in range(items.size):
-        w = np.int64(items[q])
-        loc = w // nte
-        i = loc // gw
-        j = loc - i * gw
-        ob = i * oi + j * oj
-        nd = leaves[w]
-        for p in range(nodes[nd, 1], nodes[nd, 2]):
-            counts[ob + bin_off[p]] += 1
+def vote_grid(leaves, nodes, need, nte, oi, oj, bin_off, counts):  # pragma: no cover - compiled
+    """:func:`vote` for the locations where ``need`` is nonzero (their leaves from
+    :func:`traverse_grid`)."""
+    gh, gw = need.shape
+    for i in range(gh):
+        for j in range(gw):
+            if need[i, j] == 0:
+                continue
+            ob = i * oi + j * oj
+            w = (i * gw + j) * nte
+            for k in range(nte):
+                nd = leaves[w + k]
+                for p in range(nodes[nd, 1], nodes[nd, 2]):
+                    counts[ob + bin_off[p]] += 1

@@ -315,29 +315,29 @@ class FastEdgeDetector:
     # ------------------------------------------------------------------ inference
 
     def locations(self, region: np.ndarray, grow: int = 0) -> np.ndarray:
-        """The work items (``(i * gw + j) * nte + k``, ascending) of the patch locations whose votes
-        reach a pixel within ``grow + 1`` px (either axis) of one set in ``region`` (``(H, W)``,
-        nonzero = needed), for an image of that size: location ``(i, j)`` votes into rows
-        ``stride i .. stride i + inner - 1`` and columns ``stride j .. stride j + inner - 1`` of the
-        vote map, which a 1-px triangle filter then smooths into the edge map (the extra 1 px)."""
+        """``(gh, gw)`` uint8, 1 at the patch locations whose votes reach a pixel within ``grow + 1`` px
+        (either axis) of one set in ``region`` (``(H, W)``, nonzero = needed), for an image of that
+        size: location ``(i, j)`` votes into rows ``stride i .. stride i + inner - 1`` and columns
+        ``stride j .. stride j + inner - 1`` of the vote map, which a 1-px triangle filter then
+        smooths into the edge map (the extra 1 px)."""
         h, w = region.shape
         o = self.model.options
-        (hp, wp), (sh, sw) = self._shapes(h, w)
+        _, (sh, sw) = self._shapes(h, w)
         gh, gw = patch_grid(sh, sw, self.model)
         if gh == 0 or gw == 0:
-            return np.zeros(0, np.int32)
+            return np.zeros((gh, gw), np.uint8)
         inner, st = o.patchInnerSize, o.stride
         # any(region[y - g : y + inner + g, x - g : x + inner + g]) at every (y, x), g = grow + 1: a
-        # max filter anchored at (g, g)
+        # max filter anchored at (g, g), read at the locations' corners
         g = int(grow) + 1
         k = inner + 2 * g
         hit = cv2.dilate((region != 0).view(np.uint8), np.ones((k, k), np.uint8), anchor=(g, g),
                          borderType=cv2.BORDER_CONSTANT, borderValue=0)
-        ys = np.minimum(np.arange(gh) * st, h - 1)
-        xs = np.minimum(np.arange(gw) * st, w - 1)
-        loc = np.flatnonzero(hit[np.ix_(ys, xs)])
-        nte = self.n_trees_eval
-        return (loc[:, None] * nte + np.arange(nte)).ravel().astype(np.int32)
+        if (gh - 1) * st < h and (gw - 1) * st < w:
+            need = hit[: gh * st : st, : gw * st : st]
+        else:  # pragma: no cover - the grid stays inside the image for OpenCV's patch geometry
+            need = hit[np.ix_(np.minimum(np.arange(gh) * st, h - 1), np.minimum(np.arange(gw) * st, w - 1))]
+        return np.ascontiguousarray(need != 0).view(np.uint8)
 
     def __call__(self, img: np.ndarray, region: np.ndarray | None = None, grow: int = 0) -> np.ndarray:
         """The edge map of ``img``; with ``region`` (``(H, W)``, nonzero where needed) the forest
@@ -372,11 +372,11 @@ class FastEdgeDetector:
             else:
                 if region.shape != (h, w):
                     raise ValueError(f"region is {region.shape}, the image {(h, w)}")
-                items = self.locations(region, grow)
-                K.traverse_items(ws.feat.reshape(-1), self._nodes, self._thr, items, gw, s * row, s * N_CHANNELS,
-                                 nte, o.numberOfTrees, self.model.n_nodes, leaves, self.lanes)
-                K.vote_items(leaves, items, self._nodes, gw, nte, o.stride * ws.counts.shape[1], o.stride,
-                             self._bin_off, ws.counts.reshape(-1))
+                need = self.locations(region, grow)
+                K.traverse_grid(ws.feat.reshape(-1), self._nodes, self._thr, need, s * row, s * N_CHANNELS,
+                                nte, o.numberOfTrees, self.model.n_nodes, leaves, self.lanes)
+                K.vote_grid(leaves, self._nodes, need, nte, o.stride * ws.counts.shape[1], o.stride,
+                            self._bin_off, ws.counts.reshape(-1))
         K.counts_to_edges(counts, self._table, edges)
         return cv2.sepFilter2D(edges, -1, self._k1, self._k1)
 
@@ -429,7 +429,7 @@ class FastEdgeDetector:
         if region is not None:
             if region.shape != edges.shape:
                 raise ValueError(f"region is {region.shape}, edges {edges.shape}")
-            sel = np.ascontiguousarray(region).view(np.uint8)
+            sel = np.ascontiguousarray(region != 0).view(np.uint8)
         n = K.nms_prepare(edges, sel, o_img, *sobels, g, xs, ys, cs, sn)
         K.nms_suppress(edges, n, xs, ys, cs, sn, int(r), np.float32(m), keep)
         out = np.empty_like(edges)
