@@ -16,11 +16,12 @@ are computed only at pixels whose edge value exceeds ``sf_threshold`` (the other
 the threshold, so the binary map is unchanged). With a polygon, only the pixels of its mask are
 kept, so the fast backend runs the forest only at the locations whose votes reach the mask grown by
 NMS's reach (the orientation's smoothing and Sobel, the interpolated neighbours: 5 px) and NMS only
-on the mask: the same bits as the whole crop, masked (~10 % of the locations skipped on the bench's
-crops). ``sf_stride`` evaluates the forest every so many pixels (None: the file's 2). Stride 4 has a
-quarter of the locations but loses quality: on eval-edges' default held-out set (216 crops) ODS
-0.395 with 4 trees and 0.387 with 2, against 0.398 at stride 2 with 2 trees, and on the bench's
-approach the largest sideline error doubles (bench/track_profile.py ``--stride``).
+on the mask: the same bits as the whole crop, masked (on the bench's crops ~10 % of the locations
+are skipped, about what finding them costs; the bands below skip more). ``sf_stride`` evaluates
+the forest every so many pixels (None: the file's 2). Stride 4 has a quarter of the locations but
+loses quality: on eval-edges' default held-out set (216 crops) ODS 0.395 with 4 trees and 0.387
+with 2, against 0.398 at stride 2 with 2 trees, and on the bench's approach the largest sideline
+error doubles (bench/track_profile.py ``--stride``).
 ``sf_backend="opencv"`` runs ``cv2.ximgproc`` itself.
 
 Bands (``sf_band_px`` > 0, off by default): the caller passes the predicted sidelines (crop px;
@@ -30,7 +31,7 @@ the bands the edges are the whole crop's, bit for bit. Off by default because it
 away from the prediction (markings, a second edge of a wide stripe, a sideline the filter has lost
 track of by more than the band), which the Hough and pair stages would otherwise see; on the bench's
 approach (bench/track_profile.py ``--band``) the decisions are identical at 8 px and the edge stage
-~0.6 ms faster.
+~0.7 ms faster (CPU clock, one core).
 
 The model file is checked by :func:`vision.sf.model.validate_model` first, because
 OpenCV's loader trusts it blindly (a bad file can crash the process).
