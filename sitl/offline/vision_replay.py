@@ -182,7 +182,8 @@ def run_vision(args: VisionReplayOptions) -> dict:
             rois = load_roi_table(args.roi_table, w, h)
         sf_model = sf_model_path(args.sf_model) if args.edges == "sf" else None
         try:
-            edges = EdgeConfig(method=args.edges, model_path=sf_model, sf_trees=args.sf_trees, sf_blur_sigma=args.sf_blur)
+            edges = EdgeConfig(method=args.edges, model_path=sf_model, sf_trees=args.sf_trees,
+                               sf_blur_sigma=args.sf_blur)
             cfg = PipelineConfig(edges=edges, tracker=TrackerConfig(redetect_every=args.redetect_every),
                                  coast_frames=args.coast_frames)
             pipe = VisionPipeline(cfg, bank, intr)

@@ -13,9 +13,9 @@ from scenes.truth import runway_truth, sort_corners_lard
 from sitl.bridges import scenes as bridge
 from sitl.bridges.references import (
     _polygon_px,
+    bank_cache_key,
     bank_dir_for,
     bank_range,
-    bank_cache_key,
     build_reference_bank,
     reference_views,
 )
@@ -188,8 +188,8 @@ def test_the_scenarios_bank_range_sets_the_views_the_cache_folder_and_the_cli_de
     assert bank_dir_for(default, 4, "orb", cache) != bank_dir_for(near, 4, "orb", cache)
     assert bank_range(default.scenario) == (400.0, 2500.0) and bank_range(near.scenario, far_m=900.0) == (150.0, 900.0)
     out = tmp_path / "cli"
-    assert main(["references", "build", "flight-only", "--count", "3", "--detector", "orb", "--out", str(out), "--quiet",
-                 *SIZE, "--set", "vision.bank_near_m=200", "--set", "vision.bank_far_m=800"]) == 0
+    assert main(["references", "build", "flight-only", "--count", "3", "--detector", "orb", "--out", str(out),
+                 "--quiet", *SIZE, "--set", "vision.bank_near_m=200", "--set", "vision.bank_far_m=800"]) == 0
     names = [e["name"] for e in json.loads((out / "manifest.json").read_text())["entries"]]
     assert names == ["ref00_800m", "ref01_400m", "ref02_200m"]
 
