@@ -13,15 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-try:
-    from numba import njit
-
-    HAVE_NUMBA = True
-except ImportError:  # pragma: no cover - depends on the environment
-    HAVE_NUMBA = False
-
-    def njit(*_a, **_k):  # type: ignore[no-redef]
-        return lambda f: f
+from vision._numba import njit
 
 
 @njit(cache=True, nogil=True, boundscheck=False)

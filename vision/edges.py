@@ -72,6 +72,7 @@ import cv2
 import numpy as np
 
 from vision import _mask_kernels as MK
+from vision import _numba
 from vision.sf.fast import FastEdgeDetector
 from vision.sf.model import save_model, validate_model
 from vision.types import Line, Roi
@@ -387,7 +388,7 @@ class EdgeDetector:
         if self._element is None:
             k = 2 * c.mask_margin_px + 1
             self._element = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
-            self._half = _symmetric_half_widths(self._element) if MK.HAVE_NUMBA else None
+            self._half = _symmetric_half_widths(self._element) if _numba.HAVE_NUMBA else None
         if self._half is not None:
             lo = np.empty(shape[0], np.int64)
             hi = np.empty(shape[0], np.int64)

@@ -19,16 +19,7 @@ import math
 
 import numpy as np
 
-try:
-    from numba import njit
-
-    HAVE_NUMBA = True
-except ImportError:  # pragma: no cover - depends on the environment
-    HAVE_NUMBA = False
-
-    def njit(*_a, **_k):  # type: ignore[no-redef]
-        return lambda f: f
-
+from vision._numba import njit
 
 _OPTS = {"cache": True, "nogil": True, "boundscheck": False, "error_model": "numpy"}
 
@@ -445,6 +436,34 @@ def nms_write(e_img, sel, gate, n, xs, ys, keep, out):  # pragma: no cover - com
 
 
 @njit(**_OPTS)
+def _needed_from(ni, nj, need):  # pragma: no cover - compiled
+    """The first location at or after ``(ni, nj)`` (row-major) where ``need`` is nonzero; ``ni`` is
+    ``need``'s height when there is none."""
+    gh, gw = need.shape
+    while ni < gh and need[ni, nj] == 0:
+        nj += 1
+        if nj == gw:
+            nj = 0
+            ni += 1
+    return ni, nj
+
+
+@njit(**_OPTS)
+def _next_item(ni, nj, nk, nte, need):  # pragma: no cover - compiled
+    """The item after tree ``nk`` of location ``(ni, nj)``: the next tree there, else tree 0 of the
+    next needed location."""
+    nk += 1
+    if nk < nte:
+        return ni, nj, nk
+    nj += 1
+    if nj == need.shape[1]:
+        nj = 0
+        ni += 1
+    ni, nj = _needed_from(ni, nj, need)
+    return ni, nj, 0
+
+
+@njit(**_OPTS)
 def traverse_grid(buf, nodes, thr, need, bi, bj, nte, n_trees, n_nodes, leaves, lanes):  # pragma: no cover
     """:func:`traverse` at the locations ``(i, j)`` where ``need[i, j]`` (``(gh, gw)`` uint8) is
     nonzero only, in the same order; the other items' ``leaves`` are left as they were. Each
@@ -455,12 +474,8 @@ def traverse_grid(buf, nodes, thr, need, bi, bj, nte, n_trees, n_nodes, leaves, 
     litem = np.empty(lanes, np.int64)
     two = 2 * nte
     # the next item: location (ni, nj), tree k = nk; ni == gh when none is left
-    ni, nj, nk = 0, 0, 0
-    while ni < gh and need[ni, nj] == 0:
-        nj += 1
-        if nj == gw:
-            nj = 0
-            ni += 1
+    ni, nj = _needed_from(0, 0, need)
+    nk = 0
     active = 0
     for g in range(lanes):
         lnode[g] = -1
@@ -469,18 +484,7 @@ def traverse_grid(buf, nodes, thr, need, bi, bj, nte, n_trees, n_nodes, leaves, 
             lbase[g] = ni * bi + nj * bj
             litem[g] = (ni * gw + nj) * nte + nk
             active += 1
-            nk += 1
-            if nk == nte:
-                nk = 0
-                nj += 1
-                if nj == gw:
-                    nj = 0
-                    ni += 1
-                while ni < gh and need[ni, nj] == 0:
-                    nj += 1
-                    if nj == gw:
-                        nj = 0
-                        ni += 1
+            ni, nj, nk = _next_item(ni, nj, nk, nte, need)
     while active > 0:
         for g in range(lanes):
             nd = lnode[g]
@@ -493,18 +497,7 @@ def traverse_grid(buf, nodes, thr, need, bi, bj, nte, n_trees, n_nodes, leaves, 
                     lnode[g] = (((ni + nj) % two + nk) % n_trees) * n_nodes
                     lbase[g] = ni * bi + nj * bj
                     litem[g] = (ni * gw + nj) * nte + nk
-                    nk += 1
-                    if nk == nte:
-                        nk = 0
-                        nj += 1
-                        if nj == gw:
-                            nj = 0
-                            ni += 1
-                        while ni < gh and need[ni, nj] == 0:
-                            nj += 1
-                            if nj == gw:
-                                nj = 0
-                                ni += 1
+                    ni, nj, nk = _next_item(ni, nj, nk, nte, need)
                 else:
                     lnode[g] = -1
                     active -= 1

@@ -42,6 +42,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from vision import _numba
 from vision.sf import _fast_kernels as K
 from vision.sf.features import (
     INNER,
@@ -63,7 +64,7 @@ from vision.sf.inference import (
 )
 from vision.sf.model import Model, validate_model
 
-HAVE_NUMBA = K.HAVE_NUMBA
+HAVE_NUMBA = _numba.HAVE_NUMBA
 
 __all__ = ["HAVE_NUMBA", "FastEdgeDetector"]
 
