@@ -47,7 +47,13 @@ def _check(name: str, flown, min_found: float) -> None:
         assert sum(found[first:]) / len(found[first:]) > min_found
 
 
-@pytest.mark.parametrize("name", SCENARIOS)
+# cl-belly-4deg's reduced run is left to `make test-slow` (with the full matrix): the default suite
+# stays within its 15 minutes, and cl-nose-4deg flies the same 4 deg approach with the camera's view checked
+CI_ONLY_SLOW = {"cl-belly-4deg"}
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in CI_ONLY_SLOW else n
+                                  for n in SCENARIOS])
 def test_closed_loop_decision_ci(name, data_dir):
     _check(name, fly(prepare(name, CI_SETTINGS)), min_found=0.85)
 

@@ -210,21 +210,20 @@ def test_a_blur_before_the_forest_takes_sensor_noise_out_and_keeps_the_sidelines
     cfg = EdgeConfig(method="sf")
     crop = crop_roi(noisy, _roi(frame), cfg)
     clean = crop_roi(frame.image, _roi(frame), cfg)
+    plain, blurred = EdgeDetector(EdgeConfig(method="sf")), EdgeDetector(EdgeConfig(method="sf", sf_blur_sigma=1.6))
     out = {}
-    for sigma, image in ((0.0, crop.image), (1.6, crop.image), ("clean", clean.image)):
-        s = 0.0 if sigma == "clean" else sigma
-        edges = EdgeDetector(EdgeConfig(method="sf", sf_blur_sigma=s)).detect(image, crop.polygon)
+    cases = (("plain", plain, crop.image), ("blurred", blurred, crop.image), ("clean", plain, clean.image))
+    for key, det, image in cases:
+        edges = det.detect(image, crop.polygon)
         vs, us = np.nonzero(edges)
         pts = np.stack([us, vs], 1) / crop.scale + np.array(crop.origin)
         off = (np.abs(frame.left.distance(pts)) > 3) & (np.abs(frame.right.distance(pts)) > 3)
-        out[sigma] = (int(off.sum()), min(_traced(frame, crop, edges)))
+        out[key] = (int(off.sum()), min(_traced(frame, crop, edges)))
     # edges away from the sidelines that the noise added (the clean crop has paint and horizon
     # edges too): 256 without the blur, 159 with it
-    assert out[1.6][0] - out["clean"][0] < 0.75 * (out[0.0][0] - out["clean"][0])
-    assert out[1.6][1] > 0.6  # both sidelines still traced along most of their length
-    plain = EdgeDetector(EdgeConfig(method="sf")).detect(crop.image, crop.polygon)
-    zero = EdgeDetector(EdgeConfig(method="sf", sf_blur_sigma=0.0)).detect(crop.image, crop.polygon)
-    assert np.array_equal(plain, zero)
+    assert out["blurred"][0] - out["clean"][0] < 0.75 * (out["plain"][0] - out["clean"][0])
+    assert out["blurred"][1] > 0.6  # both sidelines still traced along most of their length
+    assert EdgeConfig(method="sf").sf_blur_sigma == 0.0  # off by default: earlier runs keep their edges
     with pytest.raises(ValueError, match="sf_blur_sigma"):
         EdgeConfig(method="sf", sf_blur_sigma=-1.0)
 
