@@ -52,7 +52,7 @@ def test_signing_decides_who_may_command(signed, tmp_path, root, data_dir):
     bin_dir = Path(sys.executable).parent
     autopilot = subprocess.Popen(
         [str(bin_dir / "runway-sitl"), "autopilot", "flight-only", "--mavlink-port", str(port),
-         "--signing-key", str(key), "--speedup", "8", "--quiet", "--out", str(out)],
+         "--signing-key", str(key), "--speedup", "16", "--quiet", "--out", str(out)],
         cwd=root, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
     )
     sender = subprocess.run([sys.executable, "-c", SENDER, str(port), str(key) if signed else "-"],

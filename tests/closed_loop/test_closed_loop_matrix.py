@@ -13,8 +13,8 @@ from sitl.world.setup import prepare
 
 SCENARIOS = ["cl-clear-6deg", "cl-dense-fog", "cl-map-offset-30m", "cl-nose-4deg", "cl-belly-4deg",
              "cl-crosswind-15kt", "cl-parallel-map-error"]
-CI_SETTINGS = {"camera.width_px": 480, "camera.height_px": 270, "approach.start_distance_m": 1000.0,
-               "vision.start_distance_m": 1000.0}
+CI_SETTINGS = {"camera.width_px": 480, "camera.height_px": 270, "approach.start_distance_m": 700.0,
+               "vision.start_distance_m": 700.0}
 
 
 def _check(name: str, flown, min_found: float) -> None:
