@@ -47,9 +47,9 @@ def _check(name: str, flown, min_found: float) -> None:
         assert sum(found[first:]) / len(found[first:]) > min_found
 
 
-# cl-belly-4deg's reduced run is left to `make test-slow` (with the full matrix): the default suite
-# stays within its 15 minutes, and cl-nose-4deg flies the same 4 deg approach with the camera's view checked
-CI_ONLY_SLOW = {"cl-belly-4deg"}
+# The 4 deg approaches' reduced runs are left to `make test-slow` (with the full matrix, which checks
+# the same): the default suite stays within its 15 minutes
+CI_ONLY_SLOW = {"cl-belly-4deg", "cl-nose-4deg"}
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in CI_ONLY_SLOW else n
