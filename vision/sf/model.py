@@ -84,17 +84,17 @@ class Model:
 
     def with_trees_to_evaluate(self, n: int) -> Model:
         """Same forest, evaluating ``n`` trees per location (speed/quality knob)."""
-        opts = ForestOptions(**{**vars(self.options), "numberOfTreesToEvaluate": int(n)})
-        return Model(opts, self.childs, self.feature_ids, self.thresholds,
-                     self.edge_boundaries, self.edge_bins)
-
+        return self._with_options(numberOfTreesToEvaluate=int(n))
 
     def with_stride(self, stride: int) -> Model:
         """Same forest, evaluated every ``stride`` px (a multiple of ``shrinkNumber``; a speed/quality
         knob of inference only: the trees do not depend on it)."""
-        opts = ForestOptions(**{**vars(self.options), "stride": int(stride)})
-        return Model(opts, self.childs, self.feature_ids, self.thresholds,
-                     self.edge_boundaries, self.edge_bins)
+        return self._with_options(stride=int(stride))
+
+    def _with_options(self, **changes: int) -> Model:
+        """The same trees under inference options changed by ``changes``."""
+        opts = ForestOptions(**{**vars(self.options), **changes})
+        return Model(opts, self.childs, self.feature_ids, self.thresholds, self.edge_boundaries, self.edge_bins)
 
 
 def pad_trees(
