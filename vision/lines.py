@@ -220,6 +220,7 @@ def find_sidelines(
     prior_left: Line | None = None,
     prior_right: Line | None = None,
     expect: Expectation | None = None,
+    points: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> SidelineMeasurement:
     """Measure both sidelines in a RoI edge map.
 
@@ -231,10 +232,13 @@ def find_sidelines(
             sides are used where None (unless the polygon is an axis-aligned box).
         expect: what telemetry and the runway data say (horizon, height, width), for the
             geometry rule; the priors are filled in here.
+        points: ``(v, u)`` float crop coordinates of the edge points the refinement fits, when
+            they are known more finely than ``edges``' whole pixels (edge points carried through
+            a lens's undistortion); None: ``np.nonzero(edges)``. Hough always votes on ``edges``.
     """
     if cfg.angle_rule == "geometry":
-        return _find_by_geometry(edges, crop, roi, cfg, prior_left, prior_right, expect or Expectation())
-    return _find_paper(edges, crop, roi, cfg, prior_left, prior_right)
+        return _find_by_geometry(edges, crop, roi, cfg, prior_left, prior_right, expect or Expectation(), points)
+    return _find_paper(edges, crop, roi, cfg, prior_left, prior_right, points)
 
 
 def _threshold(edges: np.ndarray, crop: Crop, cfg: LinesConfig) -> int:
@@ -303,7 +307,8 @@ def _width_at(polygon: np.ndarray, v: float) -> float | None:
 
 
 def _find_by_geometry(edges: np.ndarray, crop: Crop, roi: Roi, cfg: LinesConfig, prior_left: Line | None,
-                      prior_right: Line | None, expect: Expectation) -> SidelineMeasurement:
+                      prior_right: Line | None, expect: Expectation,
+                      points: tuple[np.ndarray, np.ndarray] | None = None) -> SidelineMeasurement:
     """Candidates gated by the expected geometry, the pair chosen by :func:`vision.selection.choose_pair`,
     the lines within ``merge_*`` of each chosen one merged, then refined."""
     thr = _threshold(edges, crop, cfg)
@@ -358,13 +363,14 @@ def _find_by_geometry(edges: np.ndarray, crop: Crop, roi: Roi, cfg: LinesConfig,
     for s in (-1, 1):
         group = [(hl.line, float(hl.votes)) for hl in labelled if hl.side == s]
         merged[s] = merge_lines(group, v_ref) if group else chosen[s]
-    _refine_all(merged, edges, crop, cfg, near, far, pixels)
+    _refine_all(merged, edges, crop, cfg, near, far, pixels if points is None else points)
     _subpixel_all(merged, crop, cfg)
     return SidelineMeasurement(merged[-1], merged[1], tuple(labelled), v_ref)
 
 
 def _find_paper(edges: np.ndarray, crop: Crop, roi: Roi, cfg: LinesConfig, prior_left: Line | None,
-                prior_right: Line | None) -> SidelineMeasurement:
+                prior_right: Line | None, points: tuple[np.ndarray, np.ndarray] | None = None
+                ) -> SidelineMeasurement:
     """The paper's rule: near-vertical lines, each side's lines near its prior merged, refined."""
     thr = _threshold(edges, crop, cfg)
     near, far = roi.centre_line
@@ -389,6 +395,6 @@ def _find_paper(edges: np.ndarray, crop: Crop, roi: Roi, cfg: LinesConfig, prior
         if ok:
             sides[s].append((line, float(votes)))
     merged = {k: merge_lines(v, v_ref) for k, v in sides.items()}
-    _refine_all(merged, edges, crop, cfg, near, far)
+    _refine_all(merged, edges, crop, cfg, near, far, points)
     _subpixel_all(merged, crop, cfg)
     return SidelineMeasurement(merged[-1], merged[1], tuple(kept), v_ref)

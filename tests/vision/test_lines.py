@@ -114,3 +114,33 @@ def test_theta_sign_convention_matches_the_documentation() -> None:
     # a runway ahead: its left sideline leans right, its right sideline leans left
     f = render(Approach(distance_m=600), 640, 360)
     assert f.left.theta > 0 > f.right.theta
+
+
+def test_refinement_fits_the_sub_pixel_points_when_given() -> None:
+    # Two sidelines known to a fraction of a pixel (as edge points carried through a lens's
+    # undistortion are); their whole-pixel map loses the fraction. With ``points`` the refined lines
+    # follow the exact points; from the map they keep the rounding's error.
+    from vision.edges import Crop
+    v = np.arange(10.0, 190.0, 0.5)
+    truth = {-1: (62.3, -0.1137), 1: (131.6, 0.0931)}  # u at v = 100, du/dv
+    us = {k: u0 + g * (v - 100.0) for k, (u0, g) in truth.items()}
+    # the whole-pixel map: every point rounded to its pixel
+    img = np.zeros((200, 200), np.uint8)
+    for u in us.values():
+        img[np.rint(v).astype(int), np.rint(u).astype(int)] = 255
+    vs_f = np.concatenate([v, v])
+    us_f = np.concatenate([us[-1], us[1]])
+    crop_poly = np.array([[40, 190], [160, 190], [125, 10], [80, 10]], float)
+    crop = Crop(np.zeros((200, 200, 3), np.uint8), (0.0, 0.0), 1.0, crop_poly)
+    roi = Roi(crop_poly, (0, 0, 200, 200))
+    cfg = LinesConfig(min_votes=40, votes_frac=0.2)
+    whole = find_sidelines(img, crop, roi, cfg)
+    fine = find_sidelines(img, crop, roi, cfg, points=(vs_f, us_f))
+
+    def err(m) -> float:
+        return max(abs(line.u_at(r) - (truth[k][0] + truth[k][1] * (r - 100.0)))
+                   for k, line in ((-1, m.left), (1, m.right)) for r in (10.0, 100.0, 190.0))
+
+    assert whole.left is not None and whole.right is not None
+    assert err(fine) < 0.005, err(fine)
+    assert err(whole) > 3 * err(fine), (err(whole), err(fine))
