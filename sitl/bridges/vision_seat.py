@@ -22,6 +22,7 @@ from sitl.bridges import scenes as bridge
 from sitl.bridges.frames import FrameRecorder
 from sitl.config import paths
 from sitl.errors import InputError
+from sitl.world.model import scenario_relative
 from sitl.world.setup import Prepared
 from vision.decision import DecisionConfig
 from vision.edges import EdgeConfig
@@ -41,6 +42,12 @@ def vision_intrinsics(prep: Prepared) -> Intrinsics:
     return Intrinsics(cam.K, cam.dist_coeffs, cam.width, cam.height, cam.model)
 
 
+def sf_model_file(prep: Prepared) -> str | None:
+    """The scenario's ``vision.sf_model``, resolved beside the scenario file; None: the shipped model."""
+    name = prep.scenario.vision.sf_model
+    return None if name is None else str(scenario_relative(name, prep.source))
+
+
 def pipeline_config(prep: Prepared) -> PipelineConfig:
     sc = prep.scenario
     v = sc.vision
@@ -48,8 +55,8 @@ def pipeline_config(prep: Prepared) -> PipelineConfig:
     cfg = PipelineConfig(
         roi=RoiConfig(lights=v.lights),
         tracker=replace(TrackerConfig(), redetect_every=v.redetect_every),
-        edges=EdgeConfig(method=v.edges, sf_trees=v.sf_trees, max_upscale=v.edge_max_upscale,
-                         sf_blur_sigma=v.sf_blur_sigma),
+        edges=EdgeConfig(method=v.edges, model_path=sf_model_file(prep), sf_trees=v.sf_trees,
+                         max_upscale=v.edge_max_upscale, sf_blur_sigma=v.sf_blur_sigma),
         mount_pitch_deg=-sc.camera.pitch_deg,
         runway_width_m=prep.world.runway.width_m,
         # a distorted lens: lines fitted in the undistorted image (Detection.undistorted), which the

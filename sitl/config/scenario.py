@@ -215,6 +215,9 @@ class Vision(_Model):
         default=2.0, ge=1.0, le=4.0, description="a small (distant) runway's RoI crop is enlarged at most this "
         "much before its edges are found (EdgeConfig.max_upscale): lower is faster (the edge stage's cost "
         "grows with the crop's area) and less precise on distant runways")
+    sf_model: str | None = Field(
+        default=None, min_length=1, description="Structured Forests model file (.yml.gz, as runway-sitl "
+        "train-edges writes one), absolute or relative to the scenario file; default: the shipped model")
     sf_blur_sigma: float = Field(
         default=0.0, ge=0.0, le=5.0, description="Gaussian blur (sigma, crop px) before Structured Forests: "
         "for noisy cameras (the shipped forest was trained on clean renders; realistic-camera F1 0.67 -> 0.78 "

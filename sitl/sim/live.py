@@ -80,6 +80,7 @@ def run_live(
     """
     from sitl.bridges.references import bank_dir_for, build_reference_bank
     from sitl.bridges.video import VideoServer, video_stream_information
+    from sitl.bridges.vision_seat import sf_model_file
 
     sc = prep.scenario
     cam = sc.camera
@@ -104,6 +105,9 @@ def run_live(
         "--decision-height", str(sc.approach.decision_height_m), "--window", str(d.window_frames),
         "--timeout", str(onboard_timeout_s), "--out", str(scratch / "onboard"), "--quiet",
     ] + (["--lights"] if sc.vision.lights else []) + ([] if sc.vision.undistort_edges else ["--no-undistort"])
+    model = sf_model_file(prep)
+    if model is not None:
+        cmd += ["--sf-model", model]
     # No preexec_fn (unsafe while threads run): the child's priority is lowered from here at once.
     onboard = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     if onboard_nice and hasattr(os, "setpriority"):

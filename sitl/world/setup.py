@@ -44,6 +44,7 @@ def prepare_scenario(scenario: Scenario, source: Path) -> Prepared:
 
 
 def _prepare(scenario: Scenario, source: Path) -> Prepared:
+    _check_sf_model(scenario, source)
     mission_file, mission_path = _mission_file(scenario, source)
     runway = _runway(scenario, source, mission_file, mission_path)
     world = wd.World(runway)
@@ -58,6 +59,24 @@ def _prepare(scenario: Scenario, source: Path) -> Prepared:
     if not on_ground and start_index >= len(mission):
         raise InputError(mission_path, "", "an airborne start needs at least two NAV items")
     return Prepared(scenario, source, world, mission, mission_path, start_index, on_ground)
+
+
+def _check_sf_model(scenario: Scenario, source: Path) -> None:
+    """The scenario's own forest (``vision.sf_model``), read and checked now: a bad file is an input
+    error before anything flies (~3 s for a 2 MB model; nothing when the key is not set)."""
+    name = scenario.vision.sf_model
+    if name is None:
+        return
+    path = wd.scenario_relative(name, source)
+    if not path.is_file():
+        raise InputError(str(source), "vision.sf_model", f"no such model file: {name} (expected a Structured "
+                         "Forests model, .yml.gz, as runway-sitl train-edges writes)")
+    from vision.sf.model import ModelError, validate_model
+
+    try:
+        validate_model(path)
+    except (ModelError, OSError) as exc:
+        raise InputError(str(path), "vision.sf_model", f"not a usable Structured Forests model: {exc}") from None
 
 
 def _mission_file(scenario: Scenario, source: Path) -> tuple[ms.Mission | None, str]:

@@ -116,3 +116,28 @@ def test_the_edge_upscale_option_reaches_the_pipelines_edge_stage() -> None:
     assert pipeline_config(prepare("flight-only", {**SMALL, "vision.sf_blur_sigma": 1.6})).edges.sf_blur_sigma == 1.6
     with pytest.raises(InputError, match="sf_blur_sigma"):
         prepare("flight-only", {**SMALL, "vision.sf_blur_sigma": 9})
+
+
+def test_the_scenarios_own_forest_is_the_one_the_pipeline_loads(tmp_path: Path) -> None:
+    import shutil
+
+    import pytest
+
+    from sitl.bridges.vision_seat import pipeline_config
+    from sitl.errors import InputError
+    from sitl.world.setup import prepare
+    from vision.edges import DEFAULT_SF_MODEL
+
+    sf = {**SMALL, "vision.edges": "sf"}
+    assert pipeline_config(prepare("flight-only", sf)).edges.model_path == str(DEFAULT_SF_MODEL)
+    scenario = tmp_path / "mine.yaml"
+    scenario.write_text((paths.scenarios_dir() / "flight-only.yaml").read_text())
+    (tmp_path / "models").mkdir()
+    shutil.copy(DEFAULT_SF_MODEL, tmp_path / "models" / "forest.yml.gz")
+    cfg = pipeline_config(prepare(scenario, {**sf, "vision.sf_model": "models/forest.yml.gz"}))  # beside the file
+    assert cfg.edges.model_path == str(tmp_path / "models" / "forest.yml.gz")
+    with pytest.raises(InputError, match=r"vision\.sf_model.*no such model file: models/none\.yml\.gz"):
+        prepare(scenario, {**sf, "vision.sf_model": "models/none.yml.gz"})
+    (tmp_path / "models" / "junk.yml.gz").write_text("not a forest")
+    with pytest.raises(InputError, match=r"junk\.yml\.gz.*vision\.sf_model.*not a usable Structured Forests model"):
+        prepare(scenario, {**sf, "vision.sf_model": "models/junk.yml.gz"})
