@@ -244,8 +244,9 @@ class Vision(_Model):
         "the scenario's own weather")
     redetect_every: int = Field(default=10, ge=1, le=1000, description="frames between feature re-detections")
     # false by default in the loop: on a 120 deg fisheye (default and cl-crosswind-15kt scenarios) the
-    # undistorted fit wins at 100-250 m (84 / 92 % against 75 / 79 %) but loses at 500-1000 m (95 / 64 %
-    # against 98 / 80 %) and overall (85 / 72 % against 86 / 78 %); see the README's scenario keys
+    # undistorted fit is ahead overall (89.6 / 72.9 % against 87.9 / 72.8 %) and at the crosswind's
+    # decision, but not in every band (beyond 1 km in the crosswind: 67 against 79 %), and a default of
+    # true would change paper-tables' realistic-camera class (k1 -0.12); see the README's scenario keys
     undistort_edges: bool = Field(
         default=False, description="with a distorted lens (camera.lens brown or fisheye, or k1/k2), undistort the "
         "RoI's edge points before fitting lines, which are then reported and scored in the undistorted image; "
