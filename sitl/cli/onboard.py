@@ -45,6 +45,21 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "looks down (default -8)")
     o.add_argument("--decision-height", type=float, default=30.0, metavar="M", dest="decision_height")
     o.add_argument("--window", type=int, default=15, metavar="N", help="frames the decision looks back over")
+    o.add_argument("--min-found-fraction", type=float, default=None, dest="min_found_fraction", metavar="F",
+                   help="LAND needs the runway found in at least this share of the window (default 0.8)")
+    o.add_argument("--min-confidence", type=float, default=None, dest="min_confidence", metavar="C",
+                   help="LAND needs at least this mean confidence over the window (default 0.6)")
+    o.add_argument("--max-offset", type=float, default=None, dest="max_offset", metavar="M",
+                   help="LAND needs the lateral offset within this many metres (default 5)")
+    o.add_argument("--max-heading", type=float, default=None, dest="max_heading", metavar="DEG",
+                   help="LAND needs the heading error within this many degrees (default 5)")
+    o.add_argument("--redetect-every", type=int, default=None, dest="redetect_every", metavar="N",
+                   help="frames between feature re-detections while tracking (default 10)")
+    o.add_argument("--edge-max-upscale", type=float, default=None, dest="edge_max_upscale", metavar="X",
+                   help="a small runway's crop is enlarged at most this much before edges are found (default 2)")
+    o.add_argument("--runway-width", type=float, default=None, dest="runway_width", metavar="M",
+                   help="the runway's width in metres (from the runway data): scales the offset and the pair "
+                   "selection's width check")
     o.add_argument("--signing-key", metavar="FILE", dest="signing_key",
                    help="sign with this key (32-byte file or passphrase file)")
     o.add_argument("--system-id", type=int, default=1, dest="system_id")

@@ -26,9 +26,11 @@ from sitl.offline.inputs import load_intrinsics, sf_model_path, size_from_intrin
 from sitl.output.run_folder import RunFolder
 from vision.decision import DecisionConfig
 from vision.edges import EdgeConfig
+from vision.layout import RunwayLayout
 from vision.onboard import OnboardComputer, UdpTransport, parse_mavlink_url
 from vision.pipeline import PipelineConfig, VisionPipeline
 from vision.references import BankError, ReferenceBank
+from vision.tracker import TrackerConfig
 
 __all__ = ["OnboardOptions", "run_onboard"]
 
@@ -53,6 +55,15 @@ class OnboardOptions:
     camera_pitch: float = -8.0  # as the scenario's camera.pitch_deg: negative looks down
     decision_height: float = 30.0
     window: int = 15
+    # the rest of the decision's criteria and the pipeline's settings a scenario sets (live mode
+    # passes them all, so the same scenario decides the same way in both modes); defaults: the configs'
+    min_found_fraction: float | None = None
+    min_confidence: float | None = None
+    max_offset: float | None = None
+    max_heading: float | None = None
+    redetect_every: int | None = None
+    edge_max_upscale: float | None = None
+    runway_width: float | None = None
     signing_key: bytes | None = None
     system_id: int = 1
     target_system: int = 1
@@ -96,6 +107,17 @@ def run_onboard(args: OnboardOptions) -> int:
         raise InputError("--redetect-after-decision", str(args.redetect_after_decision), "must be >= 1 (frames)")
     if args.video_queue < 1:
         raise InputError("--video-queue", str(args.video_queue), "must be >= 1 (frames)")
+    if args.redetect_every is not None and args.redetect_every < 1:
+        raise InputError("--redetect-every", str(args.redetect_every), "must be >= 1 (frames)")
+    # the ranges of the scenario's keys these flags carry (sitl/config/scenario.py)
+    for flag, v, lo, hi in (("--min-found-fraction", args.min_found_fraction, 0.0, 1.0),
+                            ("--min-confidence", args.min_confidence, 0.0, 1.0),
+                            ("--max-offset", args.max_offset, 0.0, 100.0),
+                            ("--max-heading", args.max_heading, 0.0, 45.0),
+                            ("--edge-max-upscale", args.edge_max_upscale, 1.0, 4.0),
+                            ("--runway-width", args.runway_width, 1.0, 1000.0)):
+        if v is not None and not (math.isfinite(v) and lo <= v <= hi):
+            raise InputError(flag, str(v), f"must be in [{lo:g}, {hi:g}]")
     try:
         bank = ReferenceBank.load(args.references)
     except BankError as exc:
@@ -109,16 +131,9 @@ def run_onboard(args: OnboardOptions) -> int:
         raise InputError("--references", args.references, f"the bank's references are not {intr.width}x{intr.height} "
                          "like the camera (rebuild it, or pass --any-bank-size)")
     key = args.signing_key
-    from vision.roi import RoiConfig
-
-    sf_model = sf_model_path(args.sf_model) if args.edges == "sf" else None
     try:
-        edges = EdgeConfig(method=args.edges, model_path=sf_model, sf_trees=args.sf_trees,
-                           sf_blur_sigma=args.sf_blur)
-        pipe = VisionPipeline(PipelineConfig(edges=edges, mount_pitch_deg=-args.camera_pitch,
-                                             roi=RoiConfig(lights=args.lights),
-                                             undistort_edges=args.undistort_edges), bank, intr)
-        decision = DecisionConfig(decision_height_m=args.decision_height, window_frames=args.window)
+        cfg, decision, layout = onboard_configs(args, bank)
+        pipe = VisionPipeline(cfg, bank, intr)
     except ValueError as exc:
         raise InputError("config", "", str(exc)) from None
     out = Path(args.out) if args.out else None
@@ -126,14 +141,39 @@ def run_onboard(args: OnboardOptions) -> int:
         raise InputError("--out", args.out, "exists and is not a folder")
     rx = _receiver(args.video, args.open_timeout, args.video_queue)
     try:
-        return _run(args, rx, pipe, decision, intr, key, out)
+        return _run(args, rx, pipe, decision, intr, key, out, layout)
     finally:
         rx.close()
 
 
 
+def onboard_configs(args: OnboardOptions, bank: ReferenceBank) -> tuple[PipelineConfig, DecisionConfig, RunwayLayout]:
+    """The pipeline's and the decision's configuration, and the runway layout of the bank's meta
+    (for the wrong-runway check), from the options: what the lockstep seat builds from a scenario
+    (``sitl.bridges.vision_seat.pipeline_config`` / ``decision_config``) when live mode passes that
+    scenario's values. InputError for a malformed layout; ValueError for a bad value."""
+    from vision.roi import RoiConfig
+
+    sf_model = sf_model_path(args.sf_model) if args.edges == "sf" else None
+    try:
+        layout = RunwayLayout.from_meta(bank.meta, f"{args.references}: manifest.json meta")
+    except ValueError as exc:
+        raise InputError("--references", args.references, str(exc)) from None
+    given = {k: v for k, v in (("min_found_fraction", args.min_found_fraction), ("min_confidence", args.min_confidence),
+                               ("max_lateral_offset_m", args.max_offset), ("max_heading_error_deg", args.max_heading))
+             if v is not None}
+    edges = EdgeConfig(method=args.edges, model_path=sf_model, sf_trees=args.sf_trees, sf_blur_sigma=args.sf_blur,
+                       **({} if args.edge_max_upscale is None else {"max_upscale": args.edge_max_upscale}))
+    tracker = TrackerConfig() if args.redetect_every is None else TrackerConfig(redetect_every=args.redetect_every)
+    cfg = PipelineConfig(edges=edges, tracker=tracker, mount_pitch_deg=-args.camera_pitch,
+                         roi=RoiConfig(lights=args.lights), runway_width_m=args.runway_width,
+                         undistort_edges=args.undistort_edges)
+    decision = DecisionConfig(decision_height_m=args.decision_height, window_frames=args.window, **given)
+    return cfg, decision, layout
+
+
 def _run(args: OnboardOptions, rx, pipe: VisionPipeline, decision: DecisionConfig, intr, key: bytes | None,
-         out: Path | None) -> int:
+         out: Path | None, layout: RunwayLayout | None = None) -> int:
     from vision.stream import StreamEnded, StreamError
 
     t0 = time.monotonic()
@@ -145,7 +185,7 @@ def _run(args: OnboardOptions, rx, pipe: VisionPipeline, decision: DecisionConfi
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
     onboard = OnboardComputer(transport, pipe, decision, system_id=args.system_id, clock=clock,
                               target_system=args.target_system, video_timeout_s=args.video_timeout,
-                              redetect_after_decision_every=args.redetect_after_decision,
+                              redetect_after_decision_every=args.redetect_after_decision, layout=layout,
                               on_statustext=lambda sev, text: say(f"vehicle: {text.rstrip(chr(0))}"))
     if key is not None:
         onboard.setup_signing(key)

@@ -60,6 +60,35 @@ def _intrinsics_file(prep: Prepared, path: Path) -> Path:
     return path
 
 
+def onboard_argv(prep: Prepared, mavlink: str, sdp: Path, bank_dir: Path, intrinsics: Path, timeout_s: float,
+                 out: Path) -> list[str]:
+    """``runway-sitl onboard``'s arguments for ``prep``: every scenario value the lockstep seat
+    uses (``sitl.bridges.vision_seat``), so the same scenario decides the same way in both modes."""
+    from sitl.bridges.vision_seat import sf_model_file
+
+    sc = prep.scenario
+    cam = sc.camera
+    d = sc.vision.decision
+    argv = [
+        "onboard",
+        "--mavlink", mavlink, "--video", str(sdp), "--references", str(bank_dir),
+        "--intrinsics", str(intrinsics), "--edges", sc.vision.edges, "--sf-trees", str(sc.vision.sf_trees),
+        "--sf-blur", str(sc.vision.sf_blur_sigma),
+        "--redetect-after-decision", str(sc.vision.redetect_after_decision_every),
+        f"--camera-pitch={cam.pitch_deg}",
+        "--decision-height", str(sc.approach.decision_height_m), "--window", str(d.window_frames),
+        "--min-found-fraction", str(d.min_found_fraction), "--min-confidence", str(d.min_confidence),
+        "--max-offset", str(d.max_lateral_offset_m), "--max-heading", str(d.max_heading_error_deg),
+        "--redetect-every", str(sc.vision.redetect_every), "--edge-max-upscale", str(sc.vision.edge_max_upscale),
+        "--runway-width", str(prep.world.runway.width_m),
+        "--timeout", str(timeout_s), "--out", str(out), "--quiet",
+    ] + (["--lights"] if sc.vision.lights else []) + ([] if sc.vision.undistort_edges else ["--no-undistort"])
+    model = sf_model_file(prep)
+    if model is not None:
+        argv += ["--sf-model", model]
+    return argv
+
+
 def run_live(
     prep: Prepared,
     scratch: Path,
@@ -80,7 +109,6 @@ def run_live(
     """
     from sitl.bridges.references import bank_dir_for, build_reference_bank
     from sitl.bridges.video import VideoServer, video_stream_information
-    from sitl.bridges.vision_seat import sf_model_file
 
     sc = prep.scenario
     cam = sc.camera
@@ -94,20 +122,8 @@ def run_live(
     # frame over and never writes into it again).
     server = VideoServer("rtp", "127.0.0.1", video_port, cam.width_px, cam.height_px, cam.fps, sdp_path=sdp,
                          background=True)
-    d = sc.vision.decision
-    cmd = [
-        sys.executable, "-m", "sitl.cli", "onboard",
-        "--mavlink", f"udpout:127.0.0.1:{mavlink_port}", "--video", str(sdp), "--references", str(bank_dir),
-        "--intrinsics", str(intrinsics), "--edges", sc.vision.edges, "--sf-trees", str(sc.vision.sf_trees),
-        "--sf-blur", str(sc.vision.sf_blur_sigma),
-        "--redetect-after-decision", str(sc.vision.redetect_after_decision_every),
-        f"--camera-pitch={cam.pitch_deg}",
-        "--decision-height", str(sc.approach.decision_height_m), "--window", str(d.window_frames),
-        "--timeout", str(onboard_timeout_s), "--out", str(scratch / "onboard"), "--quiet",
-    ] + (["--lights"] if sc.vision.lights else []) + ([] if sc.vision.undistort_edges else ["--no-undistort"])
-    model = sf_model_file(prep)
-    if model is not None:
-        cmd += ["--sf-model", model]
+    cmd = [sys.executable, "-m", "sitl.cli", *onboard_argv(prep, f"udpout:127.0.0.1:{mavlink_port}", sdp, bank_dir,
+                                                           intrinsics, onboard_timeout_s, scratch / "onboard")]
     # No preexec_fn (unsafe while threads run): the child's priority is lowered from here at once.
     onboard = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     if onboard_nice and hasattr(os, "setpriority"):

@@ -47,3 +47,35 @@ def testlag_summary_tells_a_run_that_kept_time_from_one_that_fell_behind() -> No
     behind = lag_summary([0.01 * k for k in range(200)])  # a lag that grows by 10 ms a tick
     assert behind["lag_s_final"] == pytest.approx(1.99) and behind["ticks_late_over_0_1_s"] == 189
     assert lag_summary([])["ticks"] == 0
+
+
+def test_live_gives_the_onboard_process_every_value_the_lockstep_seat_uses(tmp_path: Path) -> None:
+    # The same scenario must decide the same way in both modes: the onboard process's configs, built
+    # from the argv live mode writes for it, equal the seat's, here with every passed key off its default.
+    from sitl.bridges.references import layout_meta
+    from sitl.bridges.vision_seat import decision_config, pipeline_config
+    from sitl.cli.common import options_from
+    from sitl.cli.main import build_parser
+    from sitl.offline.onboard_process import OnboardOptions, onboard_configs
+    from sitl.sim.live import onboard_argv
+    from sitl.world.setup import prepare
+    from vision.layout import RunwayLayout
+    from vision.references import ReferenceBank
+
+    prep = prepare("cl-parallel-map-error", {
+        "vision.edges": "sf", "vision.sf_blur_sigma": 1.2, "vision.edge_max_upscale": 1.5, "vision.redetect_every": 7,
+        "vision.lights": True, "vision.decision.min_found_fraction": 0.7, "vision.decision.min_confidence": 0.65,
+        "vision.decision.max_lateral_offset_m": 3.0, "vision.decision.max_heading_error_deg": 4.0,
+        "vision.decision.window_frames": 12, "approach.decision_height_m": 35.0, "camera.pitch_deg": -6.0})
+    bank = ReferenceBank("orb", {}, 0.5, meta=layout_meta(prep.world))
+    argv = onboard_argv(prep, "udpout:127.0.0.1:14550", tmp_path / "c.sdp", tmp_path / "bank",
+                        tmp_path / "i.json", 60.0, tmp_path / "out")
+    opts = options_from(build_parser().parse_args(argv), OnboardOptions)
+    cfg, decision, layout = onboard_configs(opts, bank)
+    seat = pipeline_config(prep)
+    assert decision == decision_config(prep)
+    assert cfg.edges == seat.edges and cfg.tracker == seat.tracker and cfg.roi == seat.roi
+    assert (cfg.runway_width_m, cfg.mount_pitch_deg, cfg.undistort_edges) == \
+        (seat.runway_width_m, seat.mount_pitch_deg, seat.undistort_edges)
+    # the wrong-runway check's layout: the parallel runway is in it, as in the seat's
+    assert layout == RunwayLayout.from_meta(bank.meta) and layout.neighbours

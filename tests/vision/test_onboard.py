@@ -305,7 +305,8 @@ def test_onboard_process_over_udp_aborts_without_runway_and_is_acknowledged(prep
     assert summary["decision"]["height_m"] == pytest.approx(dh, abs=1.0)
 
 
-@pytest.mark.parametrize("case", ["mavlink", "bank", "video", "size", "intrinsics", "queue", "redetect"])
+@pytest.mark.parametrize("case", ["mavlink", "bank", "video", "size", "intrinsics", "queue", "redetect",
+                                  "redetect_every", "confidence", "heading", "upscale", "width"])
 def test_onboard_bad_input_is_one_line_exit_2(case, bank_dir, tmp_path, capsys):
     base = {"--mavlink": "udpout:127.0.0.1:14999", "--video": str(tmp_path / "v.sdp"),
             "--references": str(bank_dir), "--size": "640x360"}
@@ -314,7 +315,10 @@ def test_onboard_bad_input_is_one_line_exit_2(case, bank_dir, tmp_path, capsys):
     change = {"mavlink": {"--mavlink": "tcp:127.0.0.1:5760"}, "bank": {"--references": str(tmp_path / "nobank")},
               "video": {"--video": str(tmp_path / "missing.sdp")}, "size": {"--size": "640x480"},
               "intrinsics": {"--intrinsics": str(tmp_path / "k.json"), "--size": None},
-              "queue": {"--video-queue": "0"}, "redetect": {"--redetect-after-decision": "0"}}[case]
+              "queue": {"--video-queue": "0"}, "redetect": {"--redetect-after-decision": "0"},
+              "redetect_every": {"--redetect-every": "0"}, "confidence": {"--min-confidence": "1.5"},
+              "heading": {"--max-heading": "nan"}, "upscale": {"--edge-max-upscale": "0.5"},
+              "width": {"--runway-width": "-3"}}[case]
     args = {**base, **change}
     argv = ["onboard", *[x for k, v in args.items() if v is not None for x in (k, v)], "--timeout", "1"]
     rc = onboard_main(argv)
@@ -323,7 +327,12 @@ def test_onboard_bad_input_is_one_line_exit_2(case, bank_dir, tmp_path, capsys):
     expected = {"mavlink": "expected udpout:HOST:PORT", "bank": "does not exist", "video": "not found",
                 "size": "not 640x480", "intrinsics": "give the image size with --size",
                 "queue": "--video-queue: 0: must be >= 1",
-                "redetect": "--redetect-after-decision: 0: must be >= 1"}[case]
+                "redetect": "--redetect-after-decision: 0: must be >= 1",
+                "redetect_every": "--redetect-every: 0: must be >= 1",
+                "confidence": "--min-confidence: 1.5: must be in [0, 1]",
+                "heading": "--max-heading: nan: must be in [0, 45]",
+                "upscale": "--edge-max-upscale: 0.5: must be in [1, 4]",
+                "width": "--runway-width: -3.0: must be in [1, 1000]"}[case]
     assert expected in err, err
 
 
