@@ -418,7 +418,45 @@ def vision_metrics(
         "cross_track_err_m": _stats(fm["cross_track_err_m"]),
         "heading_err_deg": _stats(fm["heading_err_deg"]),
         "latency_ms": stage_latency(scored_detections(detections, truth)),  # camera frames only
+        "by_distance": _by_distance_of(fm, truth),
     }
+
+
+def _by_distance_of(fm: Mapping[str, np.ndarray], truth: Table) -> list[dict[str, Any]] | None:
+    """:func:`by_distance` with each frame's ``along_track_distance_m`` from the truth table (None
+    when it has none)."""
+    tru = as_columns(truth)
+    if "along_track_distance_m" not in tru or "frame" not in tru:
+        return None
+    along = dict(zip(_num(tru["frame"]).tolist(), _num(tru["along_track_distance_m"]).tolist(), strict=True))
+    return by_distance(fm, np.array([along.get(f, np.nan) for f in _num(fm["frame"]).tolist()]))
+
+
+# Along-track band edges (m before the threshold) of :func:`by_distance`; below the first: past it.
+DISTANCE_BANDS_M = (0.0, 300.0, 600.0, 900.0, 1200.0, 1600.0)
+
+
+def band_labels(edges: Sequence[float] = DISTANCE_BANDS_M) -> list[str]:
+    """The bands' names, nearest first: "past the threshold", "0-300 m", ..., "1600 m +"."""
+    return (["past the threshold"] + [f"{a:g}-{b:g} m" for a, b in zip(edges[:-1], edges[1:], strict=True)]
+            + [f"{edges[-1]:g} m +"])
+
+
+def by_distance(fm: Mapping[str, np.ndarray], along_m: np.ndarray,
+                edges: Sequence[float] = DISTANCE_BANDS_M) -> list[dict[str, Any]]:
+    """Per along-track band of the frames (``along_m``: each frame's distance before the threshold,
+    NaN unknown): the true sidelines, the predicted ones and the correct ones, so where in an
+    approach the sidelines are lost can be read (counts, to be pooled over runs)."""
+    along = np.asarray(along_m, np.float64)
+    band = np.digitize(along, edges)  # 0: past the threshold ... len(edges): beyond the last edge
+    out = []
+    for k, label in enumerate(band_labels(edges)):
+        sel = (band == k) & np.isfinite(along)
+        out.append({"band": label, "frames": int(sel.sum()),
+                    "truths": int(sum(np.sum(fm[f"{s}_gt"][sel]) for s in SIDES)),
+                    "predictions": int(sum(np.sum(fm[f"{s}_pred"][sel]) for s in SIDES)),
+                    "correct": int(sum(np.sum(fm[f"{s}_correct"][sel]) for s in SIDES))})
+    return out
 
 
 def flight_metrics(result: Mapping[str, Any]) -> dict[str, Any]:

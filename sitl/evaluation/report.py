@@ -531,6 +531,35 @@ th{background:#eee}td{text-align:right}td:first-child{text-align:left}.nodata{co
 img{max-width:100%}"""
 
 
+def distance_table(runs: list[Run]) -> list[list[Any]] | None:
+    """Per class and edge detector, per along-track band (``metrics.by_distance``, pooled): correct /
+    predicted / true sidelines, so where an approach loses its sidelines can be read. None: no run
+    has the truth's along-track distance."""
+    scored = [r for r in runs if r.vision and r.vision.get("by_distance")]
+    if not scored:
+        return None
+    labels = mx.band_labels()
+    pooled_bands: dict[tuple[str, str], list[list[int]]] = {}
+    for r in scored:
+        key = (r.settings["condition"] or "unknown", r.settings["edge_detector"] or "unknown")
+        acc = pooled_bands.setdefault(key, [[0, 0, 0] for _ in labels])
+        for k, b in enumerate(r.vision["by_distance"]):
+            acc[k][0] += b["correct"]
+            acc[k][1] += b["predictions"]
+            acc[k][2] += b["truths"]
+    used = [k for k in range(len(labels)) if any(v[k][2] or v[k][1] for v in pooled_bands.values())]
+    if not used:
+        return None
+    rows: list[list[Any]] = [["class", "edge detector", *(labels[k] for k in used)]]
+    for (c, d), bands in pooled_bands.items():
+        rows.append([c, d, *(f"{bands[k][0]} / {bands[k][1]} / {bands[k][2]}" for k in used)])
+    return rows
+
+
+DISTANCE_WHY = ("each cell: correct / predicted / true sidelines of the frames in that band of along-track "
+                "distance before the threshold (past the threshold: the landing roll or a go-around's overflight)")
+
+
 def render_html(runs: list[Run], kind: str, source: str, tol: mx.Tolerance) -> str:
     labels = condition_labels(runs)
     scored = [r for r in runs if r.vision]
@@ -553,6 +582,10 @@ def render_html(runs: list[Run], kind: str, source: str, tol: mx.Tolerance) -> s
         img, rows = accuracy_by_class_plot(runs)
         section("Sideline accuracy and F1 per scenario class and edge detector", img + _table(rows))
         section("Vision metrics per run", _table(vision_table(runs)))
+        dt = distance_table(runs)
+        section("Sidelines by distance before the threshold",
+                None if dt is None else f"<p>{html.escape(DISTANCE_WHY)}.</p>" + _table(dt),
+                "the ground truth has no along_track_distance_m for the scored frames")
     else:
         section("Sideline accuracy and F1 per scenario class and edge detector", None, no_vision)
         section("Vision metrics per run", None, no_vision)
@@ -627,6 +660,10 @@ def render_markdown(runs: list[Run], source: str, tol: mx.Tolerance) -> str:
                 rows.append(["all", d, p["runs"], sum(r.vision["frames"] for r in rs), p["predictions"],
                              fmt_value(p["accuracy_pct"]), fmt_value(p["f1"], 3)])
         out += ["## Sideline accuracy and F1 per class and edge detector\n", _md_table(rows)]
+        dt = distance_table(runs)
+        if dt is not None:
+            why = DISTANCE_WHY[0].upper() + DISTANCE_WHY[1:]
+            out += ["## Sidelines by distance before the threshold\n", why + ".\n", _md_table(dt)]
     for title, made in (("Accuracy against glideslope", accuracy_glideslope_plot(runs)),
                         ("Processing time and accuracy against reference images", references_plot(runs)),
                         ("Per-stage timing", timing_plot(runs))):

@@ -245,3 +245,18 @@ def test_frame_metrics_columns_have_one_row_per_truth_frame() -> None:
     assert all(len(v) == 3 for v in fm.values())
     assert fm["status"].tolist() == ["", "tracking", ""]
     assert np.isnan(fm["left_dist_px"][0]) and fm["left_dist_px"][1] < 1e-6
+
+
+def test_by_distance_counts_each_frames_sidelines_in_its_band() -> None:
+    # five frames: past the threshold, two at 100-200 m, one at 650 m, one with no distance
+    fm = {"left_gt": np.array([1, 1, 1, 1, 1], bool), "right_gt": np.array([1, 1, 0, 1, 1], bool),
+          "left_pred": np.array([0, 1, 1, 1, 1], bool), "right_pred": np.array([0, 1, 0, 0, 1], bool),
+          "left_correct": np.array([0, 1, 0, 1, 1], bool), "right_correct": np.array([0, 1, 0, 0, 1], bool)}
+    bands = {b["band"]: b for b in m.by_distance(fm, np.array([-40.0, 120.0, 180.0, 650.0, np.nan]))}
+    assert list(bands) == m.band_labels() and list(bands)[0] == "past the threshold"
+    assert bands["past the threshold"] == {"band": "past the threshold", "frames": 1, "truths": 2,
+                                           "predictions": 0, "correct": 0}
+    assert (bands["0-300 m"]["frames"], bands["0-300 m"]["truths"], bands["0-300 m"]["predictions"],
+            bands["0-300 m"]["correct"]) == (2, 3, 3, 2)
+    assert (bands["600-900 m"]["truths"], bands["600-900 m"]["correct"]) == (2, 1)
+    assert sum(b["frames"] for b in bands.values()) == 4  # the frame without a distance is in none

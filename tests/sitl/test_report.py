@@ -109,6 +109,7 @@ def _vision_run(sweep_dir: Path, dest: Path) -> tuple[Path, dict, dict]:
         truth["frame"][i], truth["time_s"][i] = i, i / 30
         truth["visible_fraction"][i] = 0.0 if i == 0 else 0.9
         truth["cross_track_m"][i] = 0.5
+        truth["along_track_distance_m"][i] = 500.0 - 50.0 * i
         truth["occluded"][i] = truth["corners_in_front"][i] = False
         if i:
             segs = (("left_sideline", LEFT), ("right_sideline", RIGHT), ("centreline", CENTRE))
@@ -145,6 +146,10 @@ def test_report_with_detections_and_truth(sweep_dir: Path, tmp_path: Path) -> No
     timing = _section(page, "Per-stage timing")
     assert "<td>edges</td><td>6</td><td>5.50</td>" in timing  # median of 3..8 ms
     assert f"<td>{expected['accuracy_pct']:.1f}</td>" in _section(page, "Runs")
+    # 500-300 m: frames 0-4 (frame 0 a false detection); 250 m: frame 5, its left sideline 40 px off
+    by = _section(page, "Sidelines by distance before the threshold")
+    assert "<th>0-300 m</th><th>300-600 m</th>" in by and "<td>1 / 2 / 2</td><td>8 / 10 / 8</td>" in by, by
+    assert "## Sidelines by distance before the threshold" in (tmp_path / "rep" / "tables.md").read_text()
 
 
 def test_detections_without_truth_are_noted_not_scored(sweep_dir: Path, tmp_path: Path) -> None:
