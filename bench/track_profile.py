@@ -101,9 +101,8 @@ def _run(method: str, rounds: int, profile: bool, band_px: float, trees: int | N
              else EdgeConfig(method="sf", model_path=str(DEFAULT_SF_MODEL), sf_band_px=band_px,
                              sf_trees=trees or EdgeConfig.sf_trees, sf_stride=stride or EdgeConfig.sf_stride,
                              max_upscale=upscale or EdgeConfig.max_upscale))
-    tracker = TrackerConfig(redetect_every=10_000)
-    tracker = TrackerConfig(redetect_every=10_000, csrt={**tracker.csrt, **csrt})
-    cfg = PipelineConfig(tracker=tracker, edges=edges)
+    cfg = PipelineConfig(tracker=TrackerConfig(redetect_every=10_000, csrt={**TrackerConfig().csrt, **csrt}),
+                         edges=edges)
     pipe = VisionPipeline(cfg, bank, Intrinsics.from_fov(W, H, 60.0))
     dets = [pipe.process(shots[0].image, shots[0].telemetry)]
     order = list(range(1, len(shots))) + list(range(len(shots) - 2, -1, -1))

@@ -172,9 +172,10 @@ def refine_line(edges: np.ndarray, crop: Crop, line: Line, band_px: float, min_p
         return line
     us, vs, d = us[sel], vs[sel], d[sel]
     if outward:
-        order = np.lexsort((-outward * d, vs))  # by row, outermost first within a row
+        rows = np.rint(vs)  # sub-pixel points (``pixels`` of undistorted edges) grouped by their pixel row
+        order = np.lexsort((-outward * d, rows))  # by row, outermost first within a row
         first = np.ones(order.size, bool)
-        first[1:] = vs[order][1:] != vs[order][:-1]
+        first[1:] = rows[order][1:] != rows[order][:-1]
         keep = order[first]
         us, vs = us[keep], vs[keep]
         if us.size < min_points:

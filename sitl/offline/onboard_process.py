@@ -109,13 +109,17 @@ def run_onboard(args: OnboardOptions) -> int:
         raise InputError("--video-queue", str(args.video_queue), "must be >= 1 (frames)")
     if args.redetect_every is not None and args.redetect_every < 1:
         raise InputError("--redetect-every", str(args.redetect_every), "must be >= 1 (frames)")
-    # the ranges of the scenario's keys these flags carry (sitl/config/scenario.py)
-    for flag, v, lo, hi in (("--min-found-fraction", args.min_found_fraction, 0.0, 1.0),
-                            ("--min-confidence", args.min_confidence, 0.0, 1.0),
-                            ("--max-offset", args.max_offset, 0.0, 100.0),
-                            ("--max-heading", args.max_heading, 0.0, 45.0),
-                            ("--edge-max-upscale", args.edge_max_upscale, 1.0, 4.0),
-                            ("--runway-width", args.runway_width, 1.0, 1000.0)):
+    # the ranges of the scenario keys these flags carry, read from the scenario's schema so that
+    # whatever a scenario may set, live mode can pass (the runway width comes from the runway data)
+    from sitl.config.scenario import Vision, VisionDecision
+
+    dec = VisionDecision
+    for flag, v, (lo, hi) in (("--min-found-fraction", args.min_found_fraction, _bounds(dec, "min_found_fraction")),
+                              ("--min-confidence", args.min_confidence, _bounds(dec, "min_confidence")),
+                              ("--max-offset", args.max_offset, _bounds(dec, "max_lateral_offset_m")),
+                              ("--max-heading", args.max_heading, _bounds(dec, "max_heading_error_deg")),
+                              ("--edge-max-upscale", args.edge_max_upscale, _bounds(Vision, "edge_max_upscale")),
+                              ("--runway-width", args.runway_width, (1.0, 1000.0))):
         if v is not None and not (math.isfinite(v) and lo <= v <= hi):
             raise InputError(flag, str(v), f"must be in [{lo:g}, {hi:g}]")
     try:
@@ -145,6 +149,12 @@ def run_onboard(args: OnboardOptions) -> int:
     finally:
         rx.close()
 
+
+
+def _bounds(model: type, field: str) -> tuple[float, float]:
+    """The ``ge`` / ``le`` bounds of a scenario model's field."""
+    meta = model.model_fields[field].metadata
+    return (next(float(m.ge) for m in meta if hasattr(m, "ge")), next(float(m.le) for m in meta if hasattr(m, "le")))
 
 
 def onboard_configs(args: OnboardOptions, bank: ReferenceBank) -> tuple[PipelineConfig, DecisionConfig, RunwayLayout]:

@@ -144,3 +144,19 @@ def test_refinement_fits_the_sub_pixel_points_when_given() -> None:
     assert whole.left is not None and whole.right is not None
     assert err(fine) < 0.005, err(fine)
     assert err(whole) > 3 * err(fine), (err(whole), err(fine))
+
+
+def test_outermost_rule_groups_sub_pixel_points_by_their_pixel_row() -> None:
+    # a painted side stripe: two edges 3 px apart, given as sub-pixel points (undistorted edges) whose
+    # rows are not whole numbers; the outermost rule still keeps one point per pixel row, the outer edge
+    from vision.edges import Crop
+    from vision.lines import refine_line
+
+    v = np.arange(20.0, 180.0) + 0.23
+    inner, outer = 100.0 + 0.05 * v, 103.0 + 0.05 * v  # outward: +u
+    vs, us = np.concatenate([v, v + 0.1]), np.concatenate([inner, outer])
+    crop = Crop(np.zeros((200, 200, 3), np.uint8), (0.0, 0.0), 1.0, np.zeros((4, 2)))
+    guess = line_from_points(np.array([101.5 + 0.05 * 20, 20.0]), np.array([101.5 + 0.05 * 180, 180.0]))
+    out = +1.0 if guess.normal[0] > 0 else -1.0
+    fit = refine_line(np.zeros((200, 200), np.uint8), crop, guess, 4.0, 10, out, (vs, us))
+    assert abs(fit.u_at(100.0) - (103.0 + 0.05 * 100.0)) < 0.2, fit.u_at(100.0)
