@@ -77,7 +77,8 @@ from vision.sf.fast import FastEdgeDetector
 from vision.sf.model import save_model, validate_model
 from vision.types import Line, Roi
 
-__all__ = ["DEFAULT_SF_MODEL", "Crop", "EdgeConfig", "EdgeDetector", "band_mask", "crop_roi", "line_to_crop"]
+__all__ = ["DEFAULT_SF_MODEL", "Crop", "EdgeConfig", "EdgeDetector", "adaptive_blur_sigma", "band_mask", "crop_roi",
+           "line_to_crop", "noise_sigma"]
 
 # The shipped model, trained on rendered runway scenes (``runway-sitl train-edges``).
 DEFAULT_SF_MODEL = Path(__file__).resolve().parent / "models" / "sf_runway.yml.gz"
@@ -119,10 +120,19 @@ class EdgeConfig:
     # F1 0.671 -> 0.750 (1.0) -> 0.777 (1.6); clear 0.925 -> 0.920 -> 0.914. Canny blurs by
     # blur_sigma always.
     sf_blur_sigma: float = 0.0
+    # Noise-adaptive blur before the forest (module docstring, "Sensor noise"), used when sf_blur_sigma
+    # is 0: a crop whose source pixels carry more sensor noise than sf_noise_gate grey levels is
+    # blurred until sf_noise_target remains. 0 turns it off.
+    sf_noise_gate: float = 2.0
+    sf_noise_target: float = 0.8
 
     def __post_init__(self) -> None:
         if not 0 <= self.sf_blur_sigma <= 5:
             raise ValueError(f"sf_blur_sigma must be in [0, 5], got {self.sf_blur_sigma}")
+        if not 0 <= self.sf_noise_gate <= 50:
+            raise ValueError(f"sf_noise_gate must be in [0, 50] grey levels, got {self.sf_noise_gate}")
+        if not 0 < self.sf_noise_target <= 50:
+            raise ValueError(f"sf_noise_target must be in (0, 50] grey levels, got {self.sf_noise_target}")
         if not self.min_span >= 0 or not self.max_gain >= 1:
             raise ValueError(f"min_span must be >= 0 and max_gain >= 1, got {self.min_span}, {self.max_gain}")
         lo, hi = self.span_percentiles
@@ -161,10 +171,56 @@ class Crop:
     origin: tuple[float, float]
     scale: float
     polygon: np.ndarray
+    # the sensor noise of the source pixels (grey levels, :func:`noise_sigma`), when the edge
+    # method uses it (the forest's adaptive blur); None otherwise
+    noise_sigma: float | None = None
+
+
+# Immerkaer's noise kernel: the difference of two Laplacians, zero on any locally planar image;
+# its response to white noise of std s has std 6 s (the root of the sum of its squared weights).
+_NOISE_KERNEL = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], np.float32)
+
+
+def noise_sigma(image: np.ndarray, max_side: int = 128) -> float:
+    """The standard deviation (grey levels) of white sensor noise in ``image`` (``(h, w, 3)`` BGR
+    or ``(h, w)`` grey uint8), at its own pixels: Immerkaer's kernel, with the median absolute
+    response (x 1.4826, a Gaussian's std per MAD) instead of the mean, so the edges, lights and
+    markings that do respond to the kernel do not count as noise. Measured on the central
+    ``max_side`` x ``max_side`` px at most (noise is the same everywhere; 16k samples fix the
+    median to ~1 %). 0 for an image under 3x3; saturates at ~63 (responses clipped at 255)."""
+    h, w = image.shape[:2]
+    if min(h, w) < 3:
+        return 0.0
+    y0, x0 = max(0, (h - max_side) // 2), max(0, (w - max_side) // 2)
+    image = image[y0: y0 + max_side, x0: x0 + max_side]
+    grey = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY) if image.ndim == 3 else image
+    r = cv2.filter2D(grey, cv2.CV_16S, _NOISE_KERNEL, borderType=cv2.BORDER_REFLECT)[1:-1, 1:-1]
+    # the median of |r| from its histogram (np.median's value, several times faster)
+    hist = cv2.calcHist([cv2.convertScaleAbs(r)], [0], None, [256], [0, 256]).ravel()
+    counts = np.cumsum(hist)
+    n = int(counts[-1])
+    lo = int(np.searchsorted(counts, (n - 1) // 2, side="right"))
+    hi = int(np.searchsorted(counts, n // 2, side="right"))
+    return float(1.4826 * (0.5 * (lo + hi)) / 6.0)
+
+
+_MAX_ADAPTIVE_SIGMA = 8.0  # crop px: beyond, a 256-px crop's runway edges blur into their surroundings
+
+
+def adaptive_blur_sigma(noise: float | None, scale: float, cfg: EdgeConfig) -> float:
+    """The Gaussian sigma (crop px) that brings white noise of std ``noise`` (source px) down to
+    ``cfg.sf_noise_target`` in a crop resized by ``scale``; 0 when the noise is under
+    ``cfg.sf_noise_gate`` (or the gate is 0, or the noise unknown). A Gaussian of sigma ``b`` (px
+    of white noise) leaves ``1 / (2 sqrt(pi) b)`` of its std; the crop's pixels are ``scale`` source
+    px, whether the resize averaged the noise (scale < 1) or spread it (scale > 1)."""
+    if noise is None or cfg.sf_noise_gate <= 0 or noise <= cfg.sf_noise_gate:
+        return 0.0
+    return float(min(_MAX_ADAPTIVE_SIGMA, scale * noise / (2.0 * math.sqrt(math.pi) * cfg.sf_noise_target)))
 
 
 def crop_roi(frame: np.ndarray, roi: Roi, cfg: EdgeConfig) -> Crop | None:
-    """Cut the RoI (grown by ``cfg.margin_frac``) out of ``frame`` and resize it; None if empty."""
+    """Cut the RoI (grown by ``cfg.margin_frac``) out of ``frame`` and resize it; None if empty.
+    With the forest's adaptive blur on, the crop carries the noise of its source pixels."""
     h, w = frame.shape[:2]
     x, y, bw, bh = roi.bbox
     gx, gy = round(bw * cfg.margin_frac), round(bh * cfg.margin_frac)
@@ -173,6 +229,7 @@ def crop_roi(frame: np.ndarray, roi: Roi, cfg: EdgeConfig) -> Crop | None:
     if x1 - x0 < 4 or y1 - y0 < 4:
         return None
     img = frame[y0:y1, x0:x1]
+    noise = noise_sigma(img) if cfg.method == "sf" and cfg.sf_noise_gate > 0 and cfg.sf_blur_sigma <= 0 else None
     if img.ndim == 2:
         img = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR)
     s = 1.0
@@ -186,7 +243,7 @@ def crop_roi(frame: np.ndarray, roi: Roi, cfg: EdgeConfig) -> Crop | None:
     # c = (p - x0 + 0.5) s - 0.5 = (p - origin) s with origin = x0 - 0.5 + 0.5 / s
     origin = (x0 - 0.5 + 0.5 / s, y0 - 0.5 + 0.5 / s)
     poly = (roi.polygon - np.array(origin)) * s
-    return Crop(np.ascontiguousarray(img), origin, float(s), poly)
+    return Crop(np.ascontiguousarray(img), origin, float(s), poly, noise)
 
 
 def line_to_crop(line: Line, crop: Crop) -> Line:
@@ -321,10 +378,15 @@ class EdgeDetector:
         return low, high
 
     def detect(self, image: np.ndarray, polygon: np.ndarray | None = None,
-               bands: Sequence[Line] | None = None) -> np.ndarray:
+               bands: Sequence[Line] | None = None, noise: float | None = None,
+               scale: float = 1.0) -> np.ndarray:
         """``(h, w)`` uint8 edge map (0 / 255) of a ``(h, w, 3)`` uint8 BGR crop, masked to the
         convex ``(N, 2)`` polygon (crop px; the runway's, or a hull around it) grown by
         ``mask_margin_px`` when one is given.
+
+        ``noise``, ``scale``: the sensor noise of the crop's source pixels (:func:`noise_sigma`,
+        ``Crop.noise_sigma``) and the crop's resize factor, for the forest's adaptive blur
+        (:func:`adaptive_blur_sigma`); None: no adaptive blur.
 
         ``bands``: lines in crop px (the predicted sidelines); with ``sf_band_px`` > 0 and method
         "sf" the edges are kept only within ``sf_band_px`` of one of them (see the module docstring).
@@ -339,6 +401,10 @@ class EdgeDetector:
                 return np.zeros(image.shape[:2], np.uint8)
             if c.sf_blur_sigma > 0:
                 image = cv2.GaussianBlur(image, (5, 5), c.sf_blur_sigma)
+            else:
+                sigma = adaptive_blur_sigma(noise, scale, c)
+                if sigma > 0:  # the kernel sized by OpenCV for sigma (a 5x5 one truncates above ~1.2)
+                    image = cv2.GaussianBlur(image, (0, 0), sigma)
             if bands and c.sf_band_px > 0:
                 band = band_mask(image.shape[:2], bands, c.sf_band_px)
                 mask = band if mask is None else mask & band

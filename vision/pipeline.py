@@ -281,7 +281,7 @@ class VisionPipeline:
             edge_map = None
             if crop is not None:
                 edge_map = self.edges.detect(crop.image, (mask - np.array(crop.origin)) * crop.scale,
-                                             self._bands(crop, pred))
+                                             self._bands(crop, pred), crop.noise_sigma, crop.scale)
         timings["edges"] = (time.perf_counter() - t) * 1e3
         t = time.perf_counter()
         meas = None
@@ -360,7 +360,8 @@ class VisionPipeline:
         crop = crop_roi(img, Roi(roi.polygon, box), self.config.edges)
         if crop is None:
             return None, None, roi_u, None
-        edges = self.edges.detect(crop.image, (mask_raw - np.array(crop.origin)) * crop.scale)
+        edges = self.edges.detect(crop.image, (mask_raw - np.array(crop.origin)) * crop.scale,
+                                  noise=crop.noise_sigma, scale=crop.scale)
         # the undistorted crop: the undistorted hull's box with the same margin, no larger than ~the raw crop
         hlo, hhi = hull_u.min(axis=0), hull_u.max(axis=0)
         m = self.config.edges.margin_frac * (hhi - hlo) + self.config.edges.mask_margin_px / crop.scale

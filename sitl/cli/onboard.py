@@ -34,6 +34,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="Structured Forests trees evaluated per location (default 2)")
     o.add_argument("--sf-blur", type=float, default=0.0, dest="sf_blur", metavar="SIGMA",
                    help="Gaussian blur before Structured Forests, for noisy cameras (default 0: off)")
+    o.add_argument("--sf-noise-gate", type=float, default=2.0, dest="sf_noise_gate", metavar="GREY",
+                   help="Structured Forests: blur a crop whose estimated sensor noise exceeds this many grey levels "
+                   "until ~0.8 remains (used when --sf-blur is 0; default 2; 0: off)")
     o.add_argument("--sf-model", metavar="FILE", dest="sf_model")
     o.add_argument("--lights", action="store_true",
                    help="when no reference matches a frame, find the runway from its edge-light rows (night)")

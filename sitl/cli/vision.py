@@ -36,6 +36,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="Structured Forests trees evaluated per location (default 2)")
     v.add_argument("--sf-blur", type=float, default=0.0, dest="sf_blur", metavar="SIGMA",
                    help="Gaussian blur before Structured Forests, for noisy cameras (e.g. 1.0-1.6; default 0: off)")
+    v.add_argument("--sf-noise-gate", type=float, default=2.0, dest="sf_noise_gate", metavar="GREY",
+                   help="Structured Forests: blur a crop whose estimated sensor noise exceeds this many grey levels "
+                   "until ~0.8 remains (used when --sf-blur is 0; default 2; 0: off)")
     v.add_argument("--sf-model", metavar="FILE", help="Structured Forests model (default: the shipped one)")
     v.add_argument("--intrinsics", metavar="FILE", help="JSON/YAML with K (3x3) and dist; default from --hfov")
     v.add_argument("--hfov", type=float, default=None, metavar="DEG", help="horizontal field of view (default 60)")

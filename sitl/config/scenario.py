@@ -222,6 +222,11 @@ class Vision(_Model):
         default=0.0, ge=0.0, le=5.0, description="Gaussian blur (sigma, crop px) before Structured Forests: "
         "for noisy cameras (the shipped forest was trained on clean renders; realistic-camera F1 0.67 -> 0.78 "
         "at 1.6 with the RoI given, clear 0.925 -> 0.914); 0 off")
+    sf_noise_gate: float = Field(
+        default=2.0, ge=0.0, le=50.0, description="Structured Forests' noise-adaptive blur (used when "
+        "sf_blur_sigma is 0): a RoI crop whose pixels carry more estimated sensor noise than this (grey levels) "
+        "is blurred until ~0.8 remains (EdgeConfig.sf_noise_gate; rendered frames without camera.noise_sigma "
+        "estimate <= 1.3); 0 off")
     roi_source: Literal["detect", "truth"] = Field(
         default="detect", description="detect: SURF + homography + CSRT (the pipeline); truth: the runway "
         "polygon from the ground truth each frame, to evaluate the edge, Hough and Kalman stages alone")

@@ -53,6 +53,7 @@ class VisionReplayOptions:
     edges: str = "canny"
     sf_trees: int = 2
     sf_blur: float = 0.0
+    sf_noise_gate: float = 2.0
     sf_model: str | None = None
     intrinsics: str | None = None
     hfov: float | None = None
@@ -183,13 +184,15 @@ def run_vision(args: VisionReplayOptions) -> dict:
         sf_model = sf_model_path(args.sf_model) if args.edges == "sf" else None
         try:
             edges = EdgeConfig(method=args.edges, model_path=sf_model, sf_trees=args.sf_trees,
-                               sf_blur_sigma=args.sf_blur)
+                               sf_blur_sigma=args.sf_blur, sf_noise_gate=args.sf_noise_gate)
             cfg = PipelineConfig(edges=edges, tracker=TrackerConfig(redetect_every=args.redetect_every),
                                  coast_frames=args.coast_frames)
             pipe = VisionPipeline(cfg, bank, intr)
         except ValueError as exc:  # a model file OpenCV must not see, bad numbers
-            flag = "--sf-blur" if "sf_blur_sigma" in str(exc) else "--edges" if args.edges == "sf" else "config"
-            raise InputError(flag, str(args.sf_blur) if flag == "--sf-blur" else "", str(exc)) from None
+            flag = ("--sf-blur" if "sf_blur_sigma" in str(exc) else "--sf-noise-gate" if "sf_noise_gate" in str(exc)
+                    else "--edges" if args.edges == "sf" else "config")
+            value = {"--sf-blur": str(args.sf_blur), "--sf-noise-gate": str(args.sf_noise_gate)}.get(flag, "")
+            raise InputError(flag, value, str(exc)) from None
         fps = args.fps or src.fps or 30.0
         return _process(args, out, pipe, _replay(seen, it), fixed, rois, (w, h), fps, src)
 

@@ -116,6 +116,11 @@ def test_the_edge_upscale_option_reaches_the_pipelines_edge_stage() -> None:
     assert pipeline_config(prepare("flight-only", {**SMALL, "vision.sf_blur_sigma": 1.6})).edges.sf_blur_sigma == 1.6
     with pytest.raises(InputError, match="sf_blur_sigma"):
         prepare("flight-only", {**SMALL, "vision.sf_blur_sigma": 9})
+    # the forest's noise-adaptive blur: on by default (gate 2 grey levels), 0 turns it off
+    assert pipeline_config(prepare("flight-only", SMALL)).edges.sf_noise_gate == 2.0
+    assert pipeline_config(prepare("flight-only", {**SMALL, "vision.sf_noise_gate": 0})).edges.sf_noise_gate == 0.0
+    with pytest.raises(InputError, match="sf_noise_gate"):
+        prepare("flight-only", {**SMALL, "vision.sf_noise_gate": -1})
 
 
 def test_the_scenarios_own_forest_is_the_one_the_pipeline_loads(tmp_path: Path) -> None:

@@ -11,7 +11,7 @@ import pytest
 from vision_synth import Approach, render
 
 from vision import _mask_kernels as MK
-from vision.edges import EdgeConfig, EdgeDetector, band_mask, crop_roi, line_to_crop
+from vision.edges import EdgeConfig, EdgeDetector, adaptive_blur_sigma, band_mask, crop_roi, line_to_crop, noise_sigma
 from vision.geometry import polygon_bbox
 from vision.sf.model import ModelError, random_model, save_model
 from vision.types import Roi
@@ -226,6 +226,62 @@ def test_a_blur_before_the_forest_takes_sensor_noise_out_and_keeps_the_sidelines
     assert EdgeConfig(method="sf").sf_blur_sigma == 0.0  # off by default: earlier runs keep their edges
     with pytest.raises(ValueError, match="sf_blur_sigma"):
         EdgeConfig(method="sf", sf_blur_sigma=-1.0)
+
+
+def test_the_noise_estimate_reads_sensor_noise_and_not_the_runways_edges(frame) -> None:
+    rng = np.random.default_rng(5)
+    # sidelines, paint, textured grass and a horizon without sensor noise: structure, not noise
+    still = render(Approach(distance_m=500, lateral_m=8, yaw_deg=1.0), 640, 360, noise=0.0).image
+    assert noise_sigma(still) < 0.5
+    for sigma in (2.0, 4.0, 8.0):  # the same noise in every channel: grey noise of that std
+        noisy = np.clip(still + rng.normal(0.0, sigma, still.shape[:2])[..., None], 0, 255)
+        assert noise_sigma(noisy.astype(np.uint8)) == pytest.approx(sigma, rel=0.15)
+    assert noise_sigma(np.zeros((2, 9, 3), np.uint8)) == 0.0  # too small to measure
+
+
+def test_the_adaptive_blur_is_off_under_the_gate_and_grows_with_noise_and_scale() -> None:
+    cfg = EdgeConfig(method="sf")
+    assert (cfg.sf_noise_gate, cfg.sf_noise_target) == (2.0, 0.8)
+    assert adaptive_blur_sigma(None, 2.0, cfg) == 0.0
+    assert adaptive_blur_sigma(1.9, 2.0, cfg) == 0.0  # what clean renders measure: left as they are
+    # 1 / (2 sqrt(pi) b) of white noise's std is left after a Gaussian of sigma b (source px)
+    b = adaptive_blur_sigma(4.0, 1.0, cfg)
+    assert b == pytest.approx(4.0 / (2 * np.sqrt(np.pi) * 0.8))
+    assert adaptive_blur_sigma(4.0, 2.0, cfg) == pytest.approx(2 * b)  # an enlarged crop: in its px
+    assert adaptive_blur_sigma(40.0, 2.0, cfg) == 8.0  # bounded
+    assert adaptive_blur_sigma(4.0, 1.0, replace(cfg, sf_noise_gate=0.0)) == 0.0
+    with pytest.raises(ValueError, match="sf_noise_gate"):
+        EdgeConfig(sf_noise_gate=-1.0)
+    with pytest.raises(ValueError, match="sf_noise_target"):
+        EdgeConfig(sf_noise_target=0.0)
+
+
+def test_the_forest_blurs_a_noisy_crop_by_its_own_noise_and_leaves_a_clean_one(frame) -> None:
+    cfg = EdgeConfig(method="sf")
+    roi = _roi(frame)
+    clean = crop_roi(frame.image, roi, cfg)
+    assert clean.noise_sigma is not None and clean.noise_sigma < cfg.sf_noise_gate
+    assert crop_roi(frame.image, roi, EdgeConfig()).noise_sigma is None  # Canny does not use it
+    assert crop_roi(frame.image, roi, replace(cfg, sf_blur_sigma=1.0)).noise_sigma is None  # a fixed blur
+    det = EdgeDetector(cfg)
+    # under the gate: the same bits as without the estimate
+    np.testing.assert_array_equal(det.detect(clean.image, clean.polygon, None, clean.noise_sigma, clean.scale),
+                                  det.detect(clean.image, clean.polygon))
+    rng = np.random.default_rng(3)
+    noisy = np.clip(frame.image + rng.normal(0.0, 8.0, frame.image.shape), 0, 255).astype(np.uint8)
+    crop = crop_roi(noisy, roi, cfg)
+    assert crop.noise_sigma > cfg.sf_noise_gate
+    out = {}
+    for key, image, noise in (("plain", crop.image, None), ("adaptive", crop.image, crop.noise_sigma),
+                              ("clean", clean.image, None)):
+        edges = det.detect(image, crop.polygon, None, noise, crop.scale)
+        vs, us = np.nonzero(edges)
+        pts = np.stack([us, vs], 1) / crop.scale + np.array(crop.origin)
+        off = (np.abs(frame.left.distance(pts)) > 3) & (np.abs(frame.right.distance(pts)) > 3)
+        out[key] = (int(off.sum()), min(_traced(frame, crop, edges)))
+    # the edges away from the sidelines that the noise added (the clean crop has paint and horizon edges)
+    assert out["adaptive"][0] - out["clean"][0] < 0.5 * (out["plain"][0] - out["clean"][0]), out
+    assert out["adaptive"][1] > 0.6  # both sidelines still traced along most of their length
 
 
 def test_the_grown_mask_is_cv2_dilate_of_the_filled_polygon() -> None:
