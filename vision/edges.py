@@ -52,6 +52,19 @@ levels between their ``span_percentiles`` is first stretched linearly about its 
 span (at most ``max_gain`` times, so the noise of a flat crop is not made into texture). A crop with
 daylight contrast spans more and is left exactly as it was.
 
+Sensor noise (``sf_noise_gate``, ``sf_noise_target``): the shipped forest was trained on renders
+with at most ~2.5 grey levels of noise and fires on a noisy sensor's grain as on texture (on a
+realistic camera, 6 grey levels of noise under 6 km haze, most of its edges beyond 900 m lie inside
+the runway). :func:`crop_roi` estimates the noise of the crop's source pixels (:func:`noise_sigma`:
+Immerkaer's kernel, which cancels on planar grey levels, with the median of its response so that
+edges and lights do not count), and a crop above ``sf_noise_gate`` is blurred before the forest by
+the Gaussian that leaves ``sf_noise_target`` of it (:func:`adaptive_blur_sigma`). Frames rendered
+without sensor noise estimate 0-1.3 grey levels, under the gate, and keep their edges bit for bit.
+Measured with the RoI given (the paper-tables-roi realistic-camera runs replayed frame by frame
+through the pipeline, EGFD 05 + EGHF 05): SF F1 0.671 without, 0.777 with the fixed 5x5
+``sf_blur_sigma`` 1.6, 0.823 / 0.841 / 0.832 with a target of 1.2 / 0.8 / 0.6 grey levels; Canny
+0.859. A fixed ``sf_blur_sigma`` > 0 replaces the adaptive blur.
+
 ``canny_stats="roi"`` takes those statistics over the runway polygon (grown by ``mask_margin_px``)
 instead of the whole crop, when the polygon is given: the grass, sky and apron around the RoI then
 do not set the thresholds of the runway's own edges. ``canny_noise_k`` > 0 adds a noise floor: high
@@ -118,7 +131,7 @@ class EdgeConfig:
     # shipped forest was trained on clean renders and fires on sensor noise. Measured with the RoI
     # given (paper-tables-roi, SF, EGFD + EGHF): realistic-camera (noise 6, motion blur, haze)
     # F1 0.671 -> 0.750 (1.0) -> 0.777 (1.6); clear 0.925 -> 0.920 -> 0.914. Canny blurs by
-    # blur_sigma always.
+    # blur_sigma always. > 0 replaces the noise-adaptive blur below.
     sf_blur_sigma: float = 0.0
     # Noise-adaptive blur before the forest (module docstring, "Sensor noise"), used when sf_blur_sigma
     # is 0: a crop whose source pixels carry more sensor noise than sf_noise_gate grey levels is
