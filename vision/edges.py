@@ -298,6 +298,35 @@ def _symmetric_half_widths(element: np.ndarray) -> np.ndarray | None:
     return half
 
 
+def _cumulative_histogram(gray: np.ndarray, mask: np.ndarray | None) -> np.ndarray:
+    """The cumulative count of ``gray``'s (uint8) values 0..255 where ``mask`` is nonzero (all of
+    them without one): ``out[v]`` pixels are <= v."""
+    return np.cumsum(cv2.calcHist([gray], [0], mask, [256], [0, 256]).ravel().astype(np.int64))
+
+
+def _percentile_u8(counts: np.ndarray, p: float) -> float:
+    """``np.percentile(values, p)`` (its default, linear method), to the bit, from the cumulative
+    histogram of the uint8 ``values`` (:func:`_cumulative_histogram`): the same virtual index
+    ``(n - 1) p / 100`` and the same two-sided interpolation as numpy's, without the gather and
+    the partition (the crop's stretch ran np.percentile on every frame)."""
+    n = int(counts[-1])
+    if n == 0:
+        raise ValueError("percentile of no values")
+    v = (n - 1) * (p / 100)
+
+    def order(k: int) -> int:  # the k-th smallest value (0-based)
+        return int(np.searchsorted(counts, k, side="right"))
+
+    if v >= n - 1:
+        return float(order(n - 1))
+    if v < 0:
+        return float(order(0))
+    i = math.floor(v)
+    a, b, t = order(i), order(i + 1), v - i
+    d = b - a
+    return float(b - d * (1 - t)) if t >= 0.5 else float(a + d * t)
+
+
 class EdgeDetector:
     """Binary edge maps of RoI crops with the configured method (the SF model is loaded once)."""
 
@@ -440,13 +469,16 @@ class EdgeDetector:
         if c.min_span <= 0:
             return image
         gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
-        values = gray
+        counts = None
         if polygon is not None:
             if mask is None:
                 mask = self._mask(gray.shape, polygon)
-            inside = gray[mask > 0]
-            values = inside if inside.size >= 64 else gray
-        lo, hi = (float(v) for v in np.percentile(values, c.span_percentiles))
+            counts = _cumulative_histogram(gray, mask)
+            if counts[-1] < 64:
+                counts = None
+        if counts is None:
+            counts = _cumulative_histogram(gray, None)
+        lo, hi = (_percentile_u8(counts, p) for p in c.span_percentiles)
         span = hi - lo
         if span >= c.min_span:
             return image

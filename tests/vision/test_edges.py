@@ -11,7 +11,17 @@ import pytest
 from vision_synth import Approach, render
 
 from vision import _mask_kernels as MK
-from vision.edges import EdgeConfig, EdgeDetector, adaptive_blur_sigma, band_mask, crop_roi, line_to_crop, noise_sigma
+from vision.edges import (
+    EdgeConfig,
+    EdgeDetector,
+    _cumulative_histogram,
+    _percentile_u8,
+    adaptive_blur_sigma,
+    band_mask,
+    crop_roi,
+    line_to_crop,
+    noise_sigma,
+)
 from vision.geometry import polygon_bbox
 from vision.sf.model import ModelError, random_model, save_model
 from vision.types import Roi
@@ -226,6 +236,26 @@ def test_a_blur_before_the_forest_takes_sensor_noise_out_and_keeps_the_sidelines
     assert EdgeConfig(method="sf").sf_blur_sigma == 0.0  # off by default: earlier runs keep their edges
     with pytest.raises(ValueError, match="sf_blur_sigma"):
         EdgeConfig(method="sf", sf_blur_sigma=-1.0)
+
+
+def test_the_stretchs_percentiles_are_numpys_to_the_bit() -> None:
+    rng = np.random.default_rng(11)
+    for k in range(400):
+        h, w = (int(v) for v in rng.integers(1, 40, 2))
+        if k % 2:
+            gray = rng.integers(0, 256, (h, w)).astype(np.uint8)
+        else:  # narrow spans, as in fog, where the interpolation between equal neighbours matters
+            gray = np.clip(rng.normal(120, rng.uniform(0.2, 20), (h, w)), 0, 255).astype(np.uint8)
+        mask = (rng.random((h, w)) < rng.uniform(0.05, 1.0)).astype(np.uint8) * 255
+        if not mask.any():
+            continue
+        for m in (mask, None):
+            counts = _cumulative_histogram(gray, m)
+            values = gray if m is None else gray[m > 0]
+            for p in (0.0, 2.0, 50.0, 98.0, 100.0, float(rng.uniform(0, 100))):
+                assert _percentile_u8(counts, p) == float(np.percentile(values, p))
+    with pytest.raises(ValueError, match="no values"):
+        _percentile_u8(np.zeros(256, np.int64), 50.0)
 
 
 def test_the_noise_estimate_reads_sensor_noise_and_not_the_runways_edges(frame) -> None:
