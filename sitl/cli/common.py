@@ -60,6 +60,21 @@ def _apply_gl_device(args: argparse.Namespace) -> None:
     os.environ[GL_DEVICE_ENV] = text
 
 
+def add_sf_flags(p: argparse.ArgumentParser) -> None:
+    """The Structured Forests flags of ``vision`` and ``onboard`` (the defaults are EdgeConfig's; not
+    imported from it here: start-up time)."""
+    p.add_argument("--sf-trees", type=int, default=2, dest="sf_trees", metavar="N",
+                   help="Structured Forests trees evaluated per location (default 2)")
+    p.add_argument("--sf-blur", type=float, default=0.0, dest="sf_blur", metavar="SIGMA",
+                   help="a fixed Gaussian blur before Structured Forests, for noisy cameras (e.g. 1.0-1.6; "
+                   "default 0: none, the noise-adaptive blur applies)")
+    p.add_argument("--sf-noise-gate", type=float, default=2.0, dest="sf_noise_gate", metavar="GREY",
+                   help="Structured Forests: blur a crop whose estimated sensor noise exceeds this many grey levels "
+                   "until ~0.8 remains (used when --sf-blur is 0; default 2; 0: off)")
+    p.add_argument("--sf-model", metavar="FILE", dest="sf_model",
+                   help="Structured Forests model (default: the shipped one)")
+
+
 def add_quiet(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quiet", action="store_true", help="print nothing on success")
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from sitl.cli.common import add_quiet, options_from
+from sitl.cli.common import add_quiet, add_sf_flags, options_from
 from sitl.config.defaults import EDGE_DETECTORS
 
 
@@ -30,14 +30,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     o.add_argument("--hfov", type=float, default=None, metavar="DEG", help="horizontal field of view (default 60)")
     o.add_argument("--size", default=None, metavar="WxH", help="image size (default 1280x720)")
     o.add_argument("--edges", choices=EDGE_DETECTORS, default="canny")
-    o.add_argument("--sf-trees", type=int, default=2, dest="sf_trees", metavar="N",
-                   help="Structured Forests trees evaluated per location (default 2)")
-    o.add_argument("--sf-blur", type=float, default=0.0, dest="sf_blur", metavar="SIGMA",
-                   help="Gaussian blur before Structured Forests, for noisy cameras (default 0: off)")
-    o.add_argument("--sf-noise-gate", type=float, default=2.0, dest="sf_noise_gate", metavar="GREY",
-                   help="Structured Forests: blur a crop whose estimated sensor noise exceeds this many grey levels "
-                   "until ~0.8 remains (used when --sf-blur is 0; default 2; 0: off)")
-    o.add_argument("--sf-model", metavar="FILE", dest="sf_model")
+    add_sf_flags(o)
     o.add_argument("--lights", action="store_true",
                    help="when no reference matches a frame, find the runway from its edge-light rows (night)")
     o.add_argument("--no-undistort", action="store_false", dest="undistort_edges",

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from sitl.cli.common import add_quiet, options_from
+from sitl.cli.common import add_quiet, add_sf_flags, options_from
 from sitl.config.defaults import EDGE_DETECTORS
 from sitl.errors import EXIT_OK
 
@@ -32,14 +32,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     v.add_argument("--references", metavar="DIR", help="reference bank folder (see 'references build')")
     v.add_argument("--out", required=True, metavar="DIR", help="output folder")
     v.add_argument("--edges", choices=EDGE_DETECTORS, default="canny", help="edge detector (default canny)")
-    v.add_argument("--sf-trees", type=int, default=2, dest="sf_trees", metavar="N",
-                   help="Structured Forests trees evaluated per location (default 2)")
-    v.add_argument("--sf-blur", type=float, default=0.0, dest="sf_blur", metavar="SIGMA",
-                   help="Gaussian blur before Structured Forests, for noisy cameras (e.g. 1.0-1.6; default 0: off)")
-    v.add_argument("--sf-noise-gate", type=float, default=2.0, dest="sf_noise_gate", metavar="GREY",
-                   help="Structured Forests: blur a crop whose estimated sensor noise exceeds this many grey levels "
-                   "until ~0.8 remains (used when --sf-blur is 0; default 2; 0: off)")
-    v.add_argument("--sf-model", metavar="FILE", help="Structured Forests model (default: the shipped one)")
+    add_sf_flags(v)
     v.add_argument("--intrinsics", metavar="FILE", help="JSON/YAML with K (3x3) and dist; default from --hfov")
     v.add_argument("--hfov", type=float, default=None, metavar="DEG", help="horizontal field of view (default 60)")
     v.add_argument("--roi", metavar="x,y,w,h", help="the RoI in every frame: a box, or 8 numbers for the polygon")
