@@ -14,6 +14,15 @@ Each entry's digest hashes the image pixels, the polygon, the detector, its para
 work scale: :meth:`ReferenceBank.build` with ``cache_dir`` reuses exactly the entries whose digest
 still matches and recomputes the rest.
 
+A bank may carry a view mask (``mask.png`` beside the manifest: the frame's size, non-zero where
+the outside world is seen, 0 on the airframe: a nose, a boom, a wiper's rest position). No feature
+is detected on the airframe, in the references or in the live frame (:class:`vision.roi.RoiDetector`
+applies the bank's mask), nor within :data:`MASK_MARGIN_PX` of it. Why: the airframe is fixed in
+the camera, so its features match between any reference and any frame with no displacement; where
+the world offers few features (1.2 km fog with CLAHE), those matches carried the homography and put
+the runway where the reference had it (paper-tables-robust, EGFD 05: every re-detected RoI beyond
+600 m missed the runway, their inliers on the nose's outline and shading).
+
 A bank also fixes the contrast normalisation applied to the grey image before detection
 (``contrast``: ``"none"`` or ``"clahe"``, see :func:`normalise_contrast`). It belongs to the bank, not
 to the matcher, because descriptors only match when the reference and the live frame were
@@ -36,12 +45,17 @@ from vision.features import DETECTORS, Detector, create_detector
 from vision.geometry import polygon_area
 from vision.surf import as_gray_u8
 
-__all__ = ["CONTRASTS", "DEFAULT_PARAMS", "BankError", "Reference", "ReferenceBank", "check_polygon",
-           "normalise_contrast"]
+__all__ = ["CONTRASTS", "DEFAULT_PARAMS", "MASK_MARGIN_PX", "BankError", "Reference", "ReferenceBank",
+           "check_mask", "check_polygon", "fit_mask", "normalise_contrast"]
 
 FORMAT_VERSION = 1
 MANIFEST = "manifest.json"
 FEATURES = "features.npz"
+MASK = "mask.png"
+# Keypoints closer than this to the airframe (working-scale px) are dropped too: SURF's smallest
+# descriptor window is 20 x 1.2 px wide, so a keypoint within its half-width of the outline still
+# describes the outline.
+MASK_MARGIN_PX = 12
 
 # Chosen for the re-detection budget (<= 120 ms at 1280x720 against 12 references, see
 # bench/bench_vision.py): a few hundred strong keypoints per image are plenty for a homography.
@@ -111,11 +125,14 @@ def _canonical_params(name: str, params: Mapping[str, object] | None) -> dict[st
 
 
 def _digest(gray: np.ndarray, polygon: np.ndarray, detector: str, params: Mapping[str, object],
-            work_scale: float, contrast: str = "none") -> str:
+            work_scale: float, contrast: str = "none", mask: np.ndarray | None = None) -> str:
     h = hashlib.sha256()
     h.update(f"v{FORMAT_VERSION}|{detector}|{json.dumps(params, sort_keys=True)}|{work_scale!r}|".encode())
     if contrast != "none":  # banks without normalisation keep the digests they always had
         h.update(f"contrast={contrast}|".encode())
+    if mask is not None:  # nor do banks without a mask
+        h.update(f"mask={MASK_MARGIN_PX}|{mask.shape}|".encode())
+        h.update(np.ascontiguousarray(mask).tobytes())
     h.update(f"{gray.shape}".encode())
     h.update(np.ascontiguousarray(gray).tobytes())
     h.update(np.asarray(polygon, dtype=np.float64).tobytes())
@@ -133,17 +150,54 @@ def keypoints_to_array(kps: Sequence[cv2.KeyPoint], scale: float = 1.0) -> np.nd
     return a.astype(np.float32)
 
 
+def check_mask(mask: np.ndarray, what: str = "mask") -> np.ndarray:
+    """A view mask as ``(H, W)`` uint8, 255 where the world is seen and 0 on the airframe
+    (BankError naming ``what`` for anything else, or a mask that hides the whole view)."""
+    m = np.asarray(mask)
+    if m.ndim == 3 and m.shape[2] in (1, 3, 4):
+        m = m[..., 0]
+    if m.ndim != 2 or m.size == 0 or m.dtype not in (np.uint8, np.bool_):
+        raise BankError(f"{what}: expected an (H, W) uint8 or bool image (non-zero where the world is seen), "
+                        f"got {m.dtype} {m.shape}")
+    keep = np.where(m != 0, 255, 0).astype(np.uint8)
+    if not keep.any():
+        raise BankError(f"{what}: every pixel is 0 (airframe); non-zero marks where the world is seen")
+    return keep
+
+
+def fit_mask(mask: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """``mask`` (uint8, see :func:`check_mask`) resized to an image of ``shape`` (nearest pixel)."""
+    if mask.shape[:2] == tuple(shape[:2]):
+        return mask
+    return cv2.resize(mask, (int(shape[1]), int(shape[0])), interpolation=cv2.INTER_NEAREST)
+
+
 def detect_features(detector: Detector, image: np.ndarray, work_scale: float,
-                    contrast: str = "none") -> tuple[np.ndarray, np.ndarray]:
+                    contrast: str = "none", mask: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Keypoint array ``(N, 7)`` (full-image coordinates) and descriptors ``(N, D)`` of an image,
     detected on a copy area-resized by ``work_scale`` and contrast-normalised (``contrast``, after
-    the resize: the tiles then cover the same part of the view at any frame size)."""
+    the resize: the tiles then cover the same part of the view at any frame size). ``mask``: a
+    view mask (:func:`check_mask`, resized to the image if needed): its zeros are filled with the
+    median grey of the rest before the normalisation, and no keypoint lies on them or within
+    :data:`MASK_MARGIN_PX` working-scale pixels of them."""
     gray = as_gray_u8(image)
+    keep = None if mask is None else fit_mask(mask, gray.shape)
     if work_scale != 1.0:
         size = (max(8, round(gray.shape[1] * work_scale)), max(8, round(gray.shape[0] * work_scale)))
         gray = cv2.resize(gray, size, interpolation=cv2.INTER_AREA)
+        if keep is not None:
+            keep = cv2.resize(keep, size, interpolation=cv2.INTER_NEAREST)
+    if keep is not None:
+        # the airframe painted over with the view's median grey: CLAHE's tiles then stretch the view
+        # alone, and descriptors whose window reaches the airframe see no outline (in 1.2 km fog:
+        # 16 of 50 frames found instead of 11, median best inliers 10 instead of 7)
+        seen = keep != 0
+        gray = np.where(seen, gray, np.uint8(np.median(gray[seen]))).astype(np.uint8)
     gray = normalise_contrast(gray, contrast)
-    kps, desc = detector.detect_and_compute(gray, None)
+    if keep is not None and MASK_MARGIN_PX > 0:
+        k = 2 * MASK_MARGIN_PX + 1  # the frame's border is not airframe: erode pads with the maximum
+        keep = cv2.erode(keep, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
+    kps, desc = detector.detect_and_compute(gray, keep)
     return keypoints_to_array(kps, work_scale), desc
 
 
@@ -177,6 +231,7 @@ class ReferenceBank:
     references: list[Reference] = field(default_factory=list)
     meta: dict[str, object] = field(default_factory=dict)
     contrast: str = "none"
+    mask: np.ndarray | None = field(default=None, repr=False, compare=False)  # the view mask (module docstring)
     _detector: Detector | None = field(default=None, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -188,6 +243,8 @@ class ReferenceBank:
         if self.contrast not in CONTRASTS:
             raise BankError(f"contrast must be one of {', '.join(CONTRASTS)}, got {self.contrast!r}")
         self.detector_params = _canonical_params(self.detector_name, self.detector_params)
+        if self.mask is not None:
+            self.mask = check_mask(self.mask, "bank mask")
 
     def __len__(self) -> int:
         return len(self.references)
@@ -213,6 +270,7 @@ class ReferenceBank:
         meta: Mapping[str, object] | None = None,
         cache_dir: str | Path | None = None,
         contrast: str = "none",
+        mask: np.ndarray | None = None,
     ) -> ReferenceBank:
         """Compute (or reuse from ``cache_dir``) features of every reference image.
 
@@ -228,6 +286,8 @@ class ReferenceBank:
                 and the result is saved there.
             contrast: normalisation before detection, ``"none"`` or ``"clahe"`` (the live frame gets
                 the same).
+            mask: the camera's view mask (module docstring), applied to every reference (resized
+                to one of another size) and, by the RoI detector, to every frame.
 
         Raises:
             BankError: no images, counts differ, a bad polygon, or a bad detector/parameters.
@@ -238,7 +298,7 @@ class ReferenceBank:
             raise BankError(f"build: {len(images)} images but {len(polygons)} polygons; give one polygon per image")
         if names is not None and len(names) != len(images):
             raise BankError(f"build: {len(images)} images but {len(names)} names")
-        bank = cls(detector, dict(params or {}), work_scale, meta=dict(meta or {}), contrast=contrast)
+        bank = cls(detector, dict(params or {}), work_scale, meta=dict(meta or {}), contrast=contrast, mask=mask)
         try:
             bank.detector  # noqa: B018 -- fail now on bad parameters, naming the detector
         except ValueError as exc:
@@ -267,12 +327,13 @@ class ReferenceBank:
         except ValueError as exc:
             raise BankError(str(exc)) from exc
         poly = check_polygon(polygon, gray.shape, f"{where} polygon")
-        digest = _digest(gray, poly, self.detector_name, self.detector_params, self.work_scale, self.contrast)
+        mask = None if self.mask is None else fit_mask(self.mask, gray.shape)
+        digest = _digest(gray, poly, self.detector_name, self.detector_params, self.work_scale, self.contrast, mask)
         if digest in cached:
             ref = cached[digest]
             ref = Reference(name, ref.shape, ref.polygon, ref.keypoints, ref.descriptors, digest)
         else:
-            kp, desc = detect_features(self.detector, gray, self.work_scale, self.contrast)
+            kp, desc = detect_features(self.detector, gray, self.work_scale, self.contrast, mask)
             ref = Reference(name, (int(gray.shape[0]), int(gray.shape[1])), poly, kp, desc, digest)
         if len(ref.keypoints) < 8:
             raise BankError(f"{where}: only {len(ref.keypoints)} keypoints with {self.detector_name} "
@@ -301,6 +362,12 @@ class ReferenceBank:
                     "meta": self.meta, "entries": entries}
         if self.contrast != "none":  # absent means "none": banks saved before the option still load
             manifest["contrast"] = self.contrast
+        if self.mask is not None:
+            manifest["mask"] = MASK
+            tmp_mask = d / (MASK + ".tmp.png")
+            if not cv2.imwrite(str(tmp_mask), self.mask):
+                raise OSError(f"could not write {tmp_mask}")
+            tmp_mask.replace(d / MASK)
         tmp = d / (FEATURES + ".tmp.npz")
         np.savez(tmp, **arrays)
         tmp.replace(d / FEATURES)  # the manifest is written last: a half-written bank has none
@@ -340,9 +407,15 @@ class ReferenceBank:
                             "rebuild the bank")
         if not m["entries"]:
             raise BankError(f"reference bank {d} is empty (0 entries in {MANIFEST}); add 10-15 reference images")
+        mask = None
+        if m.get("mask") is not None:
+            mask_path = d / str(m["mask"])
+            mask = cv2.imread(str(mask_path), cv2.IMREAD_GRAYSCALE) if mask_path.is_file() else None
+            if mask is None:
+                raise BankError(f"{mpath}: names the view mask {m['mask']!r}, but {mask_path} is missing or unreadable")
         try:
             bank = cls(m["detector"], m["params"], m["work_scale"], meta=m.get("meta", {}),
-                       contrast=m.get("contrast", "none"))
+                       contrast=m.get("contrast", "none"), mask=mask)
         except BankError as exc:
             raise BankError(f"{mpath}: {exc}") from exc
         _check_expected(bank, d, detector, params, work_scale)

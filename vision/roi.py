@@ -13,6 +13,9 @@ finding an acceptable model needs (``confidence`` of drawing one all-inlier samp
 fraction is the least that would be accepted, or would beat the best fit so far), and references
 with fewer matches than the best fit's inliers are not fitted (they cannot win).
 
+The bank's view mask (vision.references) keeps features off the airframe in the frame as in the
+references.
+
 A result is rejected as "not found" when it is degenerate: too few inliers, a polygon that is
 not convex, flipped (a mirror homography), of implausible area or outside the frame.
 
@@ -110,7 +113,8 @@ class RoiDetector:
         """Find the runway in ``frame`` (``(H, W)`` or ``(H, W, 3)`` uint8)."""
         cfg = self.config
         t0 = time.perf_counter()
-        kp, desc = detect_features(self.bank.detector, frame, self.bank.work_scale, self.bank.contrast)
+        kp, desc = detect_features(self.bank.detector, frame, self.bank.work_scale, self.bank.contrast,
+                                   self.bank.mask)  # the frame's airframe is the references'
         t1 = time.perf_counter()
         n_refs = len(self.bank)
         matches: list[tuple[np.ndarray, np.ndarray]] = []

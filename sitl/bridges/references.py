@@ -14,6 +14,9 @@ operator from a real video.
   included), so a bank is built once per airport, runway and camera; sweep workers that need the
   same bank at once wait on a lock while one of them builds it, and a half-built bank is never read.
 
+A nose camera's banks carry the nose as their view mask (``bridge.view_mask_for``), so neither the
+references nor the frames matched against them have features on the airframe.
+
 References are rendered in clear daylight by default whatever the scenario's weather (they stand
 for the survey images taken before the flight), with the scenario's seed, so the procedural
 surroundings match what the camera sees in the run. ``vision.bank_conditions`` renders each view
@@ -52,10 +55,10 @@ from sitl.output.atomic import staged_folder
 from sitl.world.model import World, scenario_relative
 from sitl.world.setup import Prepared
 from sitl.world.terrain import auto_sea_km
-from vision.references import BankError, ReferenceBank, check_polygon
+from vision.references import BankError, ReferenceBank, check_mask, check_polygon
 
 __all__ = ["ReferenceView", "add_video_frame", "bank_cache_key", "bank_range", "build_bank", "build_reference_bank",
-           "check_views", "layout_meta", "reference_views", "render_references"]
+           "check_views", "layout_meta", "read_view_mask", "reference_views", "render_references"]
 
 CACHE_VERSION = 3  # bump when the bank format changes (code changes are hashed in by code_version)
 DEFAULT_NEAR_M, DEFAULT_FAR_M = BANK_NEAR_M, BANK_FAR_M
@@ -331,7 +334,7 @@ def _render_bank(world: World, scenario: Scenario, count: int, detector: str, ne
     try:
         bank = ReferenceBank.build(images, polygons, detector=detector, names=names, meta=meta,
                                    work_scale=work_scale_for(scenario.camera.width_px),
-                                   contrast=scenario.vision.contrast)
+                                   contrast=scenario.vision.contrast, mask=bridge.view_mask_for(scenario.camera))
     except BankError as exc:
         raise InputError(scenario.name, "references", str(exc)) from None
     return bank, dict(zip(names, images, strict=True))
@@ -457,15 +460,36 @@ def _open_bank_to_extend(bank_dir: Path, detector: str | None) -> ReferenceBank 
     return bank
 
 
+def read_view_mask(path: str | Path, shape: tuple[int, int], bank: ReferenceBank | None) -> np.ndarray:
+    """The view mask image at ``path`` (grey or colour; non-zero where the world is seen, 0 on the
+    airframe) for a new bank whose frames are ``shape`` (H, W). InputError names the file."""
+    p = Path(path)
+    if bank is not None:
+        raise InputError("--mask", str(p), "the bank exists; its view mask is set when the bank is created")
+    img = cv2.imread(str(p), cv2.IMREAD_GRAYSCALE) if p.is_file() else None
+    if img is None:
+        raise InputError("--mask", str(p), "is not a readable image (PNG: white where the world is seen, "
+                         "black on the airframe)")
+    if img.shape[:2] != tuple(shape[:2]):
+        raise InputError("--mask", str(p), f"is {img.shape[1]}x{img.shape[0]}; the video's frames are "
+                         f"{shape[1]}x{shape[0]}")
+    try:
+        return check_mask(img, str(p))
+    except BankError as exc:
+        raise InputError("--mask", str(p), str(exc)) from None
+
+
 def add_video_frame(video: str, frame_index: int, polygon: np.ndarray, bank_dir: Path, detector: str | None = None,
-                    name: str | None = None) -> tuple[ReferenceBank, str]:
+                    name: str | None = None, mask: str | Path | None = None) -> tuple[ReferenceBank, str]:
     """Add frame ``frame_index`` of ``video`` with the operator's runway polygon (near-left,
-    near-right, far-right, far-left, px) to the bank at ``bank_dir`` (created when missing)."""
+    near-right, far-right, far-left, px) to the bank at ``bank_dir`` (created when missing, with the
+    view mask image ``mask`` when given)."""
     bank_dir = Path(bank_dir)
     bank = _open_bank_to_extend(bank_dir, detector)
     frame = read_video_frame(video, frame_index)
+    view = None if mask is None else read_view_mask(mask, frame.shape[:2], bank)
     if bank is None:
-        bank = ReferenceBank(detector or "surf", {}, work_scale_for(frame.shape[1]))
+        bank = ReferenceBank(detector or "surf", {}, work_scale_for(frame.shape[1]), mask=view)
     shapes = {r.shape for r in bank.references}
     if shapes and frame.shape[:2] not in shapes:
         h, w = next(iter(shapes))
@@ -541,9 +565,10 @@ def read_corners_csv(path: str | Path) -> list[tuple[int, np.ndarray]]:
 
 
 def bank_from_video(video: str, corners_csv: str | Path, bank_dir: Path, detector: str | None = None,
-                    contrast: str = "none") -> tuple[ReferenceBank, list[str]]:
+                    contrast: str = "none", mask: str | Path | None = None) -> tuple[ReferenceBank, list[str]]:
     """Add every frame the corners CSV marks in ``video`` to the bank at ``bank_dir`` (created when
-    missing), in one pass over the video; every row is checked before anything is written."""
+    missing, with the view mask image ``mask`` when given), in one pass over the video; every row
+    is checked before anything is written."""
     from vision.io import FrameSourceError, open_frames
 
     bank_dir = Path(bank_dir)
@@ -570,8 +595,9 @@ def bank_from_video(video: str, corners_csv: str | Path, bank_dir: Path, detecto
         raise InputError(str(corners_csv), "frame", f"{absent[0]}: the video has no such frame "
                          f"({len(frames)} of {len(rows)} marked frames found)")
     first = frames[rows[0][0]]
+    view = None if mask is None else read_view_mask(mask, first.shape[:2], bank)
     if bank is None:
-        bank = ReferenceBank(detector or "surf", {}, work_scale_for(first.shape[1]), contrast=contrast)
+        bank = ReferenceBank(detector or "surf", {}, work_scale_for(first.shape[1]), contrast=contrast, mask=view)
     size = bank.references[0].shape if bank.references else first.shape[:2]
     names, images = [], {}
     for f, poly in rows:

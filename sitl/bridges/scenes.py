@@ -39,6 +39,7 @@ import numpy as np
 
 from autopilot_stub.state import AircraftState
 from scenes.assets import Asset, AssetError, load_asset
+from scenes.camera import nose_coverage
 from scenes.runway_class import infer_runway_class
 from scenes.types import Airport, CameraIntrinsics, CameraModel, CameraPose, RunwayGeometry, Surface, SurfaceId
 from scenes.types import Weather as SceneWeather
@@ -302,6 +303,18 @@ def camera_model_for(camera: Camera, state: AircraftState | None = None, time_s:
         length, angle = motion_blur_px(camera, state)
         model = replace(model, motion_blur_px=length, motion_blur_angle_deg=angle)
     return model
+
+
+def view_mask_for(camera: Camera) -> np.ndarray | None:
+    """The frame's view mask for the vision module's features (``vision.references``): 0 on every
+    pixel the nose covers at all, 255 elsewhere; None when the camera sees no airframe (a belly
+    mount, or a nose below the frame)."""
+    if camera.mount != "nose":
+        return None
+    covered = nose_coverage(intrinsics_for(camera), camera.nose_top_deg) > 0.0
+    if not covered.any():
+        return None
+    return np.where(covered, 0, 255).astype(np.uint8)
 
 
 def mount_for(camera: Camera) -> Mount:

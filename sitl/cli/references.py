@@ -34,7 +34,7 @@ def cmd_add(args: argparse.Namespace) -> int:
     from sitl.config.values import parse_floats
 
     polygon = np.array(parse_floats(args.roi, 8, "--roi"), dtype=np.float64).reshape(4, 2)
-    bank, name = add_video_frame(args.video, args.frame, polygon, Path(args.bank), args.detector, args.name)
+    bank, name = add_video_frame(args.video, args.frame, polygon, Path(args.bank), args.detector, args.name, args.mask)
     if not args.quiet:
         print(f"{args.bank}/: added {name} ({len(bank.references[-1].keypoints)} keypoints); {len(bank)} references")
     return EXIT_OK
@@ -43,7 +43,7 @@ def cmd_add(args: argparse.Namespace) -> int:
 def cmd_from_video(args: argparse.Namespace) -> int:
     from sitl.bridges.references import bank_from_video, write_cross_match
 
-    bank, names = bank_from_video(args.video, args.corners, Path(args.bank), args.detector, args.contrast)
+    bank, names = bank_from_video(args.video, args.corners, Path(args.bank), args.detector, args.contrast, args.mask)
     doc = write_cross_match(bank, Path(args.bank)) if len(bank) >= 2 else None
     if not args.quiet:
         print(f"{args.bank}/: added {len(names)} frames of {args.video}; {len(bank)} references")
@@ -78,6 +78,13 @@ def _print_cross_match(doc: dict | None, bank: str) -> None:
                else "NOT found by the others")
         print(f"  {r['name']:<28} {got}")
     print(f"  ({bank}/cross_match.json, cross_match.html)")
+
+
+def _add_mask_flag(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--mask", default=None, metavar="PNG",
+                   help="a new bank's view mask: an image of the frames' size, white where the world is seen, "
+                   "black on the airframe (a nose, a boom, a wiper at rest); no feature is matched there, in the "
+                   "references or in the live frames")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -115,6 +122,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     a.add_argument("--bank", required=True, metavar="DIR", help="bank folder (created if missing)")
     a.add_argument("--detector", default=None, choices=DETECTORS, help="detector of a new bank (default surf)")
     a.add_argument("--name", default=None, help="reference name (default <video>_fNNNNN)")
+    _add_mask_flag(a)
     add_quiet(a)
     a.set_defaults(func=cmd_add)
     v = rsub.add_parser("from-video", help="build or extend a bank from a video and a CSV of marked runway corners",
@@ -129,6 +137,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     v.add_argument("--detector", default=None, choices=DETECTORS, help="detector of a new bank (default surf)")
     v.add_argument("--contrast", default="none", choices=["none", "clahe"],
                    help="contrast normalisation of a new bank (clahe: fog, night); default none")
+    _add_mask_flag(v)
     add_quiet(v)
     v.set_defaults(func=cmd_from_video)
     c = rsub.add_parser("check", help="match every reference of a bank against the others (cross-match report)",

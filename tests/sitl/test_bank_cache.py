@@ -146,3 +146,21 @@ def test_the_scenarios_own_forest_is_the_one_the_pipeline_loads(tmp_path: Path) 
     (tmp_path / "models" / "junk.yml.gz").write_text("not a forest")
     with pytest.raises(InputError, match=r"junk\.yml\.gz.*vision\.sf_model.*not a usable Structured Forests model"):
         prepare(scenario, {**sf, "vision.sf_model": "models/junk.yml.gz"})
+
+
+def test_a_nose_cameras_bank_masks_the_nose_and_a_belly_cameras_none(tmp_path: Path) -> None:
+    import numpy as np
+
+    from scenes.camera import nose_coverage
+    from sitl.bridges import scenes as bridge
+    from sitl.world.setup import prepare
+
+    nose = prepare("flight-only", {**SMALL, "camera.mount": "nose"})
+    bank = refs.build_reference_bank(nose, count=2, detector="orb", cache_dir=tmp_path, near_m=400, far_m=1500)
+    covered = nose_coverage(bridge.intrinsics_for(nose.scenario.camera), nose.scenario.camera.nose_top_deg) > 0
+    assert covered.any() and bank.mask is not None
+    np.testing.assert_array_equal(bank.mask == 0, covered)
+    loaded = refs.build_reference_bank(nose, count=2, detector="orb", cache_dir=tmp_path, near_m=400, far_m=1500)
+    np.testing.assert_array_equal(loaded.mask, bank.mask)  # saved with the bank, read back from the cache
+    belly = prepare("flight-only", {**SMALL, "camera.mount": "belly"})
+    assert bridge.view_mask_for(belly.scenario.camera) is None

@@ -114,3 +114,33 @@ def test_read_corners_csv_keeps_extra_columns_out(tmp_path):
     assert frame == 3 and poly.tolist() == [[1, 10], [9, 10], [6, 2], [4, 2]]
     with pytest.raises(InputError, match="does not exist"):
         read_corners_csv(tmp_path / "none.csv")
+
+
+def test_a_view_mask_given_to_a_new_bank_is_kept_and_checked(flight, tmp_path, capsys):
+    import cv2
+
+    path, polys = flight
+    csv = _csv(tmp_path, [_row(f, polys[f]) for f in (0, 3)])
+    sc = prepare("flight-only", {"camera.width_px": 640, "camera.height_px": 360}).scenario
+    nose = bridge.view_mask_for(sc.camera)
+    assert nose is not None  # the fixture's camera sees its nose
+    png = tmp_path / "mask.png"
+    cv2.imwrite(str(png), nose)
+    bank_dir = tmp_path / "bank"
+    assert main(["references", "from-video", str(path), "--corners", str(csv), "--bank", str(bank_dir),
+                 "--mask", str(png), "--quiet"]) == 0
+    bank = ReferenceBank.load(bank_dir)
+    np.testing.assert_array_equal(bank.mask, nose)
+    u = np.clip(bank.references[0].points[:, 0].round().astype(int), 0, 639)
+    v = np.clip(bank.references[0].points[:, 1].round().astype(int), 0, 359)
+    assert (nose[v, u] != 0).all()
+    # an existing bank keeps its mask; a mask of the wrong size names itself
+    assert main(["references", "add", str(path), "--frame", "5", "--roi", ",".join(f"{x:.1f}" for x in
+                 polys[5].ravel()), "--bank", str(bank_dir), "--mask", str(png), "--quiet"]) == 2
+    assert "--mask" in capsys.readouterr().err
+    small = tmp_path / "small.png"
+    cv2.imwrite(str(small), nose[::2, ::2])
+    assert main(["references", "from-video", str(path), "--corners", str(csv), "--bank", str(tmp_path / "b2"),
+                 "--mask", str(small), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "small.png" in err and "320x180" in err and not (tmp_path / "b2" / "manifest.json").exists()

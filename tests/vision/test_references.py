@@ -115,3 +115,42 @@ def test_load_errors_name_the_path_and_the_problem(tmp_path) -> None:
     (d / "features.npz").write_bytes(b"truncated")
     with pytest.raises(BankError, match="features.npz: unreadable features"):
         ReferenceBank.load(d)
+
+
+def test_view_mask_keeps_keypoints_off_the_airframe_and_round_trips(tmp_path) -> None:
+    images, polys = _small_bank_inputs(2)
+    h, w = images[0].shape[:2]
+    mask = np.full((h, w), 255, np.uint8)
+    top, left, right = 252, 192, 448  # even: the half-size mask below is the same nose
+    mask[top:, left:right] = 0  # the nose
+    plain = ReferenceBank.build(images, polys, work_scale=1.0)
+    bank = ReferenceBank.build(images, polys, work_scale=1.0, mask=mask)
+    m = references.MASK_MARGIN_PX
+    for r0, r in zip(plain.references, bank.references, strict=True):
+        u, v = r.points[:, 0], r.points[:, 1]
+        near = (v > top - m) & (u > left - m) & (u < right + m)
+        assert not near.any()  # none on the airframe or within the margin of it
+        u0, v0 = r0.points[:, 0], r0.points[:, 1]
+        assert ((v0 > top) & (u0 > left) & (u0 < right)).any()  # the unmasked bank had some there
+        assert r.digest != r0.digest
+    bank.save(tmp_path / "bank")
+    assert json.loads((tmp_path / "bank" / "manifest.json").read_text())["mask"] == "mask.png"
+    back = ReferenceBank.load(tmp_path / "bank")
+    np.testing.assert_array_equal(back.mask, mask)
+    assert [r.digest for r in back.references] == [r.digest for r in bank.references]
+    # a mask of another size is resized to the image (nearest pixel)
+    half = ReferenceBank.build(images, polys, work_scale=1.0, mask=mask[::2, ::2].copy())
+    np.testing.assert_array_equal(half.references[0].keypoints, bank.references[0].keypoints)
+
+
+def test_bad_view_masks_are_clear_errors(tmp_path) -> None:
+    images, polys = _small_bank_inputs(1)
+    with pytest.raises(BankError, match="every pixel is 0"):
+        ReferenceBank.build(images, polys, mask=np.zeros(images[0].shape[:2], np.uint8))
+    with pytest.raises(BankError, match=r"uint8 or bool"):
+        ReferenceBank.build(images, polys, mask=np.ones(images[0].shape[:2], np.float32))
+    bank = ReferenceBank.build(images, polys, mask=np.full(images[0].shape[:2], 255, np.uint8))
+    bank.save(tmp_path / "b")
+    (tmp_path / "b" / "mask.png").unlink()
+    with pytest.raises(BankError, match=r"mask\.png.*missing"):
+        ReferenceBank.load(tmp_path / "b")

@@ -134,3 +134,38 @@ def test_every_fit_failing_is_not_reported_as_too_few_matches() -> None:
     assert res.roi is None
     assert res.reason.startswith("every homography fit failed"), res.reason
     assert "best 60 matches" in res.reason
+
+
+def _nose_view(image: np.ndarray, seed: int = 5) -> tuple[np.ndarray, np.ndarray]:
+    """``image`` in thick haze (the world at 12 % of its contrast) seen over a textured nose fixed in
+    the camera (the same pixels in every image), and the view mask (0 on the nose)."""
+    h, w = image.shape[:2]
+    vv, uu = np.mgrid[0:h, 0:w]
+    nose = ((uu - w / 2) / (0.45 * w)) ** 2 + ((vv - 1.25 * h) / (0.55 * h)) ** 2 < 1.0
+    rng = np.random.default_rng(seed)
+    blotches = np.kron(rng.integers(40, 220, (h // 6 + 1, w // 6 + 1)), np.ones((6, 6)))[:h, :w]
+    hazed = 0.12 * image.astype(np.float64) + 0.88 * 190.0
+    out = np.where(nose[..., None], blotches[..., None], hazed)
+    return out.round().astype(np.uint8), np.where(nose, 0, 255).astype(np.uint8)
+
+
+def test_view_mask_keeps_the_homography_off_the_airframe() -> None:
+    """In haze the fixed nose's features outnumber the world's and match between any reference and
+    any frame with no displacement: the RoI lands where the reference had the runway. With the
+    bank's view mask the nose has no features, in the references or in the frame."""
+    from vision_synth import reference_frames
+
+    from vision.references import ReferenceBank
+
+    refs = reference_frames(n=6)
+    images, mask = zip(*(_nose_view(f.image) for f in refs), strict=True)
+    polys = [f.polygon for f in refs]
+    target = Approach(distance_m=900, lateral_m=20, yaw_deg=4.0, glide_deg=5.0)
+    f = render(target, seed=0)
+    frame, _ = _nose_view(f.image)
+    plain = RoiDetector(ReferenceBank.build(list(images), polys, work_scale=1.0, contrast="clahe")).detect(frame)
+    masked_bank = ReferenceBank.build(list(images), polys, work_scale=1.0, contrast="clahe", mask=mask[0])
+    masked = RoiDetector(masked_bank).detect(frame)
+    assert plain.roi is not None and polygon_iou(plain.roi.polygon, f.polygon) < 0.3  # carried by the nose
+    assert masked.roi is not None, masked.reason
+    assert polygon_iou(masked.roi.polygon, f.polygon) > 0.7
