@@ -31,6 +31,7 @@ normalised the same way: :class:`vision.roi.RoiDetector` applies the bank's sett
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import math
@@ -172,6 +173,34 @@ def fit_mask(mask: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     return cv2.resize(mask, (int(shape[1]), int(shape[0])), interpolation=cv2.INTER_NEAREST)
 
 
+@functools.lru_cache(maxsize=8)
+def _work_masks(mask_bytes: bytes, mask_shape: tuple[int, int], image_shape: tuple[int, int],
+                work_size: tuple[int, int] | None) -> tuple[np.ndarray, np.ndarray]:
+    """The view mask fitted to an image of ``image_shape`` and resized to ``work_size`` (None: no
+    resize): ``(seen, keep)``, the bool pixels of the view and the uint8 keypoint mask eroded by
+    :data:`MASK_MARGIN_PX`. Cached: a camera's mask is the same every frame (the erosion alone costs
+    ~3 ms at 640x360)."""
+    keep = fit_mask(np.frombuffer(mask_bytes, np.uint8).reshape(mask_shape), image_shape)
+    if work_size is not None:
+        keep = cv2.resize(keep, work_size, interpolation=cv2.INTER_NEAREST)
+    seen = keep != 0
+    if MASK_MARGIN_PX > 0:
+        k = 2 * MASK_MARGIN_PX + 1  # the frame's border is not airframe: erode pads with the maximum
+        keep = cv2.erode(keep, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
+    seen.flags.writeable = keep.flags.writeable = False
+    return seen, keep
+
+
+def _median_u8(gray: np.ndarray, seen: np.ndarray) -> int:
+    """``np.uint8(np.median(gray[seen]))`` from a masked histogram (~5x faster): the two middle
+    values' mean, rounded down."""
+    hist = cv2.calcHist([gray], [0], seen.view(np.uint8), [256], [0, 256]).ravel()
+    cum = np.cumsum(hist)
+    n = int(cum[-1])
+    lo, hi = np.searchsorted(cum, [(n - 1) // 2 + 1, n // 2 + 1])
+    return (int(lo) + int(hi)) // 2
+
+
 def detect_features(detector: Detector, image: np.ndarray, work_scale: float,
                     contrast: str = "none", mask: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Keypoint array ``(N, 7)`` (full-image coordinates) and descriptors ``(N, D)`` of an image,
@@ -181,22 +210,20 @@ def detect_features(detector: Detector, image: np.ndarray, work_scale: float,
     median grey of the rest before the normalisation, and no keypoint lies on them or within
     :data:`MASK_MARGIN_PX` working-scale pixels of them."""
     gray = as_gray_u8(image)
-    keep = None if mask is None else fit_mask(mask, gray.shape)
+    work_size = None
     if work_scale != 1.0:
-        size = (max(8, round(gray.shape[1] * work_scale)), max(8, round(gray.shape[0] * work_scale)))
-        gray = cv2.resize(gray, size, interpolation=cv2.INTER_AREA)
-        if keep is not None:
-            keep = cv2.resize(keep, size, interpolation=cv2.INTER_NEAREST)
+        work_size = (max(8, round(gray.shape[1] * work_scale)), max(8, round(gray.shape[0] * work_scale)))
+    keep = None
+    if mask is not None:
+        seen, keep = _work_masks(mask.tobytes(), mask.shape, gray.shape, work_size)
+    if work_size is not None:
+        gray = cv2.resize(gray, work_size, interpolation=cv2.INTER_AREA)
     if keep is not None:
         # the airframe painted over with the view's median grey: CLAHE's tiles then stretch the view
         # alone, and descriptors whose window reaches the airframe see no outline (in 1.2 km fog:
         # 16 of 50 frames found instead of 11, median best inliers 10 instead of 7)
-        seen = keep != 0
-        gray = np.where(seen, gray, np.uint8(np.median(gray[seen]))).astype(np.uint8)
+        gray = np.where(seen, gray, np.uint8(_median_u8(gray, seen)))
     gray = normalise_contrast(gray, contrast)
-    if keep is not None and MASK_MARGIN_PX > 0:
-        k = 2 * MASK_MARGIN_PX + 1  # the frame's border is not airframe: erode pads with the maximum
-        keep = cv2.erode(keep, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
     kps, desc = detector.detect_and_compute(gray, keep)
     return keypoints_to_array(kps, work_scale), desc
 

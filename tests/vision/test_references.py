@@ -154,3 +154,12 @@ def test_bad_view_masks_are_clear_errors(tmp_path) -> None:
     (tmp_path / "b" / "mask.png").unlink()
     with pytest.raises(BankError, match=r"mask\.png.*missing"):
         ReferenceBank.load(tmp_path / "b")
+
+
+def test_the_masked_median_is_numpys() -> None:
+    rng = np.random.default_rng(7)
+    for _ in range(300):
+        g = rng.integers(0, rng.integers(1, 256), (rng.integers(1, 40), rng.integers(1, 40)), dtype=np.uint8)
+        seen = rng.random(g.shape) < rng.random()
+        if seen.any():
+            assert references._median_u8(g, seen) == int(np.uint8(np.median(g[seen])))
