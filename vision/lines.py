@@ -110,16 +110,30 @@ class SidelineMeasurement:
     v_ref: float
 
 
+def candidate_limit_deg(cfg: LinesConfig) -> float:
+    """The largest angle from vertical a sideline candidate can have under ``cfg``'s angle rule."""
+    return cfg.select.max_from_vertical_deg if cfg.angle_rule == "geometry" else cfg.max_from_vertical_deg
+
+
 def hough_lines(edges: np.ndarray, threshold: int, cfg: LinesConfig,
                 pixels: tuple[np.ndarray, np.ndarray] | None = None) -> list[tuple[float, float, int]]:
-    """``(rho, theta, votes)`` of the strongest lines in a ``(h, w)`` uint8 edge map (OpenCV
-    convention, crop pixels), strongest first (``cv2.HoughLinesWithAccumulator``'s lines, from
-    :mod:`vision.hough`). ``pixels``: ``np.nonzero(edges)`` when the caller has it."""
+    """``(rho, theta, votes)`` of the ``cfg.max_lines`` strongest lines in a ``(h, w)`` uint8 edge map
+    (OpenCV convention, crop pixels) within :func:`candidate_limit_deg` of vertical, strongest first
+    (``cv2.HoughLinesWithAccumulator``'s lines, from :mod:`vision.hough`). ``pixels``:
+    ``np.nonzero(edges)`` when the caller has it.
+
+    Lines no angle rule accepts are dropped before the strongest are kept. Close to the threshold
+    a crop holds many near-horizontal edges (threshold bar and markings, the runway's end, the
+    horizon, approach-light bars): 190 m out in 1.2 km fog (EGFD 05) they filled the 60 places and
+    the right sideline, 30 degrees from vertical, had none, frame after frame, until the decision
+    (mean confidence 0.56 against 0.68 with them dropped first)."""
     out = hough_lines_with_accumulator(edges, cfg.rho_px, math.radians(cfg.theta_deg), int(threshold), pixels)
     if out is None or len(out) == 0:
         return []
     arr = out.reshape(-1, 3)
-    arr = arr[np.argsort(-arr[:, 2])][: cfg.max_lines]
+    th = arr[:, 1].astype(np.float64)  # OpenCV's [0, pi): from vertical is min(theta, pi - theta)
+    arr = arr[np.minimum(th, math.pi - th) <= math.radians(candidate_limit_deg(cfg)) + 1e-9]
+    arr = arr[np.argsort(-arr[:, 2], kind="stable")][: cfg.max_lines]
     return [(float(r), float(t), int(v)) for r, t, v in arr]
 
 

@@ -11,7 +11,7 @@ from vision_synth import Approach, render
 
 from vision.edges import EdgeConfig, EdgeDetector, crop_roi
 from vision.geometry import clip_line_to_box, intersect, line_from_points, line_to_frame, polygon_bbox
-from vision.lines import LinesConfig, find_sidelines, merge_lines, side_of
+from vision.lines import LinesConfig, candidate_limit_deg, find_sidelines, hough_lines, merge_lines, side_of
 from vision.types import Line, Roi
 
 POSES = [
@@ -74,6 +74,23 @@ def test_horizontal_lines_are_dropped() -> None:
     assert m.lines and all(abs(hl.line.theta) <= math.radians(45) for hl in m.lines)
     assert m.left is not None and m.right is None
     assert abs(m.left.u_at(100) - 63.5) < 1.5
+
+
+def test_horizontal_edges_do_not_crowd_the_sidelines_out_of_the_strongest_lines() -> None:
+    """Close to the threshold a crop holds many long near-horizontal edges (threshold bar and
+    markings, the runway's end, the horizon): stronger than the sidelines, they used to fill all
+    ``max_lines`` places, and no angle rule accepts them."""
+    img = np.zeros((240, 320), np.uint8)
+    for y in (18, 31, 47, 66, 80, 101, 117, 139, 152, 176, 190, 214):  # 320 votes each
+        cv2.line(img, (0, y), (319, y + 2), 255, 1)
+    cv2.line(img, (60, 235), (140, 20), 255, 1)  # the sidelines: ~215 px long
+    cv2.line(img, (280, 235), (190, 20), 255, 1)
+    for rule in ("geometry", "paper"):
+        cfg = LinesConfig(angle_rule=rule, max_lines=8)
+        lines = hough_lines(img, 60, cfg)
+        assert lines and all(min(t, math.pi - t) <= math.radians(candidate_limit_deg(cfg)) + 1e-9 for _, t, _ in lines)
+        steep = [Line.canonical(r, t) for r, t, _ in lines if min(t, math.pi - t) < math.radians(40)]
+        assert any(ln.theta > 0.3 for ln in steep) and any(ln.theta < -0.3 for ln in steep)  # both sidelines
 
 
 def test_merge_is_vote_weighted() -> None:
