@@ -89,6 +89,13 @@ class PipelineConfig:
         retried ``tracker.redetect_every`` frames later, this many times in a row, tracking on
         meanwhile (the reference bank may not cover the view, e.g. close in and off the centreline);
         0 drops the RoI at the first failure.
+    confirmed_track_through: a failed re-detection after an interval in which both sidelines were
+        measured on every tracked frame is not counted against ``track_through_failures``: the
+        sidelines, gated by the filter's prediction and the pair geometry, confirm that CSRT still
+        follows the runway. Close in the bank stops matching at all (in 1.2 km fog at EGFD 05 every
+        re-detection inside ~300 m found 4-12 inliers against the nearest, 400 m reference) while
+        the runway fills the crop; without this the RoI was dropped 30 frames later and never found
+        again. False counts every failure.
     lost_redetect_every: once re-detection has failed ``coast_frames`` times in a row with nothing
         tracked (the runway out of view, or beyond what the reference bank covers: below ~25 m on
         the default approach, after the decision), it runs on every this many frames only, the
@@ -128,6 +135,7 @@ class PipelineConfig:
     trust_frames: int = 3
     mask_from_prior: bool = True
     track_through_failures: int = 3
+    confirmed_track_through: bool = True
     lost_redetect_every: int = 1
     undistort_edges: bool = True
     anchor_min_overlap: float = 0.6
@@ -231,6 +239,7 @@ class VisionPipeline:
         self._roi_quality = 0.0
         self._misses = 0
         self._redetect_failures = 0
+        self._lines_held = False  # both sidelines measured on every frame since the last failed re-detection
         if not hasattr(self, "frame_index"):
             self.frame_index = 0
             self.bad_frames = 0
@@ -300,6 +309,8 @@ class VisionPipeline:
         acc = self.kalman.update(meas.left if meas else None, meas.right if meas else None)
         timings["kalman"] = (time.perf_counter() - t) * 1e3
         n_meas = int(acc[0]) + int(acc[1])
+        if n_meas < 2:
+            self._lines_held = False
         if n_meas == 0:
             self._misses += 1
             if self._misses >= self.config.coast_frames:
@@ -509,8 +520,11 @@ class VisionPipeline:
         elif not self.tracker.active:
             self._not_found += 1
         if res.roi is None:
-            if self.tracker.active and self._redetect_failures < self.config.track_through_failures:
-                self._redetect_failures += 1
+            confirmed = self.config.confirmed_track_through and self._lines_held
+            if self.tracker.active and (confirmed or self._redetect_failures < self.config.track_through_failures):
+                if not confirmed:
+                    self._redetect_failures += 1
+                self._lines_held = True  # until a tracked frame misses a side
                 self.tracker.postpone_redetection()
                 t = time.perf_counter()
                 roi = self.tracker.update(img)
@@ -520,6 +534,7 @@ class VisionPipeline:
             self.tracker.reset()
             return None, Status.COASTING, f"runway not found: {res.reason}"
         self._redetect_failures = 0
+        self._lines_held = True
         t = time.perf_counter()
         self.tracker.init(img, res.roi)
         timings["track_init"] = (time.perf_counter() - t) * 1e3

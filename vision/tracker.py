@@ -57,9 +57,24 @@ class TrackerConfig:
     # filter is re-learnt every frame at a low rate and re-seated at each re-detection, so a less
     # converged solve costs no tracking (box centre within ~1 px of the 4-iteration one on average);
     # 5 scales of 2 % still span 8 % a frame, more than the runway grows between two frames.
+    # padding 1.5 (OpenCV's 3): the 64 px template holds the box padded by this, so at 3 the runway
+    # box was a third of it, ~5 HOG cells across; in 1.2 km fog at EGFD 05 the box then slid off the
+    # faint runway onto the brighter graded strip below the threshold within 3-6 frames of a good
+    # re-detection (~320 m out). At 1.5 it spans ~10 cells, at the same cost (the template, not the
+    # padding, sets the feature maps' size), and still searches a quarter of the box's size either
+    # way, several times the runway's motion between frames in light turbulence. Measured in
+    # paper-tables-robust (F1 Canny / SF, with ``confirmed_track_through``): fog-crosswind 0.377 /
+    # 0.467 -> 0.360 / 0.491, clear 0.850 / 0.864 -> 0.874 / 0.889, adverse 0.621 / 0.859 -> 0.639 /
+    # 0.875, realistic camera 0.717 / 0.692 -> 0.775 / 0.721 (docs/vision-real-world.md).
+    # psr_threshold 0.1 (OpenCV's 0.035): with the smaller padding CSRT's response on a frame from
+    # which the runway has vanished stays above 0.035, and it no longer reports the loss (a uniform
+    # grey frame, synthetic runway 300-1,000 m out: at padding 3 it failed at once, at 1.5 not in 5
+    # frames); at 0.1 it fails at once again, while tracking a noisy synthetic approach 150-1,000 m
+    # out never fails. Replays of recorded closed-loop frames (EGFD 05 clear, 1.2 km fog straight
+    # in and with a 10 kt crosswind; 2,300 frames) give the same detections at 0.035 and 0.1.
     csrt: Mapping[str, object] = field(default_factory=lambda: {
         "use_segmentation": False, "use_color_names": False, "number_of_scales": 5, "template_size": 64.0,
-        "admm_iterations": 2, "use_channel_weights": False})
+        "padding": 1.5, "psr_threshold": 0.1, "admm_iterations": 2, "use_channel_weights": False})
     min_box_px: int = 6
     max_scale_change: float = 1.6
     # A box of at most 400 px² at ``scale`` (CSRT's 1-px cells, an unscaled template) is tracked at
@@ -118,7 +133,8 @@ class RoiTracker:
         return cv2.resize(frame, (max(8, round(w * s)), max(8, round(h * s))), interpolation=cv2.INTER_AREA)
 
     def init(self, frame: np.ndarray, roi: Roi) -> None:
-        """Start tracking ``roi`` (found in ``frame`` by re-detection)."""
+        """Start tracking ``roi`` (found in ``frame`` by re-detection); when CSRT cannot take the box
+        the tracker stays inactive (``needs_redetection``)."""
         x, y, w, h = roi.bbox
         area = max(float(w) * float(h), 1.0)
         s = self.config.scale
@@ -127,7 +143,14 @@ class RoiTracker:
         self.scale = s
         box = (int(round(x * s)), int(round(y * s)), max(2, int(round(w * s))), max(2, int(round(h * s))))
         self._tracker = cv2.TrackerCSRT.create(csrt_params(self.config.csrt))
-        self._tracker.init(self._small(frame), box)
+        try:
+            self._tracker.init(self._small(frame), box)
+        except cv2.error:
+            # CSRT cuts its windows out of the frame with asserted bounds that a very elongated box
+            # breaks (at padding 1.5 from an aspect ratio of ~11, at OpenCV's 3 from ~38; seen once in
+            # paper-tables, a box re-seated near the threshold in fog): no track, the next frame re-detects
+            self.reset()
+            return
         self._roi = roi
         self._box0 = np.array(roi.bbox, dtype=np.float64)
         self._last_box = self._box0.copy()
@@ -157,7 +180,10 @@ class RoiTracker:
         if self._tracker is None or self._roi is None or self._box0 is None or self._last_box is None:
             raise RuntimeError("RoiTracker.update before init")
         self.frames_since_detection += 1
-        ok, box = self._tracker.update(self._small(frame))
+        try:
+            ok, box = self._tracker.update(self._small(frame))
+        except cv2.error:  # the same bounds as in init, for a box that grew elongated: a lost track
+            ok, box = False, None
         if not ok:
             self.failed = True
             return None

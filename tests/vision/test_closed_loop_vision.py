@@ -192,26 +192,33 @@ def test_window_is_what_was_seen_just_before_the_decision_height() -> None:
     assert out is not None and out.action is Action.LAND and out.frame_index == 10
 
 
-def test_failed_redetection_tracks_on_a_limited_number_of_times() -> None:
-    """Close in and off the centreline the reference bank stops matching while CSRT still follows
-    the runway: a failed periodic re-detection keeps tracking, ``track_through_failures`` times."""
+def _missing_bank_run(frames: list, **cfg: object) -> tuple[list, list]:
+    """``frames`` through a pipeline whose reference bank finds the runway in the first frame
+    only (re-detection every 3 frames), and the re-detection calls made."""
     from vision_synth import reference_bank
 
     from vision.roi import RoiResult
     from vision.tracker import TrackerConfig
 
-    frames = [render(Approach(distance_m=700 - 10 * k, lateral_m=5.0, glide_deg=5.5)) for k in range(11)]
-    pipe = VisionPipeline(PipelineConfig(tracker=TrackerConfig(redetect_every=3), track_through_failures=2),
+    pipe = VisionPipeline(PipelineConfig(tracker=TrackerConfig(redetect_every=3), track_through_failures=2, **cfg),
                           reference_bank(), frames[0].intrinsics)
     real_detect = pipe.detector.detect
-    calls = []
+    calls: list[int] = []
 
     def detect(img):
         calls.append(len(calls))
         return real_detect(img) if len(calls) == 1 else RoiResult(None, "forced miss", (), (), 0, {})
 
     pipe.detector.detect = detect
-    dets = [pipe.process(f.image, f.telemetry) for f in frames]
+    return [pipe.process(f.image, f.telemetry) for f in frames], calls
+
+
+def test_failed_redetection_tracks_on_a_limited_number_of_times() -> None:
+    """Close in and off the centreline the reference bank stops matching while CSRT still follows
+    the runway: a failed periodic re-detection keeps tracking, ``track_through_failures`` times
+    (here with ``confirmed_track_through`` off: every failure counts)."""
+    frames = [render(Approach(distance_m=700 - 10 * k, lateral_m=5.0, glide_deg=5.5)) for k in range(11)]
+    dets, calls = _missing_bank_run(frames, confirmed_track_through=False)
     statuses = [d.status for d in dets]
     assert statuses[0] is Status.DETECTING
     assert statuses[1:10] == [Status.TRACKING] * 9, statuses
@@ -219,3 +226,34 @@ def test_failed_redetection_tracks_on_a_limited_number_of_times() -> None:
     assert all(d.measured_left is not None and d.measured_right is not None for d in dets[:10])
     assert statuses[10] is Status.COASTING and "runway not found: forced miss" in dets[10].note
     assert len(calls) == 4  # frames 0, 4, 7 and 10: a failed re-detection is retried redetect_every frames later
+
+
+def test_sidelines_measured_on_every_frame_carry_the_track_through_failed_redetections() -> None:
+    """Close in the bank stops matching at all while the runway fills the crop: with both
+    sidelines measured on every tracked frame, failed re-detections do not count against
+    ``track_through_failures``, and the track goes on (the same frames drop it at frame 10 with
+    every failure counted, above)."""
+    frames = [render(Approach(distance_m=700 - 10 * k, lateral_m=5.0, glide_deg=5.5)) for k in range(17)]
+    dets, calls = _missing_bank_run(frames)
+    assert [d.status for d in dets[1:]] == [Status.TRACKING] * 16, [d.status for d in dets]
+    assert [i for i, d in enumerate(dets) if "re-detection failed" in d.note] == [4, 7, 10, 13, 16]
+    assert all(d.measured_left is not None and d.measured_right is not None for d in dets)
+    assert len(calls) == 6
+
+
+def test_a_missed_sideline_makes_the_next_failed_redetection_count() -> None:
+    """A tracked frame without both sidelines ends the confirmation: the failures after the frames
+    blurred past any edge count, and the RoI is dropped once they reach the limit."""
+    import dataclasses
+
+    import cv2
+
+    frames = [render(Approach(distance_m=700 - 10 * k, lateral_m=5.0, glide_deg=5.5)) for k in range(14)]
+    blurred = (2, 5, 8, 11)  # one frame in each interval between re-detections
+    for k in blurred:
+        frames[k] = dataclasses.replace(frames[k], image=cv2.GaussianBlur(frames[k].image, (0, 0), 6.0))
+    dets, _ = _missing_bank_run(frames)
+    assert all(dets[k].measured_left is None or dets[k].measured_right is None for k in blurred)
+    notes = [i for i, d in enumerate(dets) if "re-detection failed" in d.note]
+    assert notes == [4, 7], [(d.status, d.note) for d in dets]
+    assert dets[10].status is not Status.TRACKING and "runway not found: forced miss" in dets[10].note

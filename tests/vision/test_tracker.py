@@ -131,3 +131,19 @@ def test_reanchor_keeps_the_redetection_schedule() -> None:
     tr.update(f.image)
     tr.update(f.image)
     assert tr.needs_redetection
+
+
+def test_a_box_csrt_cannot_take_leaves_the_tracker_inactive_instead_of_raising() -> None:
+    """CSRT asserts on windows a very elongated box gives (cv2.error from init): the tracker is then
+    inactive and asks for a re-detection; the pipeline never sees the exception."""
+    f = render(Approach(distance_m=500), 640, 360)
+    tr = RoiTracker(TrackerConfig(redetect_every=3))
+    box = (20, 200, 600, 20)  # aspect 30
+    poly = np.array([[20.0, 220.0], [620.0, 220.0], [620.0, 200.0], [20.0, 200.0]])
+    with pytest.raises(cv2.error):  # what the tracker guards against
+        small = cv2.resize(f.image, (320, 180))  # the tracker's scale 0.5
+        cv2.TrackerCSRT.create(csrt_params(TrackerConfig().csrt)).init(small, (10, 100, 300, 10))
+    tr.init(f.image, Roi(poly, box))
+    assert not tr.active and tr.needs_redetection
+    tr.init(f.image, Roi(f.polygon, polygon_bbox(f.polygon, 640, 360)))  # a runway box still works after it
+    assert tr.active and tr.update(f.image) is not None
