@@ -82,6 +82,11 @@ class TrackerConfig:
     # template: a 20x42 px box costs 22-55 ms per update at scale 0.5 and 4-5 ms at scale 1 (3-px
     # cells). Larger boxes keep ``scale``: raising them to coarser cells follows them less closely.
     min_box_area_px: float = 1000.0
+    # CSRT's init asserts on the windows of a very elongated box: at padding 1.5, of random boxes in
+    # a 640x360 frame 0 of ~240 failed at aspect ratio 8, 2 at 9, 10 at 10, 47 at 11 (at padding 3
+    # from ~38); seen in paper-tables and paper-pitch on boxes near the threshold. A box more
+    # elongated than this is tracked as a box widened across its long axis (the polygon follows it).
+    max_aspect: float = 8.0
 
     def __post_init__(self) -> None:
         if int(self.redetect_every) != self.redetect_every or self.redetect_every < 1:
@@ -90,6 +95,8 @@ class TrackerConfig:
             raise ValueError(f"scale must be in (0, 1], got {self.scale}")
         if not self.min_box_area_px >= 0:
             raise ValueError(f"min_box_area_px must be >= 0, got {self.min_box_area_px}")
+        if not self.max_aspect >= 1:
+            raise ValueError(f"max_aspect must be >= 1, got {self.max_aspect}")
         csrt_params(self.csrt)  # fail at configuration time on a misspelled field
 
 
@@ -141,18 +148,20 @@ class RoiTracker:
         if area * s * s <= 400.0:  # CSRT would use 1-px cells on an unscaled template
             s = min(1.0, max(s, math.sqrt(self.config.min_box_area_px / area)))
         self.scale = s
-        box = (int(round(x * s)), int(round(y * s)), max(2, int(round(w * s))), max(2, int(round(h * s))))
+        small = self._small(frame)
+        box = _csrt_box((x * s, y * s, w * s, h * s), small.shape[1], small.shape[0], self.config.max_aspect)
         self._tracker = cv2.TrackerCSRT.create(csrt_params(self.config.csrt))
         try:
-            self._tracker.init(self._small(frame), box)
+            self._tracker.init(small, box)
         except cv2.error:
-            # CSRT cuts its windows out of the frame with asserted bounds that a very elongated box
-            # breaks (at padding 1.5 from an aspect ratio of ~11, at OpenCV's 3 from ~38; seen once in
-            # paper-tables, a box re-seated near the threshold in fog): no track, the next frame re-detects
+            # CSRT cuts its windows with asserted bounds that a very elongated box breaks (a box
+            # _csrt_box could not widen, against the frame's edge): no track, the next frame re-detects
             self.reset()
             return
         self._roi = roi
-        self._box0 = np.array(roi.bbox, dtype=np.float64)
+        plain = (int(round(x * s)), int(round(y * s)), max(2, int(round(w * s))), max(2, int(round(h * s))))
+        # the polygon is carried by the motion of the box CSRT follows (the RoI's own, unless widened)
+        self._box0 = np.array(roi.bbox if box == plain else np.array(box) / s, dtype=np.float64)
         self._last_box = self._box0.copy()
         self.frames_since_detection = 0
         self.failed = False
@@ -204,6 +213,23 @@ class RoiTracker:
             self.failed = True
             return None
         return Roi(poly, bbox, self._roi.reference, self._roi.inliers, None)
+
+
+def _csrt_box(box: tuple[float, float, float, float], width: int, height: int,
+              max_aspect: float) -> tuple[int, int, int, int]:
+    """``box`` (x, y, w, h; float px of a ``width`` x ``height`` frame) as CSRT's integer box, its
+    short side grown about its centre (within the frame) until the aspect ratio is at most
+    ``max_aspect``."""
+    x, y, w, h = box
+    if w > max_aspect * h:
+        grow = min(w / max_aspect, float(height)) - h
+        y, h = y - grow / 2, h + grow
+        y = min(max(y, 0.0), height - h)
+    elif h > max_aspect * w:
+        grow = min(h / max_aspect, float(width)) - w
+        x, w = x - grow / 2, w + grow
+        x = min(max(x, 0.0), width - w)
+    return int(round(x)), int(round(y)), max(2, int(round(w))), max(2, int(round(h)))
 
 
 def anchored_polygon(polygon: np.ndarray, left: Line, right: Line, min_overlap: float) -> np.ndarray | None:

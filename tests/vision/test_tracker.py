@@ -137,7 +137,7 @@ def test_a_box_csrt_cannot_take_leaves_the_tracker_inactive_instead_of_raising()
     """CSRT asserts on windows a very elongated box gives (cv2.error from init): the tracker is then
     inactive and asks for a re-detection; the pipeline never sees the exception."""
     f = render(Approach(distance_m=500), 640, 360)
-    tr = RoiTracker(TrackerConfig(redetect_every=3))
+    tr = RoiTracker(TrackerConfig(redetect_every=3, max_aspect=1000.0))  # no widening (see the next test)
     box = (20, 200, 600, 20)  # aspect 30
     poly = np.array([[20.0, 220.0], [620.0, 220.0], [620.0, 200.0], [20.0, 200.0]])
     with pytest.raises(cv2.error):  # what the tracker guards against
@@ -147,3 +147,25 @@ def test_a_box_csrt_cannot_take_leaves_the_tracker_inactive_instead_of_raising()
     assert not tr.active and tr.needs_redetection
     tr.init(f.image, Roi(f.polygon, polygon_bbox(f.polygon, 640, 360)))  # a runway box still works after it
     assert tr.active and tr.update(f.image) is not None
+
+
+def test_an_elongated_box_is_tracked_widened_and_carries_its_polygon() -> None:
+    """A box more elongated than ``max_aspect`` (CSRT asserts on such boxes) is tracked as a box
+    widened across its long axis; the polygon inside it moves with it."""
+    from vision.tracker import _csrt_box
+
+    assert _csrt_box((10.0, 100.0, 300.0, 10.0), 320, 180, 8.0) == (10, 86, 300, 38)
+    assert _csrt_box((10.0, 170.0, 300.0, 10.0), 320, 180, 8.0) == (10, 142, 300, 38)  # kept in the frame
+    assert _csrt_box((10.0, 100.0, 60.0, 10.0), 320, 180, 8.0) == (10, 100, 60, 10)  # unchanged
+    a = render(Approach(distance_m=500), 640, 360)
+    b = render(Approach(distance_m=500, lateral_m=3.0), 640, 360)
+    # a thin strip over the runway's near part: 12 rows, ~200 px wide
+    y0 = float(a.polygon[:, 1].max()) - 14
+    poly = np.array([[220.0, y0 + 12], [420.0, y0 + 12], [420.0, y0], [220.0, y0]])
+    tr = RoiTracker(TrackerConfig(redetect_every=10))
+    tr.init(a.image, Roi(poly, polygon_bbox(poly, 640, 360)))
+    assert tr.active
+    moved = tr.update(b.image)
+    assert moved is not None
+    shift = b.polygon[:, 0].mean() - a.polygon[:, 0].mean()
+    assert abs((moved.polygon[:, 0].mean() - poly[:, 0].mean()) - shift) < 4.0
