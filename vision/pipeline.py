@@ -7,7 +7,8 @@ Per frame::
     Kalman predict
          │
     re-detection due? ──yes──▶ features + matching against the bank + homography (vision.roi)
-         │ no                      │ not found ─▶ coast
+         │ no                      │ not found ─▶ track on (track_through_failures; not counted
+         │                         │              while both sidelines are measured), else coast
     CSRT update (vision.tracker) ──failed──▶ re-detection
          │  drifted off the predicted runway ─▶ re-seated on it (anchor_min_overlap)
     RoI crop ─▶ edges (vision.edges) ─▶ Hough, left/right, merge (vision.lines) ─▶ Kalman update
