@@ -159,9 +159,9 @@ class RoiTracker:
             self.reset()
             return
         self._roi = roi
-        plain = (int(round(x * s)), int(round(y * s)), max(2, int(round(w * s))), max(2, int(round(h * s))))
         # the polygon is carried by the motion of the box CSRT follows (the RoI's own, unless widened)
-        self._box0 = np.array(roi.bbox if box == plain else np.array(box) / s, dtype=np.float64)
+        widened = max(w, h) > self.config.max_aspect * min(w, h)
+        self._box0 = np.array(np.array(box) / s if widened else roi.bbox, dtype=np.float64)
         self._last_box = self._box0.copy()
         self.frames_since_detection = 0
         self.failed = False
