@@ -49,7 +49,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 def register(sub: argparse._SubParsersAction) -> None:
     sw = sub.add_parser("sweep", help="run a batch: a base scenario over axes (grid or random)",
                         description="Run every combination of a sweep file's axes; each run writes the same run "
-                        "folder as 'run'. Finished runs are skipped on a rerun, failed runs are recorded and the "
+                        "folder as 'run'. Finished runs are skipped on a rerun (when the resolved scenario and the "
+                        "files it names are unchanged), failed runs are recorded and the "
                         "sweep goes on. Exit 0 when every run passed its criteria, 1 when one failed them, 2 when "
                         "a run had bad input, 3 when the rig failed in a run (an internal error).")
     sw.add_argument("sweep", help="sweep YAML file, or the name of a shipped one (see 'sweeps' in the README)")

@@ -1,8 +1,13 @@
 """Running a sweep (:mod:`sitl.config.sweepfile`) as a batch on a local process pool or a dask cluster.
 
 Each run writes the same run folder as ``runway-sitl run`` (``runs/<run_id>/``, its
-``result.json`` carrying a ``sweep`` block: the run id, the overrides, the case, the wall time),
-atomically as it finishes, so a sweep can be killed and resumed: finished runs are skipped. A run
+``result.json`` carrying a ``sweep`` block: the run id, the overrides, the case, the wall time,
+the inputs' digest), atomically as it finishes, so a sweep can be killed and resumed: finished
+runs are skipped. A finished run is one whose overrides *and* inputs are the same: the inputs'
+digest (:func:`inputs_digest`) covers the resolved scenario (the base file with the overrides)
+and the bytes of every file it names, so editing the base scenario, a mission, a forest model or
+an elevation model reruns the runs it changes instead of keeping stale results. (The rig's own
+code is not in it: after changing the code, sweep into a fresh ``--out``.) A run
 that raises, or whose worker process dies, is recorded with its error and the sweep goes on. At
 the end the results are one table (Parquet and CSV), a JSON summary, and JUnit XML with one test
 case per run.
@@ -10,6 +15,7 @@ case per run.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import multiprocessing
 import os
@@ -105,15 +111,53 @@ class Progress:
     running: int = 0
 
 
-def _finished(run_dir: Path, overrides: dict[str, Any], retry_errors: bool = False) -> bool:
-    """A run already done with these overrides (an errored one only when errors are not retried;
-    a run whose worker died is always run again)."""
+def inputs_digest(base: str | Path, overrides: dict[str, Any], _files: dict[Path, str] | None = None) -> str:
+    """A digest of what a run reads: the resolved scenario (``base`` with ``overrides``, validated)
+    and the bytes of the files it names (mission, ``vision.sf_model``, ``scene.elevation``,
+    ``scene.imagery``, ``scene.assets``). A scenario that does not load digests as its error, so
+    the run goes ahead and records it. ``_files``: digests of files already read (one sweep's runs
+    share them)."""
+    from sitl.config.scenario import load_scenario, resolve_scenario_path
+    from sitl.world.model import scenario_relative
+
+    files = {} if _files is None else _files
+    try:
+        sc = load_scenario(base, overrides)
+        source = resolve_scenario_path(base)
+    except InputError as exc:
+        return "unloadable:" + hashlib.sha1(exc.one_line().encode()).hexdigest()[:16]
+    h = hashlib.sha1(sc.model_dump_json().encode())
+    named = [sc.mission, sc.vision.sf_model, sc.scene.elevation, sc.scene.imagery, *(a.path for a in sc.scene.assets)]
+    for name in named:
+        if not name:
+            continue
+        path = scenario_relative(name, source)
+        if path not in files:
+            files[path] = _file_digest(path)
+        h.update(f"|{name}|{files[path]}".encode())
+    return h.hexdigest()[:16]
+
+
+def _file_digest(path: Path) -> str:
+    try:
+        with open(path, "rb") as f:
+            return hashlib.file_digest(f, "sha1").hexdigest()
+    except OSError:
+        return "missing"
+
+
+def _finished(run_dir: Path, overrides: dict[str, Any], retry_errors: bool = False, inputs: str | None = None) -> bool:
+    """A run already done with these overrides and ``inputs`` (:func:`inputs_digest`; a result that
+    does not record its inputs is not taken as done), an errored one only when errors are not retried;
+    a run whose worker died is always run again."""
     p = run_dir / "result.json"
     if not p.is_file():
         return False
     try:
         doc = json.loads(p.read_text())
-        same = (doc.get("sweep") or {}).get("overrides") == json.loads(json.dumps(finite(overrides), default=str))
+        rec = doc.get("sweep") or {}
+        same = rec.get("overrides") == json.loads(json.dumps(finite(overrides), default=str))
+        same = same and (inputs is None or rec.get("inputs") == inputs)
     except (ValueError, KeyError, AttributeError):
         return False
     if not same:
@@ -142,13 +186,16 @@ def run_sweep(
         (out_dir / "runs").mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise InputError("--out", str(out_dir), f"cannot be written: {exc.strerror or exc}") from None
-    to_run = [r for r in sweep.runs if not _finished(out_dir / "runs" / r.run_id, r.overrides, retry_errors)]
+    files: dict[Path, str] = {}
+    inputs = {r.run_id: inputs_digest(sweep.base, r.overrides, files) for r in sweep.runs}
+    to_run = [r for r in sweep.runs
+              if not _finished(out_dir / "runs" / r.run_id, r.overrides, retry_errors, inputs[r.run_id])]
     prog = Progress(total=len(sweep.runs), skipped=len(sweep.runs) - len(to_run))
     t0 = time.perf_counter()
     if executor == "dask":
-        _run_dask(sweep, to_run, out_dir, scheduler, prog, on_progress, overlay)
+        _run_dask(sweep, to_run, out_dir, scheduler, prog, on_progress, overlay, inputs)
     else:
-        _run_local(sweep, to_run, out_dir, workers, prog, on_progress, overlay)
+        _run_local(sweep, to_run, out_dir, workers, prog, on_progress, overlay, inputs)
     summary = write_tables(sweep, out_dir)
     summary["wall_s"] = round(time.perf_counter() - t0, 3)
     summary["ran"] = len(to_run)
@@ -166,7 +213,7 @@ def _note(prog: Progress, record: dict, on_progress) -> None:
 
 
 def _run_local(sweep: Sweep, to_run: list[RunSpec], out_dir: Path, workers: int, prog: Progress, on_progress,  # noqa: ANN001
-               overlay: bool) -> None:
+               overlay: bool, inputs: dict[str, str] | None = None) -> None:
     """A process pool. When a worker dies, every run in flight is a suspect: suspects then run
     alone, one pool each, so the run that kills its worker is the one recorded as crashed."""
     pending = list(to_run)
@@ -181,7 +228,7 @@ def _run_local(sweep: Sweep, to_run: list[RunSpec], out_dir: Path, workers: int,
             while (batch or futures) and not broken:
                 while batch and len(futures) < n * 2:
                     r = batch.pop(0)
-                    futures[pool.submit(run_one, *_run_args(sweep, r, out_dir, overlay))] = r
+                    futures[pool.submit(run_one, *_run_args(sweep, r, out_dir, overlay, inputs))] = r
                 prog.running = min(len(futures), n)
                 done, _ = wait(futures, return_when=FIRST_COMPLETED)
                 for f in done:
@@ -190,14 +237,14 @@ def _run_local(sweep: Sweep, to_run: list[RunSpec], out_dir: Path, workers: int,
                         record = f.result()
                     except BrokenProcessPool:
                         if alone:
-                            record = _crashed(r, out_dir, "worker process died (crashed)")
+                            record = _crashed(r, out_dir, "worker process died (crashed)", inputs)
                             _note(prog, record, on_progress)
                         else:
                             suspects.append(r)
                         broken = True
                         continue
                     except Exception as exc:  # noqa: BLE001 - anything else is also the run's failure
-                        record = _crashed(r, out_dir, f"{type(exc).__name__}: {exc}")
+                        record = _crashed(r, out_dir, f"{type(exc).__name__}: {exc}", inputs)
                     _note(prog, record, on_progress)
             if broken and not alone:
                 suspects.extend(futures.values())  # in flight when the pool broke
@@ -206,8 +253,9 @@ def _run_local(sweep: Sweep, to_run: list[RunSpec], out_dir: Path, workers: int,
     prog.running = 0
 
 
-def _run_args(sweep: Sweep, r: RunSpec, out_dir: Path, overlay: bool) -> tuple:
-    info = {"sweep": sweep.name, "run_id": r.run_id, "overrides": finite(r.overrides), "case": _case_record(r)}
+def _run_args(sweep: Sweep, r: RunSpec, out_dir: Path, overlay: bool, inputs: dict[str, str] | None = None) -> tuple:
+    info = {"sweep": sweep.name, "run_id": r.run_id, "overrides": finite(r.overrides), "case": _case_record(r),
+            "inputs": (inputs or {}).get(r.run_id)}
     return (str(sweep.base), r.overrides, str(out_dir / "runs" / r.run_id), info, overlay)
 
 
@@ -215,13 +263,14 @@ def _case_record(r: RunSpec) -> dict[str, str] | None:
     return {"name": r.case, "group": r.case_group or r.case} if r.case else None
 
 
-def _crashed(r: RunSpec, out_dir: Path, why: str) -> dict:
-    info = SweepInfo(sweep="", run_id=r.run_id, overrides=finite(r.overrides), case=_case_record(r))
+def _crashed(r: RunSpec, out_dir: Path, why: str, inputs: dict[str, str] | None = None) -> dict:
+    info = SweepInfo(sweep="", run_id=r.run_id, overrides=finite(r.overrides), case=_case_record(r),
+                     inputs=(inputs or {}).get(r.run_id))
     return _write_error(out_dir / "runs" / r.run_id, info, "internal", why, None)
 
 
 def _run_dask(sweep: Sweep, to_run: list[RunSpec], out_dir: Path, scheduler: str | None, prog: Progress,  # noqa: ANN001
-              on_progress, overlay: bool) -> None:
+              on_progress, overlay: bool, inputs: dict[str, str] | None = None) -> None:
     try:
         from dask.distributed import Client, as_completed
     except ImportError:
@@ -230,14 +279,14 @@ def _run_dask(sweep: Sweep, to_run: list[RunSpec], out_dir: Path, scheduler: str
     if not scheduler:
         raise InputError("--scheduler", "", "the dask executor needs --scheduler ADDRESS (e.g. tcp://host:8786)")
     with Client(scheduler) as client:
-        futures = {client.submit(run_one, *_run_args(sweep, r, out_dir, overlay), pure=False,
+        futures = {client.submit(run_one, *_run_args(sweep, r, out_dir, overlay, inputs), pure=False,
                                  key=f"run-{sweep.name}-{r.run_id}"): r for r in to_run}
         for f in as_completed(futures):
             r = futures[f]
             try:
                 record = f.result()
             except Exception as exc:  # noqa: BLE001 - a lost worker is the run's failure
-                record = _crashed(r, out_dir, f"{type(exc).__name__}: {exc}")
+                record = _crashed(r, out_dir, f"{type(exc).__name__}: {exc}", inputs)
             _note(prog, record, on_progress)
 
 

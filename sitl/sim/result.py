@@ -60,6 +60,7 @@ class SweepInfo(_Model):
     overrides: dict[str, Any]
     case: dict[str, str] | None = None
     wall_s: float | None = None
+    inputs: str | None = None  # digest of the resolved scenario and the files it names (sitl.evaluation.sweep)
 
 
 class ErrorInfo(_Model):

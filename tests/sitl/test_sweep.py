@@ -172,3 +172,38 @@ def test_shipped_sweeps_load(root, data_dir):
         s = load_sweep(f)
         assert s.runs, f.name
     assert len(load_sweep(root / "scenarios" / "sweeps" / "paper-tables.yaml").runs) == 20
+
+
+def test_a_rerun_runs_again_what_changed_in_its_inputs_and_only_that(tmp_path, root, data_dir):
+    """Finished runs are skipped only when their inputs are the same: an edited base scenario reruns
+    every run, an edited mission file the runs that fly it; a result without the inputs' digest (an
+    older rig's) is not taken as done."""
+    import shutil
+
+    base = tmp_path / "base.yaml"
+    shutil.copy(root / "scenarios" / "flight-only.yaml", base)
+    mission = tmp_path / "m.waypoints"
+    src_mission = next((root / "missions").glob("*.waypoints"))
+    shutil.copy(src_mission, mission)
+    p = tmp_path / "s.yaml"
+    p.write_text(f"name: s\nbase: {base}\nmode: grid\nfixed:\n  limits.max_sim_time_s: 5\n"
+                 f"axes:\n  mission: [null, {mission}]\n")
+    s = load_sweep(p)
+    out = tmp_path / "out"
+    first = sw.run_sweep(s, out, workers=1)
+    assert first["ran"] == 2
+    docs = {r.run_id: json.loads((out / "runs" / r.run_id / "result.json").read_text()) for r in s.runs}
+    assert all(docs[r.run_id]["sweep"]["inputs"] == sw.inputs_digest(base, r.overrides) for r in s.runs)
+    assert sw.run_sweep(s, out, workers=1)["ran"] == 0  # nothing changed
+    mission.write_text(mission.read_text() + "\n")  # the same items, other bytes: the file changed
+    again = sw.run_sweep(load_sweep(p), out, workers=1)
+    assert again["ran"] == 1 and again["skipped"] == 1
+    base.write_text(base.read_text() + "\nseed: 7\n" if "seed:" not in base.read_text()
+                    else base.read_text().replace("seed:", "seed: 7 #", 1))
+    assert sw.run_sweep(load_sweep(p), out, workers=1)["ran"] == 2
+    # an older result (no inputs recorded) runs again
+    victim = out / "runs" / s.runs[0].run_id / "result.json"
+    doc = json.loads(victim.read_text())
+    del doc["sweep"]["inputs"]
+    victim.write_text(json.dumps(doc))
+    assert sw.run_sweep(load_sweep(p), out, workers=1)["ran"] == 1
