@@ -65,7 +65,7 @@ from vision.kalman import KalmanConfig, SidelineKalman
 from vision.lens import distort_points, undistort_points
 from vision.lines import LinesConfig, find_sidelines, hough_lines, is_box, side_of
 from vision.references import ReferenceBank
-from vision.roi import RoiConfig, RoiDetector
+from vision.roi import Keyframe, RoiConfig, RoiDetector
 from vision.selection import Expectation, horizon_line
 from vision.tracker import RoiTracker, TrackerConfig, anchored_polygon
 from vision.types import Detection, FrameError, Intrinsics, Line, Roi, Sideline, Status, Telemetry
@@ -241,6 +241,8 @@ class VisionPipeline:
         self._misses = 0
         self._redetect_failures = 0
         self._lines_held = False  # both sidelines measured on every frame since the last failed re-detection
+        self._keyframe: Keyframe | None = None  # the last accepted re-detection's frame (RoiConfig.keyframe)
+        self._anchor_quality = 0.0  # the RoI quality of the last bank match (a keyframe chain's ceiling)
         if not hasattr(self, "frame_index"):
             self.frame_index = 0
             self.bad_frames = 0
@@ -512,7 +514,8 @@ class VisionPipeline:
                 return None, Status.COASTING, (f"runway not found by {self._not_found} re-detections in a row: "
                                                f"re-detecting every {every} frames")
         t = time.perf_counter()
-        res = self.detector.detect(img)
+        # a keyframe only when one is held (RoiConfig.keyframe): a detector of the caller's own keeps detect(frame)
+        res = self.detector.detect(img) if self._keyframe is None else self.detector.detect(img, self._keyframe)
         timings["detect"] = (time.perf_counter() - t) * 1e3
         if res.roi is not None and (why := self._above_horizon(res.roi, telemetry)):
             res = replace(res, roi=None, reason=why)
@@ -540,8 +543,17 @@ class VisionPipeline:
         self.tracker.init(img, res.roi)
         timings["track_init"] = (time.perf_counter() - t) * 1e3
         # inlier count -> quality in [0.5, 1]: a bare minimum match is still a match
-        self._roi_quality = 0.5 + 0.5 * min(1.0, res.roi.inliers / (4.0 * self.config.roi.min_inliers))
-        return res.roi, Status.DETECTING, ""
+        quality = 0.5 + 0.5 * min(1.0, res.roi.inliers / (4.0 * self.config.roi.min_inliers))
+        if res.roi.keyframe > 0:
+            # a keyframe match (the same light, ten frames on) finds many inliers; it vouches for the
+            # runway no more than the bank match its chain began from
+            self._roi_quality = min(quality, self._anchor_quality)
+        else:
+            self._roi_quality = self._anchor_quality = quality
+        if self.config.roi.keyframe:
+            self._keyframe = self.detector.keyframe(res.roi) or self._keyframe
+        note = res.reason if res.roi.keyframe > 0 else ""
+        return res.roi, Status.DETECTING, note
 
     def _coast(self, index: int, pred: tuple[Line | None, Line | None], note: str,
                timings: dict[str, float], t_start: float) -> Detection:

@@ -263,6 +263,8 @@ class Roi:
         reference: index of the reference it came from (-1 when only tracked).
         inliers: homography inliers at the last re-detection.
         homography: ``(3, 3)`` reference -> frame at re-detection, None when tracked.
+        keyframe: 0 when matched to ``reference`` itself; k when matched to a keyframe, the k-th
+            keyframe match since the bank matched ``reference`` (:mod:`vision.roi`).
     """
 
     polygon: np.ndarray
@@ -270,6 +272,7 @@ class Roi:
     reference: int = -1
     inliers: int = 0
     homography: np.ndarray | None = None
+    keyframe: int = 0
 
     @property
     def centre_line(self) -> tuple[np.ndarray, np.ndarray]:

@@ -53,7 +53,7 @@ def pipeline_config(prep: Prepared) -> PipelineConfig:
     v = sc.vision
     # The feature detector is the reference bank's (built for sc.vision.detector).
     cfg = PipelineConfig(
-        roi=RoiConfig(lights=v.lights),
+        roi=RoiConfig(lights=v.lights, keyframe=v.keyframes),
         tracker=replace(TrackerConfig(), redetect_every=v.redetect_every),
         edges=EdgeConfig(method=v.edges, model_path=sf_model_file(prep), sf_trees=v.sf_trees,
                          max_upscale=v.edge_max_upscale, sf_blur_sigma=v.sf_blur_sigma,

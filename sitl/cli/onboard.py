@@ -33,6 +33,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_sf_flags(o)
     o.add_argument("--lights", action="store_true",
                    help="when no reference matches a frame, find the runway from its edge-light rows (night)")
+    o.add_argument("--keyframes", action="store_true",
+                   help="when no reference matches a frame, match the frame of the last accepted re-detection")
     o.add_argument("--no-undistort", action="store_false", dest="undistort_edges",
                    help="with a distorted lens, fit lines to the camera's own image instead of undistorting the "
                    "edge points first (the scenario's vision.undistort_edges: false)")

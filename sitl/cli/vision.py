@@ -44,6 +44,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="re-detect every K frames")
     v.add_argument("--coast-frames", type=int, default=15, metavar="N", dest="coast_frames",
                    help="frames to coast before LOST")
+    v.add_argument("--keyframes", action="store_true",
+                   help="when no reference matches a frame, match the frame of the last accepted re-detection "
+                   "(for banks that match a flight only now and then)")
     v.add_argument("--max-frames", type=int, default=None, metavar="N", dest="max_frames", help="stop after N frames")
     v.add_argument("--any-bank-size", action="store_true", dest="any_bank_size",
                    help="allow a bank made for another frame size")

@@ -243,6 +243,8 @@ class Vision(_Model):
         "bank and in every frame (clahe: for fog and night)")
     lights: bool = Field(default=False, description="when no reference matches, find the runway from its "
                          "edge-light rows (dark frames only)")
+    keyframes: bool = Field(default=False, description="when no reference matches, match the frame of the last "
+                            "accepted re-detection (a keyframe) instead (vision.roi)")
     bank_conditions: tuple[Literal["clear", "fog", "night", "rain", "scenario"], ...] = Field(
         default=("clear",), min_length=1, max_length=5,
         description="the weathers the references are rendered in (each view once per condition); scenario: "

@@ -52,6 +52,7 @@ class OnboardOptions:
     sf_noise_gate: float = 2.0
     sf_model: str | None = None
     lights: bool = False  # fall back on the runway's light pattern when matching fails (vision.lights)
+    keyframes: bool = False  # match the last re-detection's frame when the bank fails (vision.keyframes)
     undistort_edges: bool = True  # a distorted lens: lines fitted in the undistorted image (vision.undistort_edges)
     camera_pitch: float = -8.0  # as the scenario's camera.pitch_deg: negative looks down
     decision_height: float = 30.0
@@ -179,7 +180,7 @@ def onboard_configs(args: OnboardOptions, bank: ReferenceBank) -> tuple[Pipeline
                        **({} if args.edge_max_upscale is None else {"max_upscale": args.edge_max_upscale}))
     tracker = TrackerConfig() if args.redetect_every is None else TrackerConfig(redetect_every=args.redetect_every)
     cfg = PipelineConfig(edges=edges, tracker=tracker, mount_pitch_deg=-args.camera_pitch,
-                         roi=RoiConfig(lights=args.lights), runway_width_m=args.runway_width,
+                         roi=RoiConfig(lights=args.lights, keyframe=args.keyframes), runway_width_m=args.runway_width,
                          undistort_edges=args.undistort_edges)
     decision = DecisionConfig(decision_height_m=args.decision_height, window_frames=args.window, **given)
     return cfg, decision, layout

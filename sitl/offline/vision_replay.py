@@ -37,6 +37,7 @@ from vision.io import FrameSourceError, open_frames
 from vision.overlay import draw_overlay
 from vision.pipeline import PipelineConfig, VisionPipeline
 from vision.references import BankError, ReferenceBank
+from vision.roi import RoiConfig
 from vision.tracker import TrackerConfig
 from vision.types import Roi
 
@@ -62,6 +63,7 @@ class VisionReplayOptions:
     fps: float | None = None
     redetect_every: int = 10
     coast_frames: int = 15
+    keyframes: bool = False
     max_frames: int | None = None
     any_bank_size: bool = False
     no_video: bool = False
@@ -186,7 +188,7 @@ def run_vision(args: VisionReplayOptions) -> dict:
             edges = EdgeConfig(method=args.edges, model_path=sf_model, sf_trees=args.sf_trees,
                                sf_blur_sigma=args.sf_blur, sf_noise_gate=args.sf_noise_gate)
             cfg = PipelineConfig(edges=edges, tracker=TrackerConfig(redetect_every=args.redetect_every),
-                                 coast_frames=args.coast_frames)
+                                 coast_frames=args.coast_frames, roi=RoiConfig(keyframe=args.keyframes))
             pipe = VisionPipeline(cfg, bank, intr)
         except ValueError as exc:  # a model file OpenCV must not see, bad numbers
             flag = ("--sf-blur" if "sf_blur_sigma" in str(exc) else "--sf-noise-gate" if "sf_noise_gate" in str(exc)

@@ -82,7 +82,8 @@ def onboard_argv(prep: Prepared, mavlink: str, sdp: Path, bank_dir: Path, intrin
         "--redetect-every", str(sc.vision.redetect_every), "--edge-max-upscale", str(sc.vision.edge_max_upscale),
         "--runway-width", str(prep.world.runway.width_m),
         "--timeout", str(timeout_s), "--out", str(out), "--quiet",
-    ] + (["--lights"] if sc.vision.lights else []) + ([] if sc.vision.undistort_edges else ["--no-undistort"])
+    ] + (["--lights"] if sc.vision.lights else []) + (["--keyframes"] if sc.vision.keyframes else []) \
+        + ([] if sc.vision.undistort_edges else ["--no-undistort"])
     model = sf_model_file(prep)
     if model is not None:
         argv += ["--sf-model", model]

@@ -119,6 +119,28 @@ def test_image_folder_finds_the_sidelines_within_a_few_px(approach, tmp_path, ca
     assert n == N
 
 
+def test_keyframes_flag_reaches_the_pipeline(approach, tmp_path, capsys, monkeypatch):
+    """--keyframes turns on RoiConfig.keyframe (behaviour: tests/vision/test_roi.py, test_pipeline.py);
+    the run is the same command's, and its re-detections still find the runway."""
+    import sitl.offline.vision_replay as vr
+
+    seen = []
+
+    class Recording(vr.VisionPipeline):
+        def __init__(self, config, *args, **kwargs):
+            seen.append(config.roi.keyframe)
+            super().__init__(config, *args, **kwargs)
+
+    monkeypatch.setattr(vr, "VisionPipeline", Recording)
+    for flag in ([], ["--keyframes"]):
+        out = tmp_path / ("kf" if flag else "plain")
+        run_ok([str(approach["root"] / "images"), "--references", str(approach["bank"]), "--out", str(out),
+                "--no-video", "--max-frames", "12", *flag], capsys)
+    assert seen == [False, True]
+    rows = pq.read_table(tmp_path / "kf" / "detections.parquet").to_pylist()
+    assert rows[0]["status"] == "detecting" and any(r["status"] == "tracking" for r in rows)
+
+
 def test_video_file_gives_the_same_quality(approach, tmp_path, capsys):
     out = tmp_path / "out"
     run_ok([str(approach["root"] / "approach.mp4"), "--references", str(approach["bank"]), "--out", str(out),

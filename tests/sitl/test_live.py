@@ -65,7 +65,8 @@ def test_live_gives_the_onboard_process_every_value_the_lockstep_seat_uses(tmp_p
     prep = prepare("cl-parallel-map-error", {
         "vision.edges": "sf", "vision.sf_blur_sigma": 1.2, "vision.sf_noise_gate": 3.5, "vision.edge_max_upscale": 1.5,
         "vision.redetect_every": 7,
-        "vision.lights": True, "vision.decision.min_found_fraction": 0.7, "vision.decision.min_confidence": 0.65,
+        "vision.lights": True, "vision.keyframes": True,
+        "vision.decision.min_found_fraction": 0.7, "vision.decision.min_confidence": 0.65,
         "vision.decision.max_lateral_offset_m": 3.0, "vision.decision.max_heading_error_deg": 4.0,
         "vision.decision.window_frames": 12, "approach.decision_height_m": 35.0, "camera.pitch_deg": -6.0})
     bank = ReferenceBank("orb", {}, 0.5, meta=layout_meta(prep.world))

@@ -9,10 +9,10 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from vision_synth import Approach, reference_bank, render, up_vector
+from vision_synth import Approach, blind_bank, reference_bank, render, up_vector
 
 from vision.edges import EdgeConfig, crop_roi, line_to_crop
-from vision.geometry import body_forward_in_camera, estimate_runway
+from vision.geometry import body_forward_in_camera, estimate_runway, polygon_iou
 from vision.pipeline import PipelineConfig, VisionPipeline, validate_frame
 from vision.tracker import TrackerConfig
 from vision.types import FrameError, Intrinsics, Status, Telemetry
@@ -306,3 +306,38 @@ def test_sf_bands_around_the_predicted_sidelines(frames) -> None:
     assert runs[0.0][0]._bands(crop, pred) is None  # sf_band_px 0: never
     pipe.kalman.misses[1] = pipe.config.trust_frames + 1  # the right side unmeasured for too long
     assert pipe._bands(crop, pred) is None
+
+
+def test_a_keyframe_chain_re_detects_where_the_bank_stops_matching() -> None:
+    """A bank that matched once and then goes blind (rendered references close in, in fog): with
+    keyframes the next re-detections match the frames before, with the first match's quality at most."""
+    from vision.roi import RoiConfig
+
+    blind = blind_bank()
+    seq = [render(Approach(distance_m=620 - 8 * k, lateral_m=8, yaw_deg=1.0, glide_deg=5.0)) for k in range(13)]
+    results = {}
+    for keyframes in (False, True):
+        cfg = PipelineConfig(roi=RoiConfig(keyframe=keyframes, min_inliers=25), tracker=TrackerConfig(redetect_every=5))
+        pipe = VisionPipeline(cfg, reference_bank(), INTR)
+        first = pipe.process(seq[0].image)
+        assert first.status is Status.DETECTING and first.roi.keyframe == 0
+        pipe.detector.bank = blind  # from here on no reference matches
+        dets = []
+        for f in seq[1:]:
+            if keyframes and len(dets) == 9:
+                pipe._anchor_quality = 0.55  # a weak first match: the chain may not vouch for more
+            dets.append(pipe.process(f.image))
+        results[keyframes] = dets
+        if keyframes:
+            redet = [d for d in dets if d.status is Status.DETECTING]
+            assert [d.frame_index for d in redet] == [6, 12], [d.note for d in dets]
+            assert [d.roi.keyframe for d in redet] == [1, 2]
+            assert all("keyframe (link" in d.note for d in redet)
+            assert pipe._roi_quality == pytest.approx(0.55)
+            # the bank's first polygon carried on by homographies on ~30 features of a 46 x 40 px
+            # runway: its far corners ~4 px off
+            for d in redet:
+                assert polygon_iou(d.roi.polygon, seq[d.frame_index].polygon) > 0.75
+    # without keyframes those re-detections fail and tracking carries on
+    assert not any(d.status is Status.DETECTING for d in results[False])
+    assert any("re-detection failed" in d.note for d in results[False])

@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
+import vision_synth
 from vision_synth import Approach, reference_bank, render
 
 from vision.geometry import polygon_iou
 from vision.roi import RoiConfig, RoiDetector
+from vision.types import Roi
 
 TARGETS = [
     Approach(distance_m=1100, lateral_m=15, yaw_deg=1.5, glide_deg=5.0),
@@ -169,3 +173,75 @@ def test_view_mask_keeps_the_homography_off_the_airframe() -> None:
     assert plain.roi is not None and polygon_iou(plain.roi.polygon, f.polygon) < 0.3  # carried by the nose
     assert masked.roi is not None, masked.reason
     assert polygon_iou(masked.roi.polygon, f.polygon) > 0.7
+
+
+# ------------------------------------------------------------------ keyframes
+
+
+@pytest.fixture(scope="module")
+def blind_bank():
+    return vision_synth.blind_bank()
+
+
+KF_FROM = Approach(distance_m=600, lateral_m=8, yaw_deg=1.0, glide_deg=5.0)
+KF_TO = Approach(distance_m=560, lateral_m=7, yaw_deg=1.2, glide_deg=5.0, roll_deg=1.0)  # ten frames on
+
+
+def _roi_of(polygon: np.ndarray, reference: int = 0, keyframe: int = 0) -> Roi:
+    x0, y0 = np.floor(polygon.min(axis=0)).astype(int)
+    x1, y1 = np.ceil(polygon.max(axis=0)).astype(int)
+    return Roi(polygon, (int(x0), int(y0), int(x1 - x0), int(y1 - y0)), reference, 40, np.eye(3), keyframe)
+
+
+def test_a_keyframe_finds_the_runway_the_bank_does_not(blind_bank) -> None:
+    a, b = render(KF_FROM, seed=0), render(KF_TO, seed=0)
+    det = RoiDetector(blind_bank, RoiConfig(keyframe=True))
+    assert det.detect(a.image).roi is None  # the bank is blind
+    kf = det.keyframe(_roi_of(a.polygon))
+    assert kf is not None and kf.links == 0 and len(kf.points) >= RoiConfig().min_inliers
+    # only features about the runway (its polygon grown by a quarter of its size each way), no sky
+    assert kf.points[:, 1].min() > a.polygon[:, 1].min() - 0.5 * np.ptp(a.polygon[:, 1]) - 1
+    res = det.detect(b.image, kf)
+    assert res.roi is not None, res.reason
+    assert polygon_iou(res.roi.polygon, b.polygon) > 0.9
+    assert res.roi.keyframe == 1 and res.roi.reference == 0
+    assert "keyframe (link 1 from reference 0)" in res.reason and "bank:" in res.reason
+    assert "keyframe" in res.timings_ms
+    # a keyframe made from that RoI carries the chain on
+    assert det.keyframe(res.roi).links == 1
+
+
+def test_a_keyframe_is_matched_only_when_asked_and_within_its_links(blind_bank) -> None:
+    a, b = render(KF_FROM, seed=0), render(KF_TO, seed=0)
+    off = RoiDetector(blind_bank, RoiConfig())
+    off.detect(a.image)
+    kf = off.keyframe(_roi_of(a.polygon))
+    assert off.detect(b.image, kf).roi is None  # RoiConfig.keyframe off: the bank alone
+    on = RoiDetector(blind_bank, RoiConfig(keyframe=True, keyframe_max_links=3))
+    spent = replace(kf, links=3)
+    res = on.detect(b.image, spent)
+    assert res.roi is None and "keyframe" not in res.reason
+    assert on.detect(b.image, replace(kf, links=2)).roi.keyframe == 3
+
+
+def test_the_bank_comes_before_the_keyframe() -> None:
+    a, b = render(KF_FROM, seed=0), render(KF_TO, seed=0)
+    det = RoiDetector(reference_bank(), RoiConfig(keyframe=True))
+    assert det.detect(a.image).roi is not None
+    kf = det.keyframe(_roi_of(a.polygon))
+    res = det.detect(b.image, kf)
+    assert res.roi is not None and res.roi.keyframe == 0 and res.reason == "ok"
+
+
+def test_a_keyframe_of_a_frame_with_nothing_near_the_runway_is_none(blind_bank) -> None:
+    det = RoiDetector(blind_bank, RoiConfig(keyframe=True))
+    assert det.keyframe(_roi_of(np.array([[10.0, 20], [20, 20], [20, 10], [10, 10]]))) is None  # no frame yet
+    det.detect(np.full((360, 640, 3), 128, np.uint8))
+    assert det.keyframe(_roi_of(np.array([[200.0, 300], [440, 300], [360, 120], [280, 120]]))) is None
+
+
+def test_keyframe_config_errors() -> None:
+    with pytest.raises(ValueError, match="keyframe_max_links"):
+        RoiConfig(keyframe_max_links=0)
+    with pytest.raises(ValueError, match="keyframe_margin_frac"):
+        RoiConfig(keyframe_margin_frac=-0.1)

@@ -282,3 +282,17 @@ def reference_bank(width: int = 640, height: int = 360, detector: str = "surf", 
     scale = min(1.0, 640 / width) if work_scale is None else work_scale
     return ReferenceBank.build([f.image for f in refs], [f.polygon for f in refs], detector=detector,
                                work_scale=scale, meta={"airport": "SYNTH", "runway": "36"})
+
+
+@lru_cache(maxsize=1)
+def blind_bank():
+    """A one-reference bank of blurred noise at 640x360: it matches no runway frame (as a rendered bank
+    close in, in fog), for what the pipeline does when the bank fails."""
+    import cv2
+
+    from vision.references import ReferenceBank
+
+    rng = np.random.default_rng(11)
+    img = cv2.GaussianBlur(rng.integers(0, 255, (360, 640), dtype=np.uint8), (0, 0), 1.5)
+    poly = np.array([[200.0, 300], [440, 300], [360, 120], [280, 120]])
+    return ReferenceBank.build([img], [poly], detector="surf", work_scale=1.0)
