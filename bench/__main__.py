@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 
 import bench
-from bench.common import Figure, set_affinity
+from bench.common import Figure, cpu_model, pin_one_core, reference_ms, set_affinity
 
 OUT_DIR = Path(__file__).resolve().parents[1] / "docs" / "bench"
 
@@ -52,16 +52,25 @@ def main(argv: list[str]) -> int:
         if cores is not None:
             set_affinity(cores)
         module = importlib.import_module(f"bench.bench_{name}")
+        ref_before = _reference()
         t0 = time.perf_counter()
         figures: list[Figure] = module.run()
         elapsed = time.perf_counter() - t0
+        ref_after = _reference()
+        if cores is not None:
+            set_affinity(cores)
         print(f"== {name} ({elapsed:.1f} s)")
         for f in figures:
             goal = f"  (goal {f.goal})" if f.goal else ""
             print(f"  {f.name:<58} {f.value:>12.4g} {f.unit:<8}{goal}")
+        print(f"  machine: {cpu_model()}, reference workload {ref_before:.2f} ms before, {ref_after:.2f} ms after")
         record = {
             "benchmark": name,
-            "machine": {"python": platform.python_version(), "cpu": platform.processor() or platform.machine()},
+            "machine": {"python": platform.python_version(), "cpu": platform.processor() or platform.machine(),
+                        "cpu_model": cpu_model(), "cores": os.cpu_count(),
+                        # bench.common.reference_ms on one core, before and after the figures: the
+                        # machine's speed while they were measured (compare figure / reference)
+                        "reference_ms": [round(ref_before, 3), round(ref_after, 3)]},
             "date": time.strftime("%Y-%m-%d"),
             "figures": [f.as_dict() for f in figures],
         }
@@ -71,6 +80,13 @@ def main(argv: list[str]) -> int:
             record["machine"]["gl_renderer"] = gl
         (OUT_DIR / f"{name}.json").write_text(json.dumps(record, indent=2) + "\n")
     return 0
+
+
+def _reference() -> float:
+    """:func:`bench.common.reference_ms` pinned to one core (the benchmark's affinity is restored
+    by the caller)."""
+    pin_one_core()
+    return reference_ms()
 
 
 def _gl_renderer() -> str | None:

@@ -81,3 +81,48 @@ def median_time(fn: Callable[[], object], repeat: int = 20, warmup: int = 2,
         fn()
         samples.append(clock() - t0)
     return statistics.median(samples)
+
+
+def cpu_model() -> str:
+    """The CPU's model name (``/proc/cpuinfo``), or what :mod:`platform` says where that is missing."""
+    import platform
+
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.lower().startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def reference_ms(repeat: int = 41) -> float:
+    """Median thread-CPU time (ms) of a fixed single-threaded workload of the kind the vision
+    benchmarks run (OpenCV filters, a magnitude and a resize on a 1280x720 frame): the machine's
+    speed at that moment. The same code measured minutes apart on this shared 2-core machine ran
+    30 % slower in one minute than in the next, so a figure is best compared with another through
+    the reference measured beside it (figure / reference_ms). Every output is preallocated: with
+    fresh arrays each call, glibc's first large allocations are fresh pages (page faults), and the
+    same work measured 15-20 ms in a new process and 4 ms after a benchmark had run."""
+    import cv2
+    import numpy as np
+
+    threads = cv2.getNumThreads()
+    cv2.setNumThreads(1)
+    try:
+        img = np.random.default_rng(0).integers(0, 256, (720, 1280), np.uint8)
+        g = np.empty_like(img)
+        gx, gy, mag = (np.empty(img.shape, np.float32) for _ in range(3))
+        small = np.empty((360, 640), np.float32)
+
+        def work() -> None:
+            cv2.GaussianBlur(img, (5, 5), 1.2, dst=g)
+            cv2.Sobel(g, cv2.CV_32F, 1, 0, dst=gx, ksize=3)
+            cv2.Sobel(g, cv2.CV_32F, 0, 1, dst=gy, ksize=3)
+            cv2.magnitude(gx, gy, magnitude=mag)
+            cv2.resize(mag, (640, 360), dst=small, interpolation=cv2.INTER_AREA)
+
+        return 1e3 * median_time(work, repeat=repeat, warmup=5, clock=time.thread_time)
+    finally:
+        cv2.setNumThreads(threads)

@@ -1,7 +1,7 @@
 """The tracking frame of ``bench vision``, alone: per-stage medians, a cProfile, and the decisions.
 
 ``python -m bench.track_profile [--method canny|sf] [--rounds N] [--cpu] [--profile] [--band PX] [--trees N]
-[--stride PX] [--csrt FIELD=VALUE ...] [--dump out.json]``
+[--stride PX] [--csrt FIELD=VALUE ...] [--lines FIELD=VALUE ...] [--dump out.json]``
 
 Builds the same pipeline and frames as :mod:`bench.bench_vision` (pinned to one core, one OpenCV
 thread), runs the ping-pong sequence and prints the median per-stage timings of the tracked frames.
@@ -13,7 +13,8 @@ the CPU clock (nearly) only this process's work. ``--dump`` writes every frame's
 labels) as JSON, so two versions of the code can be compared for identical decisions (``--compare a.json b.json``).
 Every run also prints its errors against the synthetic truth (:func:`errors`). ``--band``,
 ``--trees`` and ``--stride`` set ``EdgeConfig.sf_band_px``, ``sf_trees`` and ``sf_stride`` for ``--method sf``;
-``--csrt`` a ``cv2.TrackerCSRT_Params`` field over ``TrackerConfig.csrt`` (YAML value).
+``--csrt`` a ``cv2.TrackerCSRT_Params`` field over ``TrackerConfig.csrt`` (YAML value); ``--lines`` a
+``LinesConfig`` field (YAML value, e.g. ``subpixel=true``).
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ import json
 import pstats
 import statistics
 import sys
+from dataclasses import replace
 
 import cv2
 import yaml
@@ -33,6 +35,7 @@ import yaml
 from bench.bench_vision import STAGES, _sequence, reference_frames
 from bench.common import cpu_stage_clock, pin_one_core
 from vision.edges import DEFAULT_SF_MODEL, EdgeConfig
+from vision.lines import LinesConfig
 from vision.pipeline import PipelineConfig, VisionPipeline
 from vision.references import ReferenceBank
 from vision.tracker import TrackerConfig
@@ -85,13 +88,15 @@ def errors(shots: list, dets: list, order: list[int]) -> dict[str, float]:
 
 def run(method: str, rounds: int, profile: bool, cpu: bool = False, band_px: float = 0.0,
         trees: int | None = None, stride: int | None = None, upscale: float | None = None,
-        csrt: dict[str, object] | None = None) -> tuple[dict[str, float], list[dict], str, dict[str, float]]:
+        csrt: dict[str, object] | None = None, lines: dict[str, object] | None = None,
+        ) -> tuple[dict[str, float], list[dict], str, dict[str, float]]:
     with cpu_stage_clock() if cpu else contextlib.nullcontext():
-        return _run(method, rounds, profile, band_px, trees, stride, upscale, csrt or {})
+        return _run(method, rounds, profile, band_px, trees, stride, upscale, csrt or {}, lines or {})
 
 
 def _run(method: str, rounds: int, profile: bool, band_px: float, trees: int | None, stride: int | None,
-         upscale: float | None, csrt: dict[str, object]) -> tuple[dict[str, float], list[dict], str, dict[str, float]]:
+         upscale: float | None, csrt: dict[str, object], lines: dict[str, object],
+         ) -> tuple[dict[str, float], list[dict], str, dict[str, float]]:
     pin_one_core()
     cv2.setNumThreads(1)
     shots = _sequence()
@@ -102,7 +107,7 @@ def _run(method: str, rounds: int, profile: bool, band_px: float, trees: int | N
                              sf_trees=trees or EdgeConfig.sf_trees, sf_stride=stride or EdgeConfig.sf_stride,
                              max_upscale=upscale or EdgeConfig.max_upscale))
     cfg = PipelineConfig(tracker=TrackerConfig(redetect_every=10_000, csrt={**TrackerConfig().csrt, **csrt}),
-                         edges=edges)
+                         edges=edges, lines=replace(LinesConfig(), **lines))
     pipe = VisionPipeline(cfg, bank, Intrinsics.from_fov(W, H, 60.0))
     dets = [pipe.process(shots[0].image, shots[0].telemetry)]
     order = list(range(1, len(shots))) + list(range(len(shots) - 2, -1, -1))
@@ -138,6 +143,8 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--upscale", type=float, help="EdgeConfig.max_upscale for --method sf (default: EdgeConfig's)")
     ap.add_argument("--csrt", action="append", default=[], metavar="FIELD=VALUE",
                     help="a cv2.TrackerCSRT_Params field over TrackerConfig's (repeatable)")
+    ap.add_argument("--lines", action="append", default=[], metavar="FIELD=VALUE",
+                    help="a vision.lines.LinesConfig field (repeatable)")
     ap.add_argument("--dump")
     ap.add_argument("--compare", nargs=2)
     a = ap.parse_args(argv)
@@ -146,11 +153,10 @@ def main(argv: list[str]) -> int:
         diff = [k for k, (p, q) in enumerate(zip(x, y, strict=True)) if p != q]
         print(f"{len(x)} frames, {len(diff)} differ: {diff[:20]}")
         return 1 if diff else 0
-    csrt = {}
-    for item in a.csrt:
-        k, _, v = item.partition("=")
-        csrt[k] = yaml.safe_load(v)
-    med, recs, text, err = run(a.method, a.rounds, a.profile, a.cpu, a.band, a.trees, a.stride, a.upscale, csrt)
+    csrt, lines = ({k: yaml.safe_load(v) for k, _, v in (item.partition("=") for item in items)}
+                   for items in (a.csrt, a.lines))
+    med, recs, text, err = run(a.method, a.rounds, a.profile, a.cpu, a.band, a.trees, a.stride, a.upscale, csrt,
+                               lines)
     print(a.method, " ".join(f"{k} {v:.2f}" for k, v in med.items()))
     print("errors", " ".join(f"{k} {v:.3f}" for k, v in err.items()))
     if text:
