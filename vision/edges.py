@@ -110,9 +110,14 @@ class EdgeConfig:
     canny_high: float | None = None
     canny_high_percentile: float = 92.0
     canny_low_ratio: float = 0.4
-    canny_min_high: float = 40.0
+    # The floor and the noise floor together (measured in the closed loop, paper-tables-robust's
+    # clear / fog-crosswind / realistic-camera runs, Canny F1): floor 40 and no noise floor 0.874 /
+    # 0.360 / 0.775; floor 20 0.874 / 0.553 / 0.746 (the far, hazy, noisy crops then give noise
+    # edges); floor 20 with k 3 0.874 / 0.553 / 0.809. In 1.2 km fog the runway's edges beyond ~600 m
+    # have Sobel magnitudes of 20-40 after the span stretch, under the old floor of 40.
+    canny_min_high: float = 20.0
     canny_stats: str = "crop"  # "crop" or "roi": where the automatic thresholds' statistics come from
-    canny_noise_k: float = 0.0  # >0: high >= k * median gradient (a noise floor), low >= k/2 * median
+    canny_noise_k: float = 3.0  # >0: high >= k * median gradient (a noise floor), low >= k/2 * median
     sf_threshold: float = 0.1  # on the NMS'd Structured Forests edge strength
     sf_trees: int | None = 2  # trees evaluated per location; None: the model file's numberOfTreesToEvaluate
     sf_stride: int | None = None  # px between forest locations; None: the model file's (2)
