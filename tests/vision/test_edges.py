@@ -154,7 +154,8 @@ def test_canny_noise_floor_and_roi_statistics() -> None:
     rng = np.random.default_rng(0)
     flat = np.clip(120 + rng.normal(0, 12, (120, 160)), 0, 255).astype(np.uint8)
     gray = cv2.GaussianBlur(flat, (5, 5), 1.0)
-    plain = EdgeDetector(EdgeConfig(canny_min_high=10))
+    plain = EdgeDetector(EdgeConfig(canny_min_high=10, canny_noise_k=0))
+    assert EdgeConfig().canny_noise_k > 0  # the noise floor is on by default
     floored = EdgeDetector(EdgeConfig(canny_min_high=10, canny_noise_k=3))
     assert floored.canny_thresholds(gray)[1] > plain.canny_thresholds(gray)[1]
     n_plain = int((cv2.Canny(gray, *plain.canny_thresholds(gray), L2gradient=True) > 0).sum())
@@ -165,8 +166,8 @@ def test_canny_noise_floor_and_roi_statistics() -> None:
     img[:, :20] = 255
     region = np.zeros(img.shape, np.uint8)
     region[:, 60:] = 255
-    roi = EdgeDetector(EdgeConfig(canny_stats="roi", canny_min_high=10, canny_high_percentile=99))
-    crop = EdgeDetector(EdgeConfig(canny_min_high=10, canny_high_percentile=99))
+    roi = EdgeDetector(EdgeConfig(canny_stats="roi", canny_min_high=10, canny_high_percentile=99, canny_noise_k=0))
+    crop = EdgeDetector(EdgeConfig(canny_min_high=10, canny_high_percentile=99, canny_noise_k=0))
     assert roi.canny_thresholds(img, region)[1] < crop.canny_thresholds(img)[1]
     with pytest.raises(ValueError, match="canny_stats must be 'crop' or 'roi'"):
         EdgeConfig(canny_stats="frame")
@@ -201,6 +202,17 @@ def test_a_fogged_runway_is_stretched_back_to_its_edges(frame) -> None:
     assert min(_traced(frame, crop, det.detect(crop.image, crop.polygon))) > 0.6
     clear = crop_roi(frame.image, _roi(frame), cfg)
     assert det.stretched(clear.image, clear.polygon) is clear.image  # daylight contrast: untouched
+
+
+def test_a_faint_runway_past_the_stretch_keeps_its_edges_above_cannys_floor(frame) -> None:
+    # 2 % transmission: after the span stretch the sidelines' gradients lie between the floor of 20
+    # and the earlier one of 40 (the 1.2 km fog runs' runway beyond ~600 m)
+    foggy = _fogged(frame.image, 0.02)
+    cfg = EdgeConfig(method="canny")
+    crop = crop_roi(foggy, _roi(frame), cfg)
+    old = EdgeDetector(EdgeConfig(canny_min_high=40.0, canny_noise_k=0.0)).detect(crop.image, crop.polygon)
+    assert max(_traced(frame, crop, old)) < 0.2
+    assert min(_traced(frame, crop, EdgeDetector(cfg).detect(crop.image, crop.polygon))) > 0.6
 
 
 def test_the_stretch_is_bounded_and_configurable() -> None:
