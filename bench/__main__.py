@@ -57,17 +57,16 @@ def main(argv: list[str]) -> int:
         figures: list[Figure] = module.run()
         elapsed = time.perf_counter() - t0
         ref_after = _reference()
-        if cores is not None:
-            set_affinity(cores)
         print(f"== {name} ({elapsed:.1f} s)")
         for f in figures:
             goal = f"  (goal {f.goal})" if f.goal else ""
             print(f"  {f.name:<58} {f.value:>12.4g} {f.unit:<8}{goal}")
-        print(f"  machine: {cpu_model()}, reference workload {ref_before:.2f} ms before, {ref_after:.2f} ms after")
+        cpu = cpu_model()
+        print(f"  machine: {cpu}, reference workload {ref_before:.2f} ms before, {ref_after:.2f} ms after")
         record = {
             "benchmark": name,
             "machine": {"python": platform.python_version(), "cpu": platform.processor() or platform.machine(),
-                        "cpu_model": cpu_model(), "cores": os.cpu_count(),
+                        "cpu_model": cpu, "cores": os.cpu_count(),
                         # bench.common.reference_ms on one core, before and after the figures: the
                         # machine's speed while they were measured (compare figure / reference)
                         "reference_ms": [round(ref_before, 3), round(ref_after, 3)]},
@@ -83,10 +82,15 @@ def main(argv: list[str]) -> int:
 
 
 def _reference() -> float:
-    """:func:`bench.common.reference_ms` pinned to one core (the benchmark's affinity is restored
-    by the caller)."""
+    """:func:`bench.common.reference_ms` pinned to one core; the process's affinity is then what it
+    was (a benchmark's all-core figures must not run pinned)."""
+    cores = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
     pin_one_core()
-    return reference_ms()
+    try:
+        return reference_ms()
+    finally:
+        if cores is not None:
+            set_affinity(cores)
 
 
 def _gl_renderer() -> str | None:
