@@ -3,7 +3,8 @@
 Full scene (EGFD 17 with surroundings and lights off in daylight) in 3 km visibility fog, from
 3 km out on a 3° path, through ``Renderer.draw`` (scene, MSAA resolve, readback, image model).
 The terrain cases draw the same runway in a valley (ridges 1,500 m high 5 km to each side,
-a lake, a 60 m grid over ±24 km, the mesh to the horizon) in clear air.
+a lake, a 60 m grid over ±24 km, the mesh to the horizon) in clear air: 3 km out, and 8 km
+out with the lake 1-3 km ahead (the water's shading and the widest view of the valley floor).
 Run with ``python -m bench render``.
 """
 
@@ -80,9 +81,12 @@ def run() -> list[Figure]:
         # figures above use every core llvmpipe's threads can have.
         pin_one_core()
         intr = CameraIntrinsics.from_fov(1280, 720, 60.0)
-        for name, airport, weather in (("1280x720 fog, no AA, one core", AIRPORT, FOG),
-                                       ("1280x720 valley terrain to the horizon, no AA, one core", valley, Weather())):
-            t = min(median_time(lambda a=airport, w=weather: r.draw(a, pose, intr, w), repeat=9, warmup=2)
+        far = approach_pose(RUNWAY, 8000.0, 3.0)
+        for name, airport, weather, at in (
+                ("1280x720 fog, no AA, one core", AIRPORT, FOG, pose),
+                ("1280x720 valley terrain to the horizon, no AA, one core", valley, Weather(), pose),
+                ("1280x720 valley terrain 8 km out over the lake, no AA, one core", valley, Weather(), far)):
+            t = min(median_time(lambda a=airport, w=weather, p=at: r.draw(a, p, intr, w), repeat=9, warmup=2)
                     for _ in range(3))
             figures.append(Figure(name, 1.0 / t, "fps", ">= 30 fps", note=f"best of 3 medians; {r.gl_renderer}"))
         unpin()

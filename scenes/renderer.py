@@ -26,6 +26,7 @@ import math
 from dataclasses import dataclass, replace
 from functools import lru_cache
 
+import cv2
 import moderngl
 import numpy as np
 
@@ -37,7 +38,7 @@ from scenes.assets import asset_solid_rows, asset_stamp
 from scenes.flat_layers import FlatLayer, flat_features, unit_grid
 from scenes.geometry import camera_from_world, gl_projection
 from scenes.lights import LIGHT_ID_FS
-from scenes.sky_gl import glare_of, glare_rects, sky_dome, sky_uniforms, sun_behind_clouds
+from scenes.sky_gl import SkyMap, glare_of, glare_rects, sky_dome, sky_uniforms, sun_behind_clouds
 from scenes.surfaces import MARKER_ALBEDO, paint_wear, surface_look
 from scenes.textures import FIELDS_EXTENT_M, fields_texture, runway_texture
 from scenes.types import (
@@ -137,7 +138,7 @@ class _Targets:
     final_colour_tex: moderngl.Texture
     drop_src: moderngl.Framebuffer  # copy of the final colour that lens drops refract
     drop_src_tex: moderngl.Texture
-    rgb_buf: np.ndarray
+    rgba_buf: np.ndarray  # the colour as read (four components: a plain copy, where three cost a conversion)
     ids_buf: np.ndarray
     depth_buf: np.ndarray
 
@@ -199,7 +200,8 @@ class Renderer:
         self._flat_depth = ctx.program(vertex_shader=c + shaders.FLAT_VS, fragment_shader=shaders.DEPTH_ONLY_FS)
         self._flat_occlude = ctx.program(vertex_shader=c + shaders.FLAT_VS, fragment_shader=shaders.OCCLUDE_FS)
         self._nose_occlude = ctx.program(vertex_shader=shaders.NOSE_VS, fragment_shader=shaders.DEPTH_ONLY_FS)
-        self._terrain: dict[tuple[str, bool], moderngl.Program] = {}  # terrain programs, compiled when first needed
+        self._terrain: dict[tuple[bool, ...], moderngl.Program] = {}  # land programs, compiled when first needed
+        self._sky_map: SkyMap | None = None  # the sky for the water's reflections, made when first needed
         self._fullscreen = {id(p): ctx.vertex_array(p, []) for p in (self._resolve, self._veil, self._glare)}
         self.glare_crop = True  # draw the glare only where it changes a pixel (the same bytes; False: everywhere)
         self.occlusion = True  # skip what cannot be seen (the same bytes; False: the plain painter's order)
@@ -248,7 +250,7 @@ class Renderer:
             final_tex,
             ctx.framebuffer([drop_tex]),
             drop_tex,
-            np.empty((h, w, 3), np.uint8),
+            np.empty((h, w, 4), np.uint8),
             np.empty((h, w), np.uint8),
             np.empty((h, w), np.float32),
         )
@@ -357,23 +359,16 @@ class Renderer:
             return None
         return terrain.build_terrain_gpu(self.ctx, airport, half_extent_m)
 
-    def _terrain_program(self, kind: str, snow: bool = False) -> moderngl.Program:
-        """'land', 'photo' (land with the orthophoto), either with '-far' (no close-range detail), or
-        'water'; the land with or without snow cover compiled in. Compiled when first asked for."""
-        key = (kind, snow and kind != "water")
+    def _terrain_program(self, photo: bool, near: bool, snow: bool, water: bool, pixel_fog: bool) -> moderngl.Program:
+        """The land's program (``terrain.fragment_shader``) with the orthophoto, the close-range
+        detail, the snow cover, the water and the per-pixel haze compiled in or out. Compiled when
+        first asked for."""
+        key = (photo, near, snow, water, pixel_fog)
         if key not in self._terrain:
             c = shaders.COMMON
-            fs = terrain.WATER_FS if kind == "water" else terrain.fragment_shader(
-                kind.startswith("photo"), not kind.endswith("-far"), key[1])
+            fs = terrain.fragment_shader(photo, near, snow, water, pixel_fog)
             self._terrain[key] = self.ctx.program(vertex_shader=c + terrain.TERRAIN_VS, fragment_shader=c + fs)
         return self._terrain[key]
-
-    def _terrain_programs(self, t: terrain.TerrainGPU, lit: Lighting
-                          ) -> tuple[moderngl.Program, moderngl.Program, moderngl.Program | None]:
-        """This frame's near and far land programs and the water's (None without water)."""
-        land, snow = ("photo" if t.photo is not None else "land"), flat_features(lit).snow
-        water = self._terrain_program("water") if t.water_blocks is not None else None
-        return self._terrain_program(land, snow), self._terrain_program(land + "-far", snow), water
 
     # -- drawing ---------------------------------------------------------------------------
     def _common_uniforms(
@@ -424,6 +419,17 @@ class Renderer:
         for name, v in (("u_paint", 0), ("u_wetness", lit.wetness), ("u_snow_cover", lit.snow_cover),
                         ("u_taps", int(model.anisotropy)), ("u_flat_sun", 1.0)):
             _set(pv, name, v)
+        # On terrain the sky goes first, under everything (no depth test, no depth written): the
+        # ground is depth-tested anyway, and a sky drawn last pays llvmpipe's depth test over the
+        # whole frame to show through what the ridges leave. Not with clouds: they are shaded per
+        # pixel, and drawn last only where the sky shows.
+        sky_first = gpu.terrain is not None and lit.clouds is None
+        if sky_first:
+            fbo.depth_mask = False
+            fbo.use()  # (re)binding applies the mask
+            dome.render()
+            fbo.depth_mask = True
+            fbo.use()
         if gpu.terrain is not None:
             self._draw_on_terrain(gpu, fbo, mvp, pose, lit, exposure, intr, hidden)
         elif not occlude and hidden is None:
@@ -438,7 +444,8 @@ class Renderer:
             ctx.depth_func = "<"
             gpu.solids.render()
         ctx.depth_func = "<="
-        dome.render()
+        if not sky_first:
+            dome.render()
         self._draw_sun(lit, exposure)
         if lit.lights_on and gpu.lights is not None:
             self._draw_lights(gpu, fbo, intr, lit)
@@ -533,14 +540,28 @@ class Renderer:
         gpu.fields.use(0)
         t.light_for(lit.sun_dir)
         _set(self._pave, "u_flat_sun", t.flat_sun)
-        progs = self._terrain_programs(t, lit)
-        for prog in (p for p in progs if p is not None):
-            self._common_uniforms(prog, mvp, pose, lit, exposure)
-            for name, v in (("u_fields", 0), ("u_fields_extent", FIELDS_EXTENT_M), ("u_snow_cover", lit.snow_cover)):
-                _set(prog, name, v)
-            terrain.set_terrain_uniforms(prog, t, _set)
+        if t.water_blocks is not None:  # the water reflects the sky from its map (texture unit 3)
+            if self._sky_map is None:
+                self._sky_map = SkyMap(ctx, shaders.COMMON)
+            self._sky_map.update(lit, lambda p: self._common_uniforms(p, mvp, pose, lit, exposure))
+            self._sky_map.texture.use(3)
+            colour(*(True,) * n)  # the map's pass bound its own framebuffer
+            ctx.enable(moderngl.DEPTH_TEST)
+        photo, snow, ready = t.photo is not None, flat_features(lit).snow, set()
+
+        def program(near: bool, water: bool, pixel_fog: bool) -> moderngl.Program:
+            prog = self._terrain_program(photo, near, snow, water, pixel_fog)
+            if prog.glo not in ready:  # this frame's uniforms, once per program
+                self._common_uniforms(prog, mvp, pose, lit, exposure)
+                for name, v in (("u_fields", 0), ("u_fields_extent", FIELDS_EXTENT_M),
+                                ("u_snow_cover", lit.snow_cover)):
+                    _set(prog, name, v)
+                terrain.set_terrain_uniforms(prog, t, _set)
+                ready.add(prog.glo)
+            return prog
+
         ctx.depth_func = "<"
-        terrain.draw_terrain(ctx, t, mvp, pose.position, progs)
+        terrain.draw_terrain(ctx, t, mvp, pose.position, program, max(intr.fx, intr.fy), lit.beta_per_m)
         if t.imagery_runways and n == 1:  # the photo's own runways show, and no ids are drawn
             return
         fbo.depth_mask = False
@@ -748,7 +769,10 @@ class Renderer:
     def _read_back(self, t: _Targets, ids: bool, depth: bool, samples: int, lit: Lighting, weather: Weather,
                    exposure: float) -> Frame:
         """The frame's colour (and ids, depth) read from the GPU, before the camera's image model."""
-        t.final_colour.read_into(t.rgb_buf, components=3, attachment=0)
+        # RGBA, then RGB by OpenCV: llvmpipe's three-component read converts pixel by pixel
+        # (1.4 ms at 1280x720 against 0.25 ms for both steps here)
+        t.final_colour.read_into(t.rgba_buf, components=4, attachment=0)
+        rgb = cv2.cvtColor(t.rgba_buf, cv2.COLOR_RGBA2RGB)
         frame_ids = frame_depth = None
         if ids:
             t.final_idd.read_into(t.ids_buf, components=1, attachment=0, dtype="u1")
@@ -758,7 +782,7 @@ class Renderer:
             frame_depth = t.depth_buf.copy()
         grey = 0.06 if weather.is_dark else float(np.clip(
             0.35 + 0.5 * exposure * float(lit.sky_rgb.mean() + lit.sun_rgb.mean() * max(lit.sun_dir[2], 0)), 0.1, 0.95))
-        return Frame(t.rgb_buf.copy(), frame_ids, frame_depth,
+        return Frame(rgb, frame_ids, frame_depth,
                      {"samples": samples, "lights_on": lit.lights_on, "exposure": exposure, "airframe_grey": grey})
 
     def close(self) -> None:

@@ -137,3 +137,74 @@ def glare_rects(glare_rgb: tuple[float, float, float], sun_px: tuple[float, floa
         return None, None
     return (_reach_rect(lambda r: halo_bound(r, k, veil), sun_px, width, height),
             _reach_rect(lambda r: core_bound(r, k), sun_px, width, height))
+
+
+# The sky's radiance over the upper hemisphere in a small texture, for what reflects the sky per
+# pixel (the water): ``shaders.sky_radiance`` costs llvmpipe as much per pixel as the whole land
+# shader (the physical sky's exponentials and arccosine), and it does not change during a run.
+# Directions are mapped stereographically from the nadir, (x, y) / (1 + z): the horizon is the
+# unit circle, where a texel spans SKY_MAP_SIZE / 2 parts of a radian (about 0.45 degrees).
+SKY_MAP_SIZE = 256
+SKY_MAP_GLSL = """
+uniform sampler2D u_sky_map;
+vec3 sky_map(vec3 d) {         // d: a unit direction with d.z >= 0
+    return texture(u_sky_map, d.xy / (1.0 + d.z) * 0.5 + 0.5).rgb;
+}
+"""
+SKY_MAP_FS = """
+uniform vec2 u_map_size;
+layout(location = 0) out vec4 o_sky;
+void main() {
+    vec2 p = gl_FragCoord.xy / u_map_size * 2.0 - 1.0;
+    float r2 = dot(p, p);
+    if (r2 > 1.0) { p /= sqrt(r2); r2 = 1.0; }   // beyond the horizon circle: the horizon
+    o_sky = vec4(sky_radiance(vec3(2.0 * p, 1.0 - r2) / (1.0 + r2)), 1.0);
+}
+"""
+SKY_MAP_VS = """
+#version 330
+void main() {
+    vec2 p = vec2(float((gl_VertexID & 1) << 2) - 1.0, float((gl_VertexID & 2) << 1) - 1.0);
+    gl_Position = vec4(p, 0.0, 1.0);
+}
+"""
+
+
+class SkyMap:
+    """``SKY_MAP_SIZE``² RGBA16F texture of ``sky_radiance`` (see above), redrawn only when the
+    lighting it depends on changes (``update``)."""
+
+    def __init__(self, ctx: moderngl.Context, common_glsl: str) -> None:
+        self.ctx = ctx
+        self.prog = ctx.program(vertex_shader=SKY_MAP_VS, fragment_shader=common_glsl + SKY_MAP_FS)
+        self.texture = ctx.texture((SKY_MAP_SIZE, SKY_MAP_SIZE), 4, dtype="f2")
+        self.texture.filter = (moderngl.LINEAR, moderngl.LINEAR)
+        self.texture.repeat_x = self.texture.repeat_y = False
+        self.fbo = ctx.framebuffer(color_attachments=[self.texture])
+        self.vao = ctx.vertex_array(self.prog, [])
+        self.key: tuple | None = None
+
+    @staticmethod
+    def lighting_key(lit: Lighting) -> tuple:
+        parts = [lit.sun_dir, lit.sun_rgb, lit.sky_rgb, lit.zenith_rgb, lit.horizon_rgb, lit.fog_rgb,
+                 [lit.beta_per_m, lit.sun_disc, lit.sky_model]]
+        if lit.sky_model:
+            parts += [np.ravel(lit.perez), lit.sky_zen, lit.sky_sun, lit.sky_floor, [lit.sky_overcast, lit.sky_beta]]
+        return tuple(float(v) for part in parts for v in np.ravel(part))
+
+    def update(self, lit: Lighting, set_uniforms) -> None:
+        """Redraw for ``lit`` unless it is the lighting last drawn; ``set_uniforms(prog)`` sets
+        the sky's uniforms (the renderer's common ones). Leaves the map's framebuffer bound."""
+        key = self.lighting_key(lit)
+        if key == self.key:
+            return
+        set_uniforms(self.prog)
+        _put(self.prog, "u_map_size", (float(SKY_MAP_SIZE), float(SKY_MAP_SIZE)))
+        self.fbo.use()
+        self.ctx.disable(moderngl.DEPTH_TEST | moderngl.BLEND | moderngl.CULL_FACE)
+        self.vao.render(moderngl.TRIANGLES, vertices=3)
+        self.key = key
+
+    def release(self) -> None:
+        for o in (self.vao, self.fbo, self.texture, self.prog):
+            o.release()

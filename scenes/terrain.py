@@ -7,8 +7,10 @@ either the renderer draws exactly what it drew before). The pieces:
   grid's spacing apart (30..250 m) over the airfield; beyond it each step grows by a fixed ratio
   (slower along the approach, faster beyond the grid where the ground is the grid's edge value),
   out to the ground's half extent, and the across lines fan out with the along step so that far
-  cells stay about square. One grid of quads has no T-junctions: no cracks between levels of
-  detail and no skirts. It is drawn in blocks culled against the view, back faces culled.
+  cells stay about square. It is drawn in blocks culled against the view, back faces culled,
+  each block at the level of detail the view needs (``scenes.terrain_lod``: every n-th line along
+  and across, chosen per frame by the height error on the screen, the shading and the haze;
+  skirts close the seams between blocks drawn apart).
 - **Flat layers on top**: the terrain is drawn first as a depth-tested solid; the flat layers
   (taxiways, apron, runways, all at z = 0) follow in painter's order with depth test '<=' and a
   polygon offset towards the camera, without depth writes. Where the terrain is flat at z = 0 they
@@ -18,6 +20,8 @@ either the renderer draws exactly what it drew before). The pieces:
 - **Water** from ``TerrainGrid.water``: the mask, smoothed by a Gaussian of ``WATER_BLUR_CELLS``,
   is a linearly filtered texture thresholded at 0.5 per pixel, so the coastline follows the line
   the grid's staircase approximates (smooth at any range), anti-aliased over one pixel's footprint.
+  The blocks that hold water are drawn by the land's program with the water compiled in (no
+  second pass over them); the water mirrors the sky from ``sky_gl.SkyMap``.
 - **Orthophoto**: a mipmapped texture sampled by ENU position, blended into the procedural ground
   over a soft border inside its extent.
 
@@ -29,6 +33,7 @@ elsewhere.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import cv2
@@ -36,6 +41,16 @@ import moderngl
 import numpy as np
 
 from scenes.shaders import SCENE_OUTPUTS
+from scenes.sky_gl import SKY_MAP_GLSL
+from scenes.terrain_lod import (
+    TerrainMesh,
+    block_distance,
+    build_mesh,
+    choose_levels,
+    plan_draws,
+    shading_error,
+    vertex_fog_ok,
+)
 from scenes.terrain_shadow import sun_visibility
 from scenes.types import Airport, Orthophoto, RunwayGeometry, TerrainGrid
 
@@ -56,19 +71,6 @@ FLAT_OFFSET = (-1.0, -4.0)
 # The winding of the mesh's upward faces in the window: the runway frame (along, right, up) is
 # left-handed and the projection flips rows (GL row 0 is the image's top row).
 FRONT_FACE = "ccw"
-
-
-BLOCK_QUADS = 16  # the mesh is drawn in blocks of 16 × 16 quads, each culled against the view
-
-
-@dataclass(frozen=True)
-class TerrainMesh:
-    """Interleaved vertices (N, 6) float32: ENU position, unit normal; triangle indices (M,) int32,
-    block by block; ``blocks`` (K, 8) float64: first index, index count, ENU box min (3), max (3)."""
-
-    vertices: np.ndarray
-    indices: np.ndarray
-    blocks: np.ndarray
 
 
 def needs_terrain(airport: Airport) -> bool:
@@ -134,21 +136,11 @@ def terrain_mesh(grid: TerrainGrid, runway: RunwayGeometry, half_extent_m: float
     normal = np.stack([-gx, -gy, np.ones_like(z)], axis=-1)
     normal /= np.linalg.norm(normal, axis=-1, keepdims=True)
     verts = np.concatenate([enu[..., :2], z[..., None], normal], axis=-1).reshape(-1, 6).astype("f4")
-    na, nr = z.shape
-    i = np.arange(na - 1)[:, None] * nr + np.arange(nr - 1)[None, :]
-    quads = np.stack([i, i + nr, i + nr + 1, i, i + nr + 1, i + 1], axis=-1)  # (na-1, nr-1, 6)
-    pos = verts[:, :3].reshape(na, nr, 3)
-    chunks, blocks, first = [], [], 0
-    # blocks in along-major order: from the approach end onwards, near to far for an approach view,
-    # so the depth test skips much of what a nearer ridge hides
-    for a0 in range(0, na - 1, BLOCK_QUADS):
-        for r0 in range(0, nr - 1, BLOCK_QUADS):
-            q = quads[a0:a0 + BLOCK_QUADS, r0:r0 + BLOCK_QUADS].reshape(-1)
-            box = pos[a0:a0 + BLOCK_QUADS + 1, r0:r0 + BLOCK_QUADS + 1].reshape(-1, 3)
-            chunks.append(q)
-            blocks.append([first, len(q), *box.min(axis=0), *box.max(axis=0)])
-            first += len(q)
-    return TerrainMesh(verts, np.concatenate(chunks).astype("i4"), np.array(blocks, np.float64))
+    na = z.shape[0]
+    # the across lines' positions on a row that is not fanned out (the core's finest step): the
+    # levels' interpolation is taken over (along, across) as the grid was laid out
+    across_row = rr[int(np.argmin(np.gradient(aa[:, 0])))] if na > 2 else rr[0]
+    return build_mesh(verts, z.shape, aa[:, 0], across_row, FLAT_TOLERANCE_M)
 
 
 def box_corners(blocks: np.ndarray) -> np.ndarray:
@@ -177,22 +169,6 @@ def near_blocks(blocks: np.ndarray, eye: np.ndarray) -> np.ndarray:
     return np.linalg.norm(gap, axis=1) < NEAR_DETAIL_M
 
 
-def visible_ranges(blocks: np.ndarray, mvp: np.ndarray, corners: np.ndarray | None = None,
-                   select: np.ndarray | None = None) -> list[tuple[int, int]]:
-    """(first, count) index ranges of the blocks (those in ``select``, if given) that the view of
-    ``mvp`` may see (``in_view``), neighbours merged into one range."""
-    keep = in_view(box_corners(blocks) if corners is None else corners, mvp)
-    if select is not None:
-        keep &= select
-    ranges: list[tuple[int, int]] = []
-    for first, count in blocks[keep, :2].astype(np.int64):
-        if ranges and ranges[-1][0] + ranges[-1][1] == first:
-            ranges[-1] = (ranges[-1][0], ranges[-1][1] + int(count))
-        else:
-            ranges.append((int(first), int(count)))
-    return ranges
-
-
 def _decimated(a: np.ndarray) -> np.ndarray:
     """Every k-th row and column so that neither side exceeds ``MAX_TEXTURE``."""
     k = max(1, math.ceil(max(a.shape[:2]) / MAX_TEXTURE))
@@ -203,13 +179,14 @@ def _decimated(a: np.ndarray) -> np.ndarray:
 @dataclass
 class TerrainGPU:
     """The mesh, water mask and photo on the GPU. Vertex arrays are made per program that draws
-    the mesh (the land's variants of ``fragment_shader``, the water's), when first asked for."""
+    the mesh (the variants of ``fragment_shader``), when first asked for."""
 
     ctx: moderngl.Context
     vbo: moderngl.Buffer
     ibo: moderngl.Buffer
     blocks: np.ndarray  # TerrainMesh.blocks
     corners: np.ndarray  # box_corners(blocks)
+    mesh: TerrainMesh  # its levels of detail (ranges, errors, interpolation)
     water: moderngl.Texture | None
     water_map: tuple[float, float, float, float]  # texture origin (e, n) and 1/size (e, n), metres
     photo: moderngl.Texture | None
@@ -223,12 +200,13 @@ class TerrainGPU:
     flat_point: np.ndarray  # (3,) ENU: where the flat layers' share of the sun is taken (mid-runway)
     sun_for: tuple | None = None  # the sun direction sun_vbo and flat_sun hold
     flat_sun: float = 1.0  # the share of the sun the airfield's flat layers see
+    shade_error: np.ndarray | None = None  # (L, K): the levels' shading error for sun_for (light_for)
     _vaos: dict[int, moderngl.VertexArray] = field(default_factory=dict)
 
     def vao(self, prog: moderngl.Program) -> moderngl.VertexArray:
         v = self._vaos.get(prog.glo)
         if v is None:
-            layout = "3f 3f" if "in_normal" in prog else "3f 12x"  # the water's needs no normal
+            layout = "3f 3f" if "in_normal" in prog else "3f 12x"
             names = ("in_pos", "in_normal") if "in_normal" in prog else ("in_pos",)
             content = [(self.vbo, layout, *names)]
             if "in_sun" in prog:
@@ -244,8 +222,11 @@ class TerrainGPU:
         key = tuple(round(float(v), 6) for v in sun_dir)
         if key != self.sun_for:
             sun = np.asarray(sun_dir, np.float64)
-            self.sun_vbo.write(sun_visibility(self.grid, self.positions, sun).tobytes())
+            m = self.mesh
+            seen = sun_visibility(self.grid, self.positions[:m.grid_vertices], sun)
+            self.sun_vbo.write(np.concatenate([seen, seen[m.skirt_parent]]).astype(np.float32).tobytes())
             self.flat_sun = float(sun_visibility(self.grid, self.flat_point[None], sun)[0])
+            self.shade_error = shading_error(m, seen, sun)
             self.sun_for = key
 
     def release(self) -> None:
@@ -305,7 +286,7 @@ def build_terrain_gpu(ctx: moderngl.Context, airport: Airport, half_extent_m: fl
     sun_vbo = ctx.buffer(np.ones(len(positions), np.float32).tobytes())
     mid = airport.runway.to_enu(airport.runway.length_m / 2, 0.0)
     flat_point = np.array([mid[0], mid[1], float(grid.height_at(mid[0], mid[1])) + 1.0])
-    return TerrainGPU(ctx, vbo, ibo, mesh.blocks, box_corners(mesh.blocks), water, water_map, photo,
+    return TerrainGPU(ctx, vbo, ibo, mesh.blocks, box_corners(mesh.blocks), mesh, water, water_map, photo,
                       photo_map, border, airport.imagery_runways, water_blocks, grid, positions, sun_vbo,
                       flat_point)
 
@@ -325,42 +306,50 @@ def _blocks_with_water(blocks: np.ndarray, wet: np.ndarray, water_map: tuple[flo
 
 
 def draw_terrain(ctx: moderngl.Context, t: TerrainGPU, mvp: np.ndarray, eye: np.ndarray,
-                 progs: tuple[moderngl.Program, moderngl.Program, moderngl.Program | None]) -> None:
-    """The blocks of the mesh the view may see (near ``eye`` with close-range detail, the others
-    without), then the water over them; back faces culled (a height field seen from above shows
-    only its front faces, and llvmpipe skips culled triangles before setting them up). ``progs``:
-    the land's near and far programs (``fragment_shader``) and the water's (or None)."""
+                 program: Callable[[bool, bool, bool], moderngl.Program], focal_px: float,
+                 beta_per_m: float) -> np.ndarray:
+    """The blocks of the mesh the view may see, each at its level of detail (``choose_levels``),
+    each by the land's program it needs: ``program(near, water, pixel_fog)`` gives the
+    ``fragment_shader`` variant with close-range detail (blocks within ``NEAR_DETAIL_M`` of
+    ``eye``), with the water (blocks that hold water), with the haze per pixel (where the
+    vertices' would err, ``vertex_fog_ok``). Back faces culled (a height field seen from above
+    shows only its front faces, and llvmpipe skips culled triangles before setting them up).
+    Returns the blocks' levels."""
     ctx.enable(moderngl.CULL_FACE)
     ctx.front_face, ctx.cull_face = FRONT_FACE, "back"
+    mesh = t.mesh
+    level = choose_levels(mesh, eye, focal_px, beta_per_m, t.shade_error)
+    seen = in_view(t.corners, mvp)
     near = near_blocks(t.blocks, eye)
-    for prog, select in ((progs[0], near), (progs[1], ~near)):
-        vao = t.vao(prog)
-        for first, count in visible_ranges(t.blocks, mvp, t.corners, select):
+    wet = t.water_blocks if t.water_blocks is not None else np.zeros_like(seen)
+    k = np.arange(len(level))
+    pixel_fog = ~vertex_fog_ok(mesh, np.maximum(block_distance(mesh.blocks, eye), 1.0), beta_per_m)[level, k]
+    # the program each block is drawn with: (near, wet, pixel_fog) as bits; -1 out of view
+    group = np.where(seen, near * 4 + wet * 2 + pixel_fog, -1)
+    for g, ranges in plan_draws(mesh, level, group).items():
+        vao = t.vao(program(bool(g & 4), bool(g & 2), bool(g & 1)))
+        for first, count in ranges:
             vao.render(moderngl.TRIANGLES, vertices=count, first=first)
-    if progs[2] is not None and t.water_blocks is not None and t.water_blocks.any():
-        ctx.depth_func = "<="
-        water = t.vao(progs[2])
-        for first, count in visible_ranges(t.blocks[t.water_blocks], mvp, t.corners[t.water_blocks]):
-            water.render(moderngl.TRIANGLES, vertices=count, first=first)
-        ctx.depth_func = "<"  # the land's, as the caller set it
     ctx.disable(moderngl.CULL_FACE)
     ctx.front_face = "ccw"
+    return level
 
 
 def set_terrain_uniforms(prog: moderngl.Program, t: TerrainGPU, setter) -> None:
-    """Bind the terrain's textures (units 1, 2; the fields are on 0) and set its uniforms."""
-    if t.water is not None:  # (the water pass's program reads the same units)
+    """Bind the terrain's textures (units 1, 2; the fields are on 0, the sky map on 3) and set its
+    uniforms."""
+    if t.water is not None:
         t.water.use(1)
     if t.photo is not None:
         t.photo.use(2)
-    for name, value in (("u_water", 1), ("u_photo", 2), ("u_water_map", t.water_map),
+    for name, value in (("u_water", 1), ("u_photo", 2), ("u_sky_map", 3), ("u_water_map", t.water_map),
                         ("u_photo_map", t.photo_map), ("u_photo_border_m", t.photo_border_m),
                         ("u_flat_m", FLAT_TOLERANCE_M)):
         setter(prog, name, value)
 
 
 TERRAIN_VS = """
-invariant gl_Position;         // the water pass draws the same vertices at the same depth
+invariant gl_Position;         // every variant (and the skirts' draws) puts a shared vertex in one place
 in vec3 in_pos;
 in vec3 in_normal;
 in float in_sun;               // the share of the sun's disc the vertex sees (scenes.terrain_shadow)
@@ -391,11 +380,18 @@ void main() {
 }
 """
 
-def fragment_shader(photo: bool, near: bool = True, snow: bool = True) -> str:
-    """``TERRAIN_FS`` with the photo, the close-range detail and the snow cover compiled in or out
-    (append to ``shaders.COMMON``): not branched on, as llvmpipe runs both sides of a branch for
-    every fragment. Snow left out adds exactly nothing (its uniform would zero it)."""
-    return f"#define PHOTO {int(photo)}\n#define NEAR {int(near)}\n#define SNOW {int(snow)}\n" + TERRAIN_FS
+def fragment_shader(photo: bool, near: bool = True, snow: bool = True, water: bool = False,
+                    pixel_fog: bool | None = None) -> str:
+    """``TERRAIN_FS`` with the photo, the close-range detail, the snow cover and the water compiled
+    in or out (append to ``shaders.COMMON``): not branched on, as llvmpipe runs both sides of a
+    branch for every fragment. Snow left out adds exactly nothing (its uniform would zero it); the
+    water variant draws only the blocks that hold water (``TerrainGPU.water_blocks``). The haze
+    is per pixel with ``pixel_fog`` (by default with the close-range detail), else interpolated
+    from the vertices (``TERRAIN_VS``; ``choose_levels`` says where that is exact enough)."""
+    pixel_fog = near if pixel_fog is None else pixel_fog
+    flags = (f"#define PHOTO {int(photo)}\n#define NEAR {int(near)}\n#define SNOW {int(snow)}\n"
+             f"#define WATER {int(water)}\n#define PIXEL_FOG {int(pixel_fog)}\n")
+    return flags + TERRAIN_FS
 
 
 TERRAIN_FS = SCENE_OUTPUTS + """
@@ -411,10 +407,44 @@ uniform sampler2D u_photo;
 uniform vec4 u_photo_map;      // east_min, north_min, east_max, north_max
 uniform float u_photo_border_m;
 uniform float u_flat_m;
+#if WATER
+uniform sampler2D u_water;
+uniform vec4 u_water_map;      // origin (e, n), 1 / size (e, n)
+""" + SKY_MAP_GLSL + """
+// Sea and lakes: a dark body, the sky mirrored with Schlick's Fresnel term, and the sun's glint
+// from small waves; the waves' slopes average out with range into a wider, dimmer glitter path.
+vec3 water_radiance(vec3 vd, float d) {
+    // small waves from value noise (compiled only into the program of the blocks that hold water)
+    vec2 q = v_world.xy * 0.09;
+    float a = value_noise(q), b = value_noise(q.yx * 1.37 + 11.0);
+    float amp = 0.12 * (1.0 - smoothstep(300.0, 3000.0, d));
+    vec3 n = normalize(vec3((a - 0.5) * amp, (b - 0.5) * amp, 1.0));
+    float cosi = clamp(-dot(vd, n), 0.0, 1.0);
+    float c5 = 1.0 - cosi;
+    float fres = 0.02 + 0.98 * c5 * c5 * c5 * c5 * c5;
+    vec3 r = reflect(vd, n);
+    r.z = abs(r.z);
+    vec3 body = vec3(0.012, 0.030, 0.036) * (u_sun_rgb * max(u_sun_dir.z, 0.0) + u_sky_rgb);
+    vec3 h = normalize(u_sun_dir - vd);
+    float shin = mix(1500.0, 120.0, smoothstep(200.0, 6000.0, d));
+    float spec = pow(max(dot(n, h), 0.0), shin) * (shin + 8.0) * 0.0398;   // 1 / (8 pi)
+    vec3 glint = u_sun_rgb * (u_sun_disc * spec * fres) * step(0.0, u_sun_dir.z);
+    return body * (1.0 - fres) + sky_map(r) * fres + glint;   // the sky from its map (sky_gl.SkyMap)
+}
+#endif
 
 void main() {
     vec3 v = v_world - u_cam_pos;
     float d = length(v);
+#if WATER
+    // the water mask (smoothed, thresholded at 0.5 per pixel: see the module docstring)
+    if (texture(u_water, (v_world.xy - u_water_map.xy) * u_water_map.zw).r >= 0.5) {
+        o_rgb = vec4(encode(apply_fog(water_radiance(v / d, d), v, d)), 1.0);
+        o_id = 13u;
+        o_depth = dot(v, u_cam_fwd);
+        return;
+    }
+#endif
     vec2 uv = v_world.xy / u_fields_extent + 0.5;
     uv = 1.0 - abs(mod(uv, 2.0) - 1.0);
     vec4 f = texture(u_fields, uv);
@@ -444,52 +474,12 @@ void main() {
 #endif
     vec3 L = albedo * v_light;
     uint id = abs(v_world.z) < u_flat_m ? 1u : 14u;
-#if NEAR
+#if PIXEL_FOG
     o_rgb = vec4(encode(apply_fog(L, v, d)), 1.0);
 #else
     o_rgb = vec4(encode(L * v_fog_T + v_fog_rgb), 1.0);
 #endif
     o_id = id;
-    o_depth = dot(v, u_cam_fwd);
-}
-"""
-
-# The water pass: over the blocks that hold water, after the land, depth test '<=' on the same
-# vertices (``invariant gl_Position``); land fragments are discarded, so only blocks with water
-# pay for its shading.
-WATER_FS = SCENE_OUTPUTS + """
-in vec3 v_world;
-uniform sampler2D u_water;
-uniform vec4 u_water_map;      // origin (e, n), 1 / size (e, n)
-
-// Sea and lakes: a dark body, the sky mirrored with Schlick's Fresnel term, and the sun's glint
-// from small waves; the waves' slopes average out with range into a wider, dimmer glitter path.
-vec3 water_radiance(vec3 vd, float d) {
-    // small waves from value noise (the water pass runs only over blocks that hold water)
-    vec2 q = v_world.xy * 0.09;
-    float a = value_noise(q), b = value_noise(q.yx * 1.37 + 11.0);
-    float amp = 0.12 * (1.0 - smoothstep(300.0, 3000.0, d));
-    vec3 n = normalize(vec3((a - 0.5) * amp, (b - 0.5) * amp, 1.0));
-    float cosi = clamp(-dot(vd, n), 0.0, 1.0);
-    float c5 = 1.0 - cosi;
-    float fres = 0.02 + 0.98 * c5 * c5 * c5 * c5 * c5;
-    vec3 r = reflect(vd, n);
-    r.z = abs(r.z);
-    vec3 body = vec3(0.012, 0.030, 0.036) * (u_sun_rgb * max(u_sun_dir.z, 0.0) + u_sky_rgb);
-    vec3 h = normalize(u_sun_dir - vd);
-    float shin = mix(1500.0, 120.0, smoothstep(200.0, 6000.0, d));
-    float spec = pow(max(dot(n, h), 0.0), shin) * (shin + 8.0) * 0.0398;   // 1 / (8 pi)
-    vec3 glint = u_sun_rgb * (u_sun_disc * spec * fres) * step(0.0, u_sun_dir.z);
-    return body * (1.0 - fres) + sky_radiance(r) * fres + glint;
-}
-
-void main() {
-    float w = texture(u_water, (v_world.xy - u_water_map.xy) * u_water_map.zw).r;
-    if (w < 0.5) discard;
-    vec3 v = v_world - u_cam_pos;
-    float d = length(v);
-    o_rgb = vec4(encode(apply_fog(water_radiance(v / d, d), v, d)), 1.0);
-    o_id = 13u;
     o_depth = dot(v, u_cam_fwd);
 }
 """

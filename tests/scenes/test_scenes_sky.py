@@ -116,3 +116,50 @@ def test_weather_fields_are_validated() -> None:
         Weather(clouds="cirrus")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="cloud_base_m"):
         Weather(clouds="broken", cloud_base_m=10.0)
+
+
+@pytest.mark.parametrize("weather", [Weather(sun_elevation_deg=25.0, sun_azimuth_deg=120.0),
+                                     Weather(sun_elevation_deg=4.0, sun_azimuth_deg=250.0, visibility_m=3000.0)])
+def test_the_sky_map_gives_each_direction_the_skys_radiance(renderer, egfd, weather) -> None:
+    """What the water reflects: ``sky_map(d)`` against ``sky_radiance(d)`` computed per direction,
+    from the zenith to half a degree above the horizon, towards the sun and away from it."""
+    import moderngl
+
+    from scenes import shaders
+    from scenes.sky_gl import SKY_MAP_GLSL, SkyMap
+
+    ctx, lit = renderer.ctx, lighting(weather)
+    pose = approach_pose(egfd.runway, 3000.0, 3.0)
+    dirs = [_dir(az, el) for az in (0.0, 120.0, 250.0, 300.0) for el in (90.0, 45.0, 10.0, 2.0, 0.5)]
+    n = len(dirs)
+    ctx.__enter__()
+
+    def uniforms(prog):
+        renderer._common_uniforms(prog, np.eye(4), pose, lit, 1.0)
+
+    sky_map = SkyMap(ctx, shaders.COMMON)
+    sky_map.update(lit, uniforms)
+    out = {}
+    for name, call in (("exact", "sky_radiance(u_dirs[i])"), ("map", "sky_map(u_dirs[i])")):
+        prog = ctx.program(
+            vertex_shader="#version 330\nvoid main(){ vec2 p = vec2(float((gl_VertexID & 1) << 2) - 1.0,"
+                          " float((gl_VertexID & 2) << 1) - 1.0); gl_Position = vec4(p, 0.0, 1.0); }",
+            fragment_shader=shaders.COMMON + SKY_MAP_GLSL + f"uniform vec3 u_dirs[{n}];\nout vec4 o;\n"
+            f"void main() {{ int i = int(gl_FragCoord.x); o = vec4({call}, 1.0); }}")
+        uniforms(prog)
+        prog["u_dirs"].value = [tuple(float(v) for v in d) for d in dirs]
+        if "u_sky_map" in prog:
+            prog["u_sky_map"].value = 3
+            sky_map.texture.use(3)
+        tex = ctx.texture((n, 1), 4, dtype="f4")
+        fbo = ctx.framebuffer([tex])
+        fbo.use()
+        ctx.disable(moderngl.DEPTH_TEST | moderngl.BLEND | moderngl.CULL_FACE)
+        ctx.vertex_array(prog, []).render(moderngl.TRIANGLES, vertices=3)
+        out[name] = np.frombuffer(tex.read(), np.float32).reshape(n, 4)[:, :3].copy()
+        fbo.release()
+        tex.release()
+    sky_map.release()
+    exact, mapped = out["exact"], out["map"]
+    assert np.all(exact > 0.0)
+    assert np.all(np.abs(mapped - exact) <= 0.02 * exact + 2e-3), np.abs(mapped - exact).max()

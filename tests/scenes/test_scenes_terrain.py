@@ -49,14 +49,20 @@ def test_graded_axis_is_dense_in_the_core_and_reaches_the_extent():
 def test_mesh_follows_the_grid_and_stays_small():
     grid = _grid_along(_ridge(5000.0, 1500.0))
     mesh = terrain_mesh(grid, EGFD_17, 120_000.0)
-    v = mesh.vertices
+    v = mesh.vertices[:mesh.grid_vertices]
     assert np.allclose(v[:, 2], grid.height_at(v[:, 0], v[:, 1]), atol=1e-2)
     assert np.abs(v[:, :2]).max() > 100_000.0  # to the ground's extent (the horizon)
     assert np.allclose(np.linalg.norm(v[:, 3:], axis=1), 1.0, atol=1e-4) and np.all(v[:, 5] > 0)
-    assert len(mesh.indices) % 3 == 0 and mesh.indices.max() < len(v)
+    assert len(mesh.indices) % 3 == 0 and mesh.indices.max() < len(mesh.vertices)
     assert len(v) < 120_000  # the render budget
+    # the skirts hang straight below the grid's edge vertices they copy
+    skirts = mesh.vertices[mesh.grid_vertices:]
+    parents = mesh.vertices[mesh.skirt_parent]
+    assert len(skirts) == len(mesh.skirt_parent) > 0
+    assert np.array_equal(skirts[:, [0, 1, 3, 4, 5]], parents[:, [0, 1, 3, 4, 5]])
+    assert np.all(skirts[:, 2] < parents[:, 2])
     flat = terrain_mesh(TerrainGrid(np.zeros((3, 3), np.float32), 0.0, 0.0, 10.0), EGFD_17, 120_000.0)
-    assert len(flat.vertices) == 4  # flat ground: the two triangles of the flat quad
+    assert flat.grid_vertices == 4 and flat.ranges[0, 0, 1] == 6  # flat ground: the two triangles of the flat quad
 
 
 def test_ridge_stands_where_the_geometry_says(renderer):
