@@ -10,11 +10,12 @@ Run with ``python -m bench render``.
 
 from __future__ import annotations
 
+import multiprocessing
 import os
 
 import numpy as np
 
-from bench.common import Figure, median_time, pin_one_core, unpin
+from bench.common import Figure, median_time, pin_one_core
 from scenes.geometry import approach_pose
 from scenes.renderer import Renderer
 from scenes.types import Airport, CameraIntrinsics, CameraModel, RunwayGeometry, TerrainGrid, Weather
@@ -77,17 +78,36 @@ def run() -> list[Figure]:
             t = median_time(lambda intr=intr, model=model: r.draw(valley, pose, intr, Weather(), model),
                             repeat=15, warmup=3)
             figures.append(Figure(name, 1.0 / t, "fps", goal, note=load_note))
-        # The same two 1280x720 frames on one core (every thread of the process pinned to it): the
-        # figures above use every core llvmpipe's threads can have.
-        pin_one_core()
+    # The same 1280x720 frames on one core, as a sweep worker draws them: in a process of its own
+    # pinned to one core, with one llvmpipe render thread (LP_NUM_THREADS=1, which llvmpipe reads
+    # when the context is made). The figures above use every core llvmpipe's threads can have.
+    ctx = multiprocessing.get_context("spawn")
+    saved = os.environ.get("LP_NUM_THREADS")
+    os.environ["LP_NUM_THREADS"] = "1"
+    try:
+        with ctx.Pool(1) as pool:
+            figures += pool.apply(_one_core_figures)
+    finally:
+        if saved is None:
+            os.environ.pop("LP_NUM_THREADS", None)
+        else:
+            os.environ["LP_NUM_THREADS"] = saved
+    return figures
+
+
+def _one_core_figures() -> list[Figure]:
+    pin_one_core()
+    figures = []
+    with Renderer(os.environ.get("RUNWAY_SITL_GL_DEVICE") or "auto") as r:
         intr = CameraIntrinsics.from_fov(1280, 720, 60.0)
-        far = approach_pose(RUNWAY, 8000.0, 3.0)
+        pose, far = approach_pose(RUNWAY, 3000.0, 3.0), approach_pose(RUNWAY, 8000.0, 3.0)
+        valley = Airport("EGFD", RUNWAY, seed=1, terrain=valley_terrain())
         for name, airport, weather, at in (
                 ("1280x720 fog, no AA, one core", AIRPORT, FOG, pose),
                 ("1280x720 valley terrain to the horizon, no AA, one core", valley, Weather(), pose),
                 ("1280x720 valley terrain 8 km out over the lake, no AA, one core", valley, Weather(), far)):
             t = min(median_time(lambda a=airport, w=weather, p=at: r.draw(a, p, intr, w), repeat=9, warmup=2)
                     for _ in range(3))
-            figures.append(Figure(name, 1.0 / t, "fps", ">= 30 fps", note=f"best of 3 medians; {r.gl_renderer}"))
-        unpin()
+            figures.append(Figure(name, 1.0 / t, "fps", ">= 30 fps",
+                                  note=f"best of 3 medians; LP_NUM_THREADS=1; {r.gl_renderer}"))
     return figures

@@ -43,6 +43,7 @@ import numpy as np
 from scenes.shaders import SCENE_OUTPUTS
 from scenes.sky_gl import SKY_MAP_GLSL
 from scenes.terrain_lod import (
+    BLOCK_QUADS,
     TerrainMesh,
     block_distance,
     build_mesh,
@@ -123,8 +124,14 @@ def terrain_mesh(grid: TerrainGrid, runway: RunwayGeometry, half_extent_m: float
         # Fan out beyond the core: on a row whose along step is k times the core step, the across
         # lines spread k times wider, so far cells stay about square (the tensor grid's long thin
         # slivers near the horizon would each cost llvmpipe a whole shaded pixel block).
-        d_along = np.gradient(along)
-        spread = np.maximum(1.0, d_along / step)
+        # The spread is linear in the along position within each block of BLOCK_QUADS rows (its
+        # knots on the blocks' first rows), so an across line is straight within a block: a level
+        # of detail that skips rows (scenes.terrain_lod) keeps the block's edges where its
+        # neighbours have them, instead of cutting the corners of a bent line (tens of metres where
+        # the approach's rows fan out of the core).
+        spread = np.maximum(1.0, np.gradient(along) / step)
+        knots = np.unique(np.append(np.arange(0, len(along), BLOCK_QUADS), len(along) - 1))
+        spread = np.interp(along, along[knots], spread[knots])
         aa, rr = np.meshgrid(along, across, indexing="ij")
         rr = np.clip(rr * spread[:, None], -half_extent_m, half_extent_m)
     enu = runway.to_enu(aa, rr)

@@ -11,7 +11,8 @@ along the approach changes little along it: it can lose its along lines and keep
 
 A block takes the coarsest level (fewest triangles) at which, at the block's nearest point,
 
-- its height error against the full grid projects under ``LOD_PIXELS``, and
+- its ground's height error against the full grid (at each grid vertex, the level's triangle
+  over the same ground point) projects under ``LOD_PIXELS``, and
 - its shading (the direct sun's share on each vertex and the bare-rock weight, both per vertex in
   ``terrain.TERRAIN_VS``) errs by under ``LOD_SHADE`` once dimmed by the haze in front.
 
@@ -64,7 +65,7 @@ class TerrainMesh:
     ``skirt_ranges`` (2, 5, K, 4, 2): of the shallow and deep skirt (``SHALLOW``, ``DEEP``) on each
     edge (0, 1: the first and last along line, whose vertices follow the across step; 2, 3: the
     first and last across line, the along step) at each step index; ``neighbours`` (K, 4) the
-    block across each edge (-1: none); ``height_error`` (L, K) metres; ``cell_m`` (L, K) the
+    block across each edge (-1: none); ``position_error`` (L, K) metres; ``cell_m`` (L, K) the
     longest cell edge or diagonal."""
 
     vertices: np.ndarray
@@ -74,7 +75,7 @@ class TerrainMesh:
     ranges: np.ndarray
     skirt_ranges: np.ndarray
     neighbours: np.ndarray
-    height_error: np.ndarray
+    position_error: np.ndarray
     cell_m: np.ndarray
     along: np.ndarray  # (na,) the along lines' positions, metres
     across: np.ndarray  # (nr,) the across lines' positions on an unfanned row, metres
@@ -104,29 +105,69 @@ def _shape_groups(spans: np.ndarray) -> dict[tuple[int, int], np.ndarray]:
     return {tuple(int(v) for v in s): np.flatnonzero((size == s).all(axis=1)) for s in np.unique(size, axis=0)}
 
 
+def _edge_deviation(p: np.ndarray, keep: np.ndarray) -> tuple[float, float]:
+    """How far the edge through points ``p`` (n, 3) strays from the chords between its points
+    ``keep``: the largest sideways (horizontal, off the chord's line) and up-or-down distance."""
+    side, up = 0.0, 0.0
+    for k0, k1 in zip(keep[:-1], keep[1:], strict=False):
+        if k1 - k0 < 2:
+            continue
+        a, b, q = p[k0], p[k1], p[k0 + 1:k1]
+        d = b[:2] - a[:2]
+        n2 = float(d @ d)
+        u = np.clip((q[:, :2] - a[:2]) @ d / n2, 0.0, 1.0) if n2 > 0 else np.zeros(len(q))
+        on = a + u[:, None] * (b - a)
+        side = max(side, float(np.linalg.norm(q[:, :2] - on[:, :2], axis=1).max()))
+        up = max(up, float(np.abs(q[:, 2] - on[:, 2]).max()))
+    return side, up
+
+
 def level_fit_error(mesh: TerrainMesh, values: np.ndarray) -> np.ndarray:
     """(L, K): the largest |value - the level's interpolation of it| over each block's grid
-    vertices, for per-vertex ``values`` (N_grid,). The level's triangles are interpolated over the
-    lines' along and across positions, as the grid was laid out."""
+    vertices, for per-vertex ``values`` (N_grid,): each vertex is located in the level's triangle
+    over it on the ground (east, north), and the value interpolated there, as the GPU draws it."""
     values = np.asarray(values, np.float64)
+    xy = mesh.vertices[:mesh.grid_vertices, :2].astype(np.float64)
     nr = mesh.shape[1]
     out = np.zeros((len(LEVELS), len(mesh.spans)))
     for (ha, hr), group in _shape_groups(mesh.spans).items():
         a0, r0 = mesh.spans[group, 0][:, None], mesh.spans[group, 2][:, None]  # (G, 1)
         ia, ir = (v.ravel() for v in np.meshgrid(np.arange(ha + 1), np.arange(hr + 1), indexing="ij"))
         vid = (a0 + ia) * nr + (r0 + ir)  # (G, R)
+        p = xy[vid]
         for li, (sa, sr) in enumerate(LEVELS):
             la, lr = lines(0, ha, sa), lines(0, hr, sr)
             ka = np.clip(np.searchsorted(la, ia, side="right") - 1, 0, max(len(la) - 2, 0))
             kr = np.clip(np.searchsorted(lr, ir, side="right") - 1, 0, max(len(lr) - 2, 0))
             A0, A1, R0, R1 = a0 + la[ka], a0 + la[ka + 1], r0 + lr[kr], r0 + lr[kr + 1]
-            u = (mesh.along[a0 + ia] - mesh.along[A0]) / (mesh.along[A1] - mesh.along[A0])
-            v = (mesh.across[r0 + ir] - mesh.across[R0]) / (mesh.across[R1] - mesh.across[R0])
-            f00, f10, f11, f01 = (values[a * nr + r] for a, r in ((A0, R0), (A1, R0), (A1, R1), (A0, R1)))
-            # the split of level_triangles: (p00, p10, p11) where v <= u, else (p00, p11, p01)
-            fit = np.where(v <= u, (1 - u) * f00 + (u - v) * f10 + v * f11, (1 - v) * f00 + u * f11 + (v - u) * f01)
-            out[li, group] = np.abs(values[vid] - fit).max(axis=1)
+            c00, c10, c11, c01 = (a * nr + r for a, r in ((A0, R0), (A1, R0), (A1, R1), (A0, R1)))
+            # the split of level_triangles: (p00, p10, p11) and (p00, p11, p01)
+            w1 = _barycentric(p, xy[c00], xy[c10], xy[c11])
+            w2 = _barycentric(p, xy[c00], xy[c11], xy[c01])
+            m1, m2 = w1.min(axis=-1), w2.min(axis=-1)
+            first = m1 >= m2  # the triangle the vertex lies in (or nearer to)
+            w = np.where(first[..., None], w1, w2)
+            corners = np.where(first[..., None], np.stack([c00, c10, c11], -1), np.stack([c00, c11, c01], -1))
+            flat = ~np.isfinite(np.maximum(m1, m2))  # both triangles of zero area (cells clipped at the
+            w = np.where(flat[..., None], 0.0, w)    # ground's edge): nothing is drawn there
+            fit = (w * values[corners]).sum(-1)
+            out[li, group] = np.where(flat, 0.0, np.abs(values[vid] - fit)).max(axis=1)
     return out
+
+
+def _barycentric(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """(..., 3) barycentric weights of the points ``p`` (..., 2) in the triangles (a, b, c); a
+    degenerate triangle gives -inf weights (never chosen)."""
+    v0, v1, v2 = b - a, c - a, p - a
+    d00, d01, d11 = (v0 * v0).sum(-1), (v0 * v1).sum(-1), (v1 * v1).sum(-1)
+    d20, d21 = (v2 * v0).sum(-1), (v2 * v1).sum(-1)
+    den = d00 * d11 - d01 * d01
+    ok = np.abs(den) > 1e-9 * np.maximum(d00 * d11, 1e-30)
+    den = np.where(ok, den, 1.0)
+    v = (d11 * d20 - d01 * d21) / den
+    w = (d00 * d21 - d01 * d20) / den
+    out = np.stack([1.0 - v - w, v, w], axis=-1)
+    return np.where(ok[..., None], out, -np.inf)
 
 
 def build_mesh(verts: np.ndarray, shape: tuple[int, int], along: np.ndarray, across: np.ndarray,
@@ -145,27 +186,39 @@ def build_mesh(verts: np.ndarray, shape: tuple[int, int], along: np.ndarray, acr
     # deep one where the neighbour keeps another step (two steps' polylines part by at most twice
     # the worst step's error), a shallow one for the rasteriser's rounding between two calls
     skirt_parent: list[np.ndarray] = []
-    skirt_depth: list[np.ndarray] = []
+    skirt_depth: list[np.ndarray] = []  # each skirt vertex's offset from its parent (E, N, U)
     # per block: (kind, edge) -> (the edge's grid vertices, its first skirt vertex)
     block_skirts: list[dict[tuple[int, int], tuple[np.ndarray, int]]] = []
     n_skirt = 0
     for a0, a1, r0, r1 in spans:
         skirts = {}
+        ids = (np.arange(a0, a1 + 1)[:, None] * nr + np.arange(r0, r1 + 1)).ravel()
+        centre = pos[ids, :2].mean(axis=0)
         for e, edge in enumerate((a0 * nr + np.arange(r0, r1 + 1), a1 * nr + np.arange(r0, r1 + 1),
                                   np.arange(a0, a1 + 1) * nr + r0, np.arange(a0, a1 + 1) * nr + r1)):
-            worst = 0.0
+            p = pos[edge]
+            side, up = 0.0, 0.0  # the widest sideways and up-or-down gap of any step from the full edge
             for step in LOD_STEPS[1:]:
-                keep = lines(0, len(edge) - 1, step)
-                worst = max(worst, float(np.abs(z[edge] - np.interp(np.arange(len(edge)), keep, z[edge[keep]])).max()))
-            for kind, depth in ((SHALLOW, SKIRT_MARGIN_M), (DEEP, 2.0 * worst + SKIRT_MARGIN_M)):
+                dxy, dz = _edge_deviation(p, lines(0, len(edge) - 1, step))
+                side, up = max(side, dxy), max(up, dz)
+            tangent = p[-1, :2] - p[0, :2]
+            out = np.array([tangent[1], -tangent[0]]) / max(float(np.linalg.norm(tangent)), 1e-9)
+            if out @ (p[len(p) // 2, :2] - centre) < 0:
+                out = -out
+            # two levels' edges part by at most twice the worst step's: the deep skirt reaches that
+            # far down and out (a flange under the neighbour, at most 1 out for 2 down so that a
+            # steep slope falling away outwards still covers it); the shallow one only the margin
+            wide = 2.0 * side + SKIRT_MARGIN_M
+            for kind, (down, sideways) in ((SHALLOW, (SKIRT_MARGIN_M, SKIRT_MARGIN_M / 2)),
+                                           (DEEP, (max(2.0 * up + SKIRT_MARGIN_M, 2.0 * wide), wide))):
                 skirts[kind, e] = (edge, len(verts) + n_skirt)
                 skirt_parent.append(edge)
-                skirt_depth.append(np.full(len(edge), depth, np.float32))
+                skirt_depth.append(np.tile([sideways * out[0], sideways * out[1], -down], (len(edge), 1)))
                 n_skirt += len(edge)
         block_skirts.append(skirts)
     parent = np.concatenate(skirt_parent)
     skirt_v = verts[parent].copy()
-    skirt_v[:, 2] -= np.concatenate(skirt_depth)
+    skirt_v[:, :3] += np.concatenate(skirt_depth).astype(np.float32)
     all_verts = np.concatenate([verts, skirt_v]).astype("f4")
     # index buffer: every block's surface, level by level; then the skirts, step by step
     chunks, first = [], 0
@@ -211,7 +264,7 @@ def build_mesh(verts: np.ndarray, shape: tuple[int, int], along: np.ndarray, acr
     mesh = TerrainMesh(all_verts, np.concatenate(chunks).astype("i4"), blocks, spans, ranges, skirt_ranges,
                        neighbours, np.zeros((len(LEVELS), n_blocks)), cell_m, np.asarray(along, np.float64),
                        np.asarray(across, np.float64), (na, nr), len(verts), parent.astype(np.int64), mixed)
-    object.__setattr__(mesh, "height_error", level_fit_error(mesh, z))
+    object.__setattr__(mesh, "position_error", level_fit_error(mesh, z))
     return mesh
 
 
@@ -248,7 +301,7 @@ def choose_levels(mesh: TerrainMesh, eye: np.ndarray, focal_px: float, beta_per_
     """(K,) each block's level (an index into ``LEVELS``) for a view from ``eye`` with focal
     length ``focal_px``, by the rules of the module docstring."""
     d = np.maximum(block_distance(mesh.blocks, eye), 1.0)
-    ok = mesh.height_error * focal_px <= LOD_PIXELS * d
+    ok = mesh.position_error * focal_px <= LOD_PIXELS * d
     if shade_error is not None:
         ok &= shade_error * np.exp(-beta_per_m * d) <= LOD_SHADE
     ok[1:, mesh.mixed] = False

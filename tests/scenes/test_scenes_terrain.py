@@ -55,12 +55,14 @@ def test_mesh_follows_the_grid_and_stays_small():
     assert np.allclose(np.linalg.norm(v[:, 3:], axis=1), 1.0, atol=1e-4) and np.all(v[:, 5] > 0)
     assert len(mesh.indices) % 3 == 0 and mesh.indices.max() < len(mesh.vertices)
     assert len(v) < 120_000  # the render budget
-    # the skirts hang straight below the grid's edge vertices they copy
+    # the skirts hang below the grid's edge vertices they copy, at most half as far out as down
     skirts = mesh.vertices[mesh.grid_vertices:]
     parents = mesh.vertices[mesh.skirt_parent]
     assert len(skirts) == len(mesh.skirt_parent) > 0
-    assert np.array_equal(skirts[:, [0, 1, 3, 4, 5]], parents[:, [0, 1, 3, 4, 5]])
-    assert np.all(skirts[:, 2] < parents[:, 2])
+    assert np.array_equal(skirts[:, 3:], parents[:, 3:])
+    down = parents[:, 2] - skirts[:, 2]
+    out = np.linalg.norm(skirts[:, :2] - parents[:, :2], axis=1)
+    assert np.all(down > 0) and np.all(out <= 0.5 * down + 0.02)  # (float32 at 100 km: cm)
     flat = terrain_mesh(TerrainGrid(np.zeros((3, 3), np.float32), 0.0, 0.0, 10.0), EGFD_17, 120_000.0)
     assert flat.grid_vertices == 4 and flat.ranges[0, 0, 1] == 6  # flat ground: the two triangles of the flat quad
 

@@ -40,6 +40,18 @@ def _bumps(along, across):
     return _walls(along, across) + 60.0 * t * (np.sin(along / 110.0) * np.cos(across / 130.0) + 1.0)
 
 
+def _island() -> TerrainGrid:
+    """An island 2.5 km round the runway, flat at its level but for a 150 m hill, in a sea 3 m
+    below it (the approach comes in over the water, where the mesh's rows fan out)."""
+    e = np.arange(-HALF, HALF + SPACING, SPACING)
+    ee, nn = np.meshgrid(e, e)
+    c = EGFD_17.to_enu(np.array(EGFD_17.length_m / 2), np.array(0.0))
+    r = np.hypot(ee - c[0], nn - c[1])
+    hill = 150.0 * np.exp(-(np.hypot(ee - c[0] - 1200.0, nn - c[1]) / 500.0) ** 2)
+    land = r < 2500.0
+    return TerrainGrid(np.where(land, hill, -3.0).astype(np.float32), -HALF, -HALF, SPACING, water=~land)
+
+
 def _mesh(height_of, half: float = 40_000.0) -> lod.TerrainMesh:
     return terrain.terrain_mesh(_grid(height_of), EGFD_17, half)
 
@@ -65,10 +77,10 @@ def test_a_slope_along_the_axis_is_fitted_exactly_at_every_level():
     mesh = _mesh(lambda along, across: 0.05 * along + 0.0 * across)
     inside = _inside_grid(mesh)  # (beyond the grid the height is its edge value: no plane)
     assert inside.sum() > 10
-    assert mesh.height_error[:, inside].max() < 1e-2  # metres: every level is the same plane
+    assert mesh.position_error[:, inside].max() < 1e-2  # metres: every level is the same plane
     bumpy = _mesh(_bumps)
-    assert np.all(bumpy.height_error[0] == 0.0)  # level (1, 1) is the grid itself
-    assert bumpy.height_error[1:].max() > 10.0
+    assert np.all(bumpy.position_error[0] == 0.0)  # level (1, 1) is the grid itself
+    assert bumpy.position_error[1:].max() > 10.0
 
 
 def test_flat_ground_takes_the_coarsest_level_and_walls_lose_only_their_along_lines():
@@ -84,19 +96,19 @@ def test_flat_ground_takes_the_coarsest_level_and_walls_lose_only_their_along_li
     bound = lod.LOD_PIXELS * d / FOCAL
     along_only = lod.LEVELS.index((16, 1))
     across_too = lod.LEVELS.index((1, 2))
-    walls = np.flatnonzero((mesh.height_error[along_only] <= bound) & (mesh.height_error[across_too] > bound)
+    walls = np.flatnonzero((mesh.position_error[along_only] <= bound) & (mesh.position_error[across_too] > bound)
                            & ~mesh.mixed)
     assert len(walls) >= 3
     assert all(_level(mesh, b, level) == (16, 1) for b in walls)
 
 
-def test_every_chosen_level_keeps_its_height_error_under_the_pixel_bound():
+def test_every_chosen_level_keeps_its_position_error_under_the_pixel_bound():
     mesh = _mesh(_bumps)
     for dist in (500.0, 3000.0, 9000.0):
         eye = approach_pose(EGFD_17, dist, 3.0).position
         level = lod.choose_levels(mesh, eye, FOCAL, 1e-4)
         d = np.maximum(lod.block_distance(mesh.blocks, eye), 1.0)
-        err_px = mesh.height_error[level, np.arange(len(level))] * FOCAL / d
+        err_px = mesh.position_error[level, np.arange(len(level))] * FOCAL / d
         assert np.all(err_px <= lod.LOD_PIXELS + 1e-9)
         assert np.any(level > 0)  # and some blocks are coarser than the grid
         near = d < 600.0
@@ -191,13 +203,17 @@ def _holes(ids: np.ndarray) -> int:
     return int((sky[1:] & ground_above[:-1]).sum())
 
 
-@pytest.mark.parametrize("dist, glide, weather", [
-    (800.0, 3.0, Weather()), (3000.0, 3.0, Weather()), (7000.0, 8.0, Weather()),
-    (3000.0, 3.0, Weather(visibility_m=1200.0)), (3000.0, 3.0, Weather(sun_elevation_deg=8.0, sun_azimuth_deg=80.0)),
+@pytest.mark.parametrize("ground, dist, glide, pitch, weather", [
+    ("valley", 800.0, 3.0, None, Weather()), ("valley", 3000.0, 3.0, None, Weather()),
+    ("valley", 7000.0, 8.0, None, Weather()), ("valley", 3000.0, 3.0, None, Weather(visibility_m=1200.0)),
+    ("valley", 3000.0, 3.0, None, Weather(sun_elevation_deg=8.0, sun_azimuth_deg=80.0)),
+    ("island", 5000.0, 3.5, -3.0, Weather(sun_elevation_deg=18.0, sun_azimuth_deg=230.0)),
+    ("island", 9000.0, 3.0, -2.0, Weather()),
 ])
-def test_the_levels_leave_no_crack_and_draw_the_full_meshs_picture(renderer, monkeypatch, dist, glide, weather):
-    airport = Airport("EGFD", EGFD_17, seed=1, terrain=_grid(_bumps))
-    pose = approach_pose(EGFD_17, dist, glide)
+def test_the_levels_leave_no_crack_and_draw_the_full_meshs_picture(renderer, monkeypatch, ground, dist, glide, pitch,
+                                                                   weather):
+    airport = Airport("EGFD", EGFD_17, seed=1, terrain=_grid(_bumps) if ground == "valley" else _island())
+    pose = approach_pose(EGFD_17, dist, glide, pitch_deg=pitch)
     counted: list[int] = []
     plan = lod.plan_draws
 
