@@ -183,7 +183,7 @@ def test_the_plan_draws_each_visible_block_once_and_skirts_every_seam_between_ca
     ka, kr = lod._KA[level], lod._KR[level]
     step = np.column_stack([kr, kr, ka, ka])
     drawn_set = set(drawn.tolist())
-    n_deep = 0
+    n_deep = n_shallow = 0
     for b in np.flatnonzero(seen):
         for e, nb in enumerate(mesh.neighbours[b]):
             if nb < 0 or not seen[nb]:
@@ -192,7 +192,11 @@ def test_the_plan_draws_each_visible_block_once_and_skirts_every_seam_between_ca
                 f, c = mesh.skirt_ranges[lod.DEEP, step[b, e], b, e]
                 assert c > 0 and f in drawn_set and f + c - 1 in drawn_set
                 n_deep += 1
-    assert n_deep > 0
+            elif group[b] != group[nb]:  # the same vertices, drawn in two calls: the shallow skirt
+                f, c = mesh.skirt_ranges[lod.SHALLOW, step[b, e], b, e]
+                assert c > 0 and f in drawn_set and f + c - 1 in drawn_set
+                n_shallow += 1
+    assert n_deep > 0 and n_shallow > 0
 
 
 # -- rendered -----------------------------------------------------------------------------------
