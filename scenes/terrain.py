@@ -333,10 +333,15 @@ def draw_terrain(ctx: moderngl.Context, t: TerrainGPU, mvp: np.ndarray, eye: np.
     pixel_fog = ~vertex_fog_ok(mesh, np.maximum(block_distance(mesh.blocks, eye), 1.0), beta_per_m)[level, k]
     # the program each block is drawn with: (near, wet, pixel_fog) as bits; -1 out of view
     group = np.where(seen, near * 4 + wet * 2 + pixel_fog, -1)
-    for g, ranges in plan_draws(mesh, level, group).items():
+    for g, (surfaces, skirts) in plan_draws(mesh, level, group).items():
         vao = t.vao(program(bool(g & 4), bool(g & 2), bool(g & 1)))
-        for first, count in ranges:
+        for first, count in surfaces:
             vao.render(moderngl.TRIANGLES, vertices=count, first=first)
+        if skirts:  # one-sided strips, seen from either side
+            ctx.disable(moderngl.CULL_FACE)
+            for first, count in skirts:
+                vao.render(moderngl.TRIANGLES, vertices=count, first=first)
+            ctx.enable(moderngl.CULL_FACE)
     ctx.disable(moderngl.CULL_FACE)
     ctx.front_face = "ccw"
     return level

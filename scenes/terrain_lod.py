@@ -239,8 +239,7 @@ def build_mesh(verts: np.ndarray, shape: tuple[int, int], along: np.ndarray, acr
                 keep = lines(0, len(edge) - 1, step)
                 top, bottom = edge[keep], s0 + keep
                 p, q, pb, qb = top[:-1], top[1:], bottom[:-1], bottom[1:]
-                quad = np.stack([p, q, qb, p, qb, pb], axis=-1)
-                idx = np.concatenate([quad.ravel(), quad[:, ::-1].ravel()])  # both faces
+                idx = np.stack([p, q, qb, p, qb, pb], axis=-1).ravel()  # drawn with culling off: both faces
                 chunks.append(idx)
                 skirt_ranges[kind, k, b, e] = (first, len(idx))
                 first += len(idx)
@@ -325,15 +324,17 @@ def _merged(pairs: np.ndarray) -> tuple[list[tuple[int, int]], np.ndarray]:
     return ranges, into
 
 
-def plan_draws(mesh: TerrainMesh, level: np.ndarray, group: np.ndarray) -> dict[int, list[tuple[int, int]]]:
+def plan_draws(mesh: TerrainMesh, level: np.ndarray, group: np.ndarray
+               ) -> dict[int, tuple[list[tuple[int, int]], list[tuple[int, int]]]]:
     """The draw calls of a frame, in drawing order: for each ``group`` (the program a block is
     drawn with, bits as in ``terrain.draw_terrain``; -1: not drawn), the (first, count) index
     ranges of its blocks at their ``level``, the finest levels first (the nearest ground: the
-    depth test then skips what it hides), neighbours merged into one call; then the skirts of
-    every edge whose neighbour is drawn in another call: deep where the two keep different
-    vertices of the edge, shallow where they keep the same (see the module docstring)."""
+    depth test then skips what it hides), neighbours merged into one call; and the ranges of the
+    skirts of every edge whose neighbour is drawn in another call: deep where the two keep
+    different vertices of the edge, shallow where they keep the same (see the module docstring).
+    The skirts are one-sided strips: draw them with face culling off."""
     call = np.full(len(level), -1, np.int64)  # the draw call (over all groups) of each block's surface
-    plan: dict[int, list[tuple[int, int]]] = {}
+    plan: dict[int, tuple[list[tuple[int, int]], list[tuple[int, int]]]] = {}
     n_calls = 0
     # groups with the close-range bit (4) first: the nearest ground, so the depth test skips what
     # it hides further on; then by the rest of the bits (per-pixel haze, bit 1, on the widest cells)
@@ -343,7 +344,7 @@ def plan_draws(mesh: TerrainMesh, level: np.ndarray, group: np.ndarray) -> dict[
         ranges, into = _merged(mesh.ranges[level[blocks], blocks])
         call[blocks] = np.where(into >= 0, into + n_calls, -1)
         n_calls += len(ranges)
-        plan[g] = ranges
+        plan[g] = (ranges, [])
     nb = mesh.neighbours
     other = np.maximum(nb, 0)
     ka, kr = _KA[level], _KR[level]
@@ -354,5 +355,5 @@ def plan_draws(mesh: TerrainMesh, level: np.ndarray, group: np.ndarray) -> dict[
     if len(b):
         pairs = mesh.skirt_ranges[np.where(deep[b, e], DEEP, SHALLOW), step[b, e], b, e]
         for g in np.unique(group[b]).tolist():
-            plan[g] += _merged(pairs[group[b] == g])[0]
+            plan[g][1].extend(_merged(pairs[group[b] == g])[0])
     return plan

@@ -171,7 +171,7 @@ def test_the_plan_draws_each_visible_block_once_and_skirts_every_seam_between_ca
     group = np.where(seen, (lod.block_distance(mesh.blocks, eye) < 2000.0) * 4, -1)
     plan = lod.plan_draws(mesh, level, group)
     assert list(plan)[0] == 4  # the near group first
-    drawn = np.concatenate([_ranges_cover(r) for r in plan.values()])
+    drawn = np.concatenate([_ranges_cover(part) for parts in plan.values() for part in parts])
     assert len(drawn) == len(np.unique(drawn))  # nothing drawn twice
     k = np.arange(len(level))
     first, count = mesh.ranges[level, k, 0], mesh.ranges[level, k, 1]
@@ -223,7 +223,7 @@ def test_the_levels_leave_no_crack_and_draw_the_full_meshs_picture(renderer, mon
 
     def counting_plan(mesh, level, group):
         out = plan(mesh, level, group)
-        counted.append(sum(c for r in out.values() for _, c in r))
+        counted.append(sum(c for parts in out.values() for part in parts for _, c in part))
         return out
 
     monkeypatch.setattr(terrain, "plan_draws", counting_plan)
