@@ -4,7 +4,8 @@ Full scene (EGFD 17 with surroundings and lights off in daylight) in 3 km visibi
 3 km out on a 3° path, through ``Renderer.draw`` (scene, MSAA resolve, readback, image model).
 The terrain cases draw the same runway in a valley (ridges 1,500 m high 5 km to each side,
 a lake, a 60 m grid over ±24 km, the mesh to the horizon) in clear air: 3 km out, and 8 km
-out with the lake 1-3 km ahead (the water's shading and the widest view of the valley floor).
+out with the lake 1-3 km ahead (the water's shading and the widest view of the valley floor); and
+an island runway in the sea, 5 km out over open water.
 Run with ``python -m bench render``.
 """
 
@@ -51,6 +52,17 @@ def valley_terrain(rwy: RunwayGeometry = RUNWAY, spacing_m: float = 60.0, half_m
     h = (wall * wall * (3 - 2 * wall)) * (1100.0 + 400.0 * rough)
     lake = (np.hypot(across + 1200.0, along + 6000.0) < 900.0)
     return TerrainGrid(np.where(lake, 0.0, h).astype(np.float32), -half_m, -half_m, spacing_m, water=lake)
+
+
+def island_terrain(rwy: RunwayGeometry = RUNWAY, spacing_m: float = 40.0, half_m: float = 12_000.0) -> TerrainGrid:
+    """An island 2.5 km round the runway's middle, flat at its level but for a 150 m hill, in a sea
+    3 m below it: the approach comes in over open water."""
+    e = np.arange(-half_m, half_m + spacing_m, spacing_m)
+    ee, nn = np.meshgrid(e, e)
+    c = rwy.to_enu(np.array(rwy.length_m / 2), np.array(0.0))
+    land = np.hypot(ee - c[0], nn - c[1]) < 2500.0
+    hill = 150.0 * np.exp(-(np.hypot(ee - c[0] - 1200.0, nn - c[1]) / 500.0) ** 2)
+    return TerrainGrid(np.where(land, hill, -3.0).astype(np.float32), -half_m, -half_m, spacing_m, water=~land)
 
 
 def run() -> list[Figure]:
@@ -102,10 +114,13 @@ def _one_core_figures() -> list[Figure]:
         intr = CameraIntrinsics.from_fov(1280, 720, 60.0)
         pose, far = approach_pose(RUNWAY, 3000.0, 3.0), approach_pose(RUNWAY, 8000.0, 3.0)
         valley = Airport("EGFD", RUNWAY, seed=1, terrain=valley_terrain())
+        island = Airport("EGFD", RUNWAY, seed=1, terrain=island_terrain())
         for name, airport, weather, at in (
                 ("1280x720 fog, no AA, one core", AIRPORT, FOG, pose),
                 ("1280x720 valley terrain to the horizon, no AA, one core", valley, Weather(), pose),
-                ("1280x720 valley terrain 8 km out over the lake, no AA, one core", valley, Weather(), far)):
+                ("1280x720 valley terrain 8 km out over the lake, no AA, one core", valley, Weather(), far),
+                ("1280x720 island runway 5 km out over the sea, no AA, one core", island, Weather(),
+                 approach_pose(RUNWAY, 5000.0, 3.0))):
             t = min(median_time(lambda a=airport, w=weather, p=at: r.draw(a, p, intr, w), repeat=9, warmup=2)
                     for _ in range(3))
             figures.append(Figure(name, 1.0 / t, "fps", ">= 30 fps",

@@ -359,10 +359,10 @@ class Renderer:
             return None
         return terrain.build_terrain_gpu(self.ctx, airport, half_extent_m)
 
-    def _terrain_program(self, photo: bool, near: bool, snow: bool, water: bool, pixel_fog: bool) -> moderngl.Program:
+    def _terrain_program(self, photo: bool, near: bool, snow: bool, water: int, pixel_fog: bool) -> moderngl.Program:
         """The land's program (``terrain.fragment_shader``) with the orthophoto, the close-range
-        detail, the snow cover, the water and the per-pixel haze compiled in or out. Compiled when
-        first asked for."""
+        detail, the snow cover, the water (0, 1, 2: ``terrain.fragment_shader``) and the per-pixel
+        haze compiled in or out. Compiled when first asked for."""
         key = (photo, near, snow, water, pixel_fog)
         if key not in self._terrain:
             c = shaders.COMMON
@@ -549,7 +549,7 @@ class Renderer:
             ctx.enable(moderngl.DEPTH_TEST)
         photo, snow, ready = t.photo is not None, flat_features(lit).snow, set()
 
-        def program(near: bool, water: bool, pixel_fog: bool) -> moderngl.Program:
+        def program(near: bool, water: int, pixel_fog: bool) -> moderngl.Program:
             prog = self._terrain_program(photo, near, snow, water, pixel_fog)
             if prog.glo not in ready:  # this frame's uniforms, once per program
                 self._common_uniforms(prog, mvp, pose, lit, exposure)

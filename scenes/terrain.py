@@ -200,7 +200,7 @@ class TerrainGPU:
     photo_map: tuple[float, float, float, float]  # east_min, north_min, east_max, north_max
     photo_border_m: float
     imagery_runways: bool  # the photo shows the runways: their colour is not drawn over it
-    water_blocks: np.ndarray | None  # (K,) bool: blocks that hold water (None: no water)
+    water_blocks: np.ndarray | None  # (K,) bool: blocks that may hold water (None: no water)
     grid: TerrainGrid  # the heights the mesh was made from (the shadows march over them)
     positions: np.ndarray  # (N, 3) float32: the mesh's vertices, ENU
     sun_vbo: moderngl.Buffer  # (N,) float32: the share of the sun's disc each vertex sees
@@ -208,6 +208,7 @@ class TerrainGPU:
     sun_for: tuple | None = None  # the sun direction sun_vbo and flat_sun hold
     flat_sun: float = 1.0  # the share of the sun the airfield's flat layers see
     shade_error: np.ndarray | None = None  # (L, K): the levels' shading error for sun_for (light_for)
+    sea_blocks: np.ndarray | None = None  # (K,) bool: blocks that are water all over (None: no water)
     _vaos: dict[int, moderngl.VertexArray] = field(default_factory=dict)
 
     def vao(self, prog: moderngl.Program) -> moderngl.VertexArray:
@@ -261,7 +262,7 @@ def build_terrain_gpu(ctx: moderngl.Context, airport: Airport, half_extent_m: fl
     mesh = terrain_mesh(grid, airport.runway, half_extent_m)
     vbo = ctx.buffer(mesh.vertices.tobytes())
     ibo = ctx.buffer(mesh.indices.tobytes())
-    water, water_map, water_blocks = None, (0.0, 0.0, 1.0, 1.0), None
+    water, water_map, water_blocks, sea_blocks = None, (0.0, 0.0, 1.0, 1.0), None, None
     if has_water(airport):
         k = max(1, math.ceil(max(grid.water.shape) / MAX_TEXTURE))
         # Smoothed before the bilinear lookup: the 0.5 contour of a bilinearly interpolated binary
@@ -277,7 +278,7 @@ def build_terrain_gpu(ctx: moderngl.Context, airport: Airport, half_extent_m: fl
         # texel (j, i) centre at the grid node east_min + j s, north_min + i s
         water_map = (grid.east_min_m - s / 2, grid.north_min_m - s / 2, 1.0 / (mask.shape[1] * s),
                      1.0 / (mask.shape[0] * s))
-        water_blocks = _blocks_with_water(mesh.blocks, mask >= 127, water_map)
+        water_blocks, sea_blocks = _block_water(mesh.blocks, mask, water_map)
     photo, photo_map, border = None, (0.0, 0.0, 1.0, 1.0), 1.0
     img = airport.imagery
     if img is not None:
@@ -295,31 +296,38 @@ def build_terrain_gpu(ctx: moderngl.Context, airport: Airport, half_extent_m: fl
     flat_point = np.array([mid[0], mid[1], float(grid.height_at(mid[0], mid[1])) + 1.0])
     return TerrainGPU(ctx, vbo, ibo, mesh.blocks, box_corners(mesh.blocks), mesh, water, water_map, photo,
                       photo_map, border, airport.imagery_runways, water_blocks, grid, positions, sun_vbo,
-                      flat_point)
+                      flat_point, sea_blocks=sea_blocks)
 
 
-def _blocks_with_water(blocks: np.ndarray, wet: np.ndarray, water_map: tuple[float, float, float, float]) -> np.ndarray:
-    """(K,) bool: the mask ``wet`` (rows south to north) has water inside the block's ENU box
-    (or, for boxes reaching beyond the mask, at its edge, which extends beyond it)."""
-    rows, cols = wet.shape
-    out = np.zeros(len(blocks), bool)
+def _block_water(blocks: np.ndarray, mask: np.ndarray, water_map: tuple[float, float, float, float]
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """(K,) bool twice: some of the block's ENU box may be water, all of it is (the smoothed
+    ``mask``, rows south to north, 0..255, thresholded at half by the shader after its bilinear
+    lookup: a pixel can be water only next to a texel of 128 or more, and is surely water where
+    all four are). Beyond the mask the lookup clamps to its edge, so a box there reads the edge's
+    texels."""
+    rows, cols = mask.shape
+    wet, sea = np.zeros(len(blocks), bool), np.zeros(len(blocks), bool)
     for k, b in enumerate(blocks):
-        j0, j1 = ((b[[2, 5]] - water_map[0]) * water_map[2] * cols).astype(np.int64)
-        i0, i1 = ((b[[3, 6]] - water_map[1]) * water_map[3] * rows).astype(np.int64)
-        j0, j1 = np.clip([j0 - 1, j1 + 2], 0, cols)
-        i0, i1 = np.clip([i0 - 1, i1 + 2], 0, rows)
-        out[k] = j1 > j0 and i1 > i0 and bool(wet[i0:i1, j0:j1].any())
-    return out
+        j0, j1 = np.floor((b[[2, 5]] - water_map[0]) * water_map[2] * cols).astype(np.int64)
+        i0, i1 = np.floor((b[[3, 6]] - water_map[1]) * water_map[3] * rows).astype(np.int64)
+        j0, j1 = np.clip(j0 - 1, 0, cols - 1), np.clip(j1 + 2, 1, cols)
+        i0, i1 = np.clip(i0 - 1, 0, rows - 1), np.clip(i1 + 2, 1, rows)
+        j1, i1 = max(j1, j0 + 1), max(i1, i0 + 1)
+        m = mask[i0:i1, j0:j1]
+        wet[k], sea[k] = bool((m >= 127).any()), bool((m >= 128).all())
+    return wet, sea
 
 
 def draw_terrain(ctx: moderngl.Context, t: TerrainGPU, mvp: np.ndarray, eye: np.ndarray,
-                 program: Callable[[bool, bool, bool], moderngl.Program], focal_px: float,
+                 program: Callable[[bool, int, bool], moderngl.Program], focal_px: float,
                  beta_per_m: float) -> np.ndarray:
     """The blocks of the mesh the view may see, each at its level of detail (``choose_levels``),
     each by the land's program it needs: ``program(near, water, pixel_fog)`` gives the
     ``fragment_shader`` variant with close-range detail (blocks within ``NEAR_DETAIL_M`` of
-    ``eye``), with the water (blocks that hold water), with the haze per pixel (where the
-    vertices' would err, ``vertex_fog_ok``). Back faces culled (a height field seen from above
+    ``eye``), with the water (1: blocks that may hold water; 2: blocks that are water all over,
+    which skip the land's code), with the haze per pixel (where the vertices' would err,
+    ``vertex_fog_ok``). Back faces culled (a height field seen from above
     shows only its front faces, and llvmpipe skips culled triangles before setting them up).
     Returns the blocks' levels."""
     ctx.enable(moderngl.CULL_FACE)
@@ -329,12 +337,13 @@ def draw_terrain(ctx: moderngl.Context, t: TerrainGPU, mvp: np.ndarray, eye: np.
     seen = in_view(t.corners, mvp)
     near = near_blocks(t.blocks, eye)
     wet = t.water_blocks if t.water_blocks is not None else np.zeros_like(seen)
+    sea = t.sea_blocks if t.sea_blocks is not None else np.zeros_like(seen)
     k = np.arange(len(level))
     pixel_fog = ~vertex_fog_ok(mesh, np.maximum(block_distance(mesh.blocks, eye), 1.0), beta_per_m)[level, k]
-    # the program each block is drawn with: (near, wet, pixel_fog) as bits; -1 out of view
-    group = np.where(seen, near * 4 + wet * 2 + pixel_fog, -1)
+    # the program each block is drawn with: (sea, near, wet, pixel_fog) as bits; -1 out of view
+    group = np.where(seen, sea * 8 + near * 4 + wet * 2 + pixel_fog, -1)
     for g, (surfaces, skirts) in plan_draws(mesh, level, group).items():
-        vao = t.vao(program(bool(g & 4), bool(g & 2), bool(g & 1)))
+        vao = t.vao(program(bool(g & 4), 2 if g & 8 else int(bool(g & 2)), bool(g & 1)))
         for first, count in surfaces:
             vao.render(moderngl.TRIANGLES, vertices=count, first=first)
         if skirts:  # one-sided strips, seen from either side
@@ -392,12 +401,14 @@ void main() {
 }
 """
 
-def fragment_shader(photo: bool, near: bool = True, snow: bool = True, water: bool = False,
+def fragment_shader(photo: bool, near: bool = True, snow: bool = True, water: int = 0,
                     pixel_fog: bool | None = None) -> str:
     """``TERRAIN_FS`` with the photo, the close-range detail, the snow cover and the water compiled
     in or out (append to ``shaders.COMMON``): not branched on, as llvmpipe runs both sides of a
     branch for every fragment. Snow left out adds exactly nothing (its uniform would zero it); the
-    water variant draws only the blocks that hold water (``TerrainGPU.water_blocks``). The haze
+    water variants draw only the blocks that may hold water (1: the mask decides per pixel,
+    ``TerrainGPU.water_blocks``) or are water all over (2: the land's code compiled out,
+    ``TerrainGPU.sea_blocks``). The haze
     is per pixel with ``pixel_fog`` (by default with the close-range detail), else interpolated
     from the vertices (``TERRAIN_VS``; ``choose_levels`` says where that is exact enough)."""
     pixel_fog = near if pixel_fog is None else pixel_fog
@@ -449,14 +460,18 @@ void main() {
     vec3 v = v_world - u_cam_pos;
     float d = length(v);
 #if WATER
+#if WATER == 1
     // the water mask (smoothed, thresholded at 0.5 per pixel: see the module docstring)
-    if (texture(u_water, (v_world.xy - u_water_map.xy) * u_water_map.zw).r >= 0.5) {
+    if (texture(u_water, (v_world.xy - u_water_map.xy) * u_water_map.zw).r >= 0.5)
+#endif
+    {
         o_rgb = vec4(encode(apply_fog(water_radiance(v / d, d), v, d)), 1.0);
         o_id = 13u;
         o_depth = dot(v, u_cam_fwd);
         return;
     }
 #endif
+#if WATER != 2
     vec2 uv = v_world.xy / u_fields_extent + 0.5;
     uv = 1.0 - abs(mod(uv, 2.0) - 1.0);
     vec4 f = texture(u_fields, uv);
@@ -493,5 +508,6 @@ void main() {
 #endif
     o_id = id;
     o_depth = dot(v, u_cam_fwd);
+#endif
 }
 """

@@ -207,3 +207,38 @@ def test_terrain_frames_are_deterministic(renderer):
     assert a.rgb.tobytes() == b.rgb.tobytes() and a.ids.tobytes() == b.ids.tobytes()
     assert a.depth.tobytes() == b.depth.tobytes()
     assert {13, 14} <= set(np.unique(a.ids).tolist())  # water and terrain both in the picture
+
+
+def test_blocks_tell_open_sea_from_coast_and_the_sea_reaches_past_the_grid():
+    from scenes.terrain import _block_water
+
+    mask = np.zeros((10, 10), np.uint8)
+    mask[:, 5:] = 255  # water east of the middle, texels 100 m apart from (0, 0)
+    water_map = (-50.0, -50.0, 1.0 / 1000.0, 1.0 / 1000.0)
+    blocks = np.array([
+        [0, 0, 700.0, 200.0, 0.0, 900.0, 600.0, 0.0],       # inside the water
+        [0, 0, 100.0, 200.0, 0.0, 600.0, 600.0, 0.0],       # across the coast
+        [0, 0, 0.0, 0.0, 0.0, 200.0, 300.0, 0.0],           # dry land
+        [0, 0, 5000.0, 5000.0, 0.0, 9000.0, 9000.0, 0.0],   # beyond the mask, past its wet edge
+        [0, 0, -9000.0, 2000.0, 0.0, -5000.0, 4000.0, 0.0],  # beyond the mask, past its dry edge
+    ])
+    wet, sea = _block_water(blocks, mask, water_map)
+    assert wet.tolist() == [True, True, False, True, False]
+    assert sea.tolist() == [True, False, False, True, False]
+
+
+def test_open_sea_blocks_skip_the_land_code_and_draw_the_same_picture(renderer):
+    grid = _grid_along(lambda a: np.where(a < -1500.0, -3.0, 0.0), spacing=50.0, water_of_along=lambda a: a < -1500.0)
+    airport = Airport("EGFD", EGFD_17, seed=1, terrain=grid)
+    pose = approach_pose(EGFD_17, 6000.0, 3.0)  # over the sea, the coast 1.5 km before the threshold
+    frame = renderer.draw(airport, pose, INTR, Weather(), ids=True)
+    t = renderer._airport(airport).terrain
+    assert t.sea_blocks.sum() > 10 and np.any(t.water_blocks & ~t.sea_blocks)  # open sea and the coast
+    sea = t.sea_blocks
+    try:
+        t.sea_blocks = None  # every water block by the program that asks the mask per pixel
+        plain = renderer.draw(airport, pose, INTR, Weather(), ids=True)
+    finally:
+        t.sea_blocks = sea
+    assert np.mean(frame.ids == 13) > 0.2
+    assert np.array_equal(frame.rgb, plain.rgb) and np.array_equal(frame.ids, plain.ids)
