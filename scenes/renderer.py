@@ -26,7 +26,6 @@ import math
 from dataclasses import dataclass, replace
 from functools import lru_cache
 
-import cv2
 import moderngl
 import numpy as np
 
@@ -40,6 +39,7 @@ from scenes.geometry import camera_from_world, gl_projection
 from scenes.lights import LIGHT_ID_FS
 from scenes.sky_gl import SkyMap, glare_of, glare_rects, sky_dome, sky_uniforms, sun_behind_clouds
 from scenes.surfaces import MARKER_ALBEDO, paint_wear, surface_look
+from scenes.targets import RenderTargets
 from scenes.textures import FIELDS_EXTENT_M, fields_texture, runway_texture
 from scenes.types import (
     Airport,
@@ -126,24 +126,6 @@ def _mat(prog: moderngl.Program, name: str, m: np.ndarray) -> None:
 
 
 @dataclass
-class _Targets:
-    """Framebuffers of one (width, height, samples). With MSAA the scene is drawn into the
-    multisampled set and resolved into the single-sampled one, where overlays are drawn."""
-
-    scene_full: moderngl.Framebuffer  # colour + ids + depth (+ z buffer)
-    scene_colour: moderngl.Framebuffer  # colour (+ z buffer): when ids/depth are not asked for
-    scene_textures: tuple[moderngl.Texture, moderngl.Texture, moderngl.Texture]
-    final_colour: moderngl.Framebuffer  # single-sampled colour (the same as the scene without MSAA)
-    final_idd: moderngl.Framebuffer  # single-sampled ids + depth
-    final_colour_tex: moderngl.Texture
-    drop_src: moderngl.Framebuffer  # copy of the final colour that lens drops refract
-    drop_src_tex: moderngl.Texture
-    rgba_buf: np.ndarray  # the colour as read (four components: a plain copy, where three cost a conversion)
-    ids_buf: np.ndarray
-    depth_buf: np.ndarray
-
-
-@dataclass
 class _Runway:
     layer: FlatLayer
     paint: moderngl.Texture
@@ -211,7 +193,7 @@ class Renderer:
         self._dome_clouds = ctx.vertex_array(self._sky_clouds, [(dome_vbo, "3f", "in_dir")], dome_ibo)
         quad = np.array([[-1, -1], [1, -1], [1, 1], [-1, -1], [1, 1], [-1, 1]], "f4")
         self._sun_quad = ctx.vertex_array(self._sun, [(ctx.buffer(quad.tobytes()), "2f", "in_corner")])
-        self._targets: dict[tuple[int, int, int], _Targets] = {}
+        self._targets: dict[tuple[int, int, int], RenderTargets] = {}
         # nose occluders per (intrinsics, nose_top_deg): vertex array and its buffer, or None
         self._hidden: dict[tuple[CameraIntrinsics, float], tuple[moderngl.VertexArray, moderngl.Buffer] | None] = {}
         # per airport: the asset files' stamps it was built from, and its GPU data
@@ -221,41 +203,11 @@ class Renderer:
         self._fullscreen[id(prog)].render(moderngl.TRIANGLES, vertices=3)
 
     # -- resources -------------------------------------------------------------------------
-    def _get_targets(self, w: int, h: int, samples: int) -> _Targets:
+    def _get_targets(self, w: int, h: int, samples: int) -> RenderTargets:
         key = (w, h, samples)
-        if key in self._targets:
-            return self._targets[key]
-        ctx, size = self.ctx, (w, h)
-        colour = ctx.texture(size, 4, samples=samples)
-        ids = ctx.texture(size, 1, samples=samples, dtype="u1")
-        lin = ctx.texture(size, 1, samples=samples, dtype="f4")
-        zbuf = ctx.depth_renderbuffer(size, samples=samples)
-        full = ctx.framebuffer([colour, ids, lin], zbuf)
-        col_only = ctx.framebuffer([colour], zbuf)
-        if samples:
-            final_tex = ctx.texture(size, 4)
-            final_colour = ctx.framebuffer([final_tex])
-            final_idd = ctx.framebuffer([ctx.texture(size, 1, dtype="u1"), ctx.texture(size, 1, dtype="f4")])
-        else:
-            final_tex, final_colour = colour, col_only
-            final_idd = ctx.framebuffer([ids, lin])
-        drop_tex = ctx.texture(size, 4)
-        drop_tex.repeat_x = drop_tex.repeat_y = False
-        t = _Targets(
-            full,
-            col_only,
-            (colour, ids, lin),
-            final_colour,
-            final_idd,
-            final_tex,
-            ctx.framebuffer([drop_tex]),
-            drop_tex,
-            np.empty((h, w, 4), np.uint8),
-            np.empty((h, w), np.uint8),
-            np.empty((h, w), np.float32),
-        )
-        self._targets[key] = t
-        return t
+        if key not in self._targets:
+            self._targets[key] = RenderTargets.create(self.ctx, w, h, samples)
+        return self._targets[key]
 
     def _use_flat_programs(self, features: shaders.FlatFeatures) -> None:
         """Make the ground and pavement programs those compiled for ``features`` (compiled when
@@ -637,7 +589,7 @@ class Renderer:
 
     def _overlays(
         self,
-        t: _Targets,
+        t: RenderTargets,
         w: int,
         h: int,
         lit: Lighting,
@@ -753,7 +705,7 @@ class Renderer:
         return camera_model.apply_image_model(frame, intrinsics, canvas, model, seed, inplace=True,
                                               rain=weather.rain, weather_seed=weather.seed)
 
-    def _resolve_msaa(self, t: _Targets, samples: int, want_idd: bool) -> None:
+    def _resolve_msaa(self, t: RenderTargets, samples: int, want_idd: bool) -> None:
         """Colour by a framebuffer copy; ids and depth by our resolve shader (nearest sample)."""
         self.ctx.copy_framebuffer(t.final_colour, t.scene_colour)
         if want_idd:
@@ -766,20 +718,10 @@ class Renderer:
             _set(self._resolve, "u_samples", samples)
             self._screen(self._resolve)
 
-    def _read_back(self, t: _Targets, ids: bool, depth: bool, samples: int, lit: Lighting, weather: Weather,
+    def _read_back(self, t: RenderTargets, ids: bool, depth: bool, samples: int, lit: Lighting, weather: Weather,
                    exposure: float) -> Frame:
         """The frame's colour (and ids, depth) read from the GPU, before the camera's image model."""
-        # RGBA, then RGB by OpenCV: llvmpipe's three-component read converts pixel by pixel
-        # (1.4 ms at 1280x720 against 0.25 ms for both steps here)
-        t.final_colour.read_into(t.rgba_buf, components=4, attachment=0)
-        rgb = cv2.cvtColor(t.rgba_buf, cv2.COLOR_RGBA2RGB)
-        frame_ids = frame_depth = None
-        if ids:
-            t.final_idd.read_into(t.ids_buf, components=1, attachment=0, dtype="u1")
-            frame_ids = t.ids_buf.copy()
-        if depth:
-            t.final_idd.read_into(t.depth_buf, components=1, attachment=1, dtype="f4")
-            frame_depth = t.depth_buf.copy()
+        rgb, frame_ids, frame_depth = t.read(ids, depth)
         grey = 0.06 if weather.is_dark else float(np.clip(
             0.35 + 0.5 * exposure * float(lit.sky_rgb.mean() + lit.sun_rgb.mean() * max(lit.sun_dir[2], 0)), 0.1, 0.95))
         return Frame(rgb, frame_ids, frame_depth,

@@ -10,6 +10,7 @@ from dataclasses import replace
 import moderngl
 import numpy as np
 
+from scenes.post_shaders import FULLSCREEN_VS
 from scenes.sky import cloud_density_towards
 from scenes.types import CameraIntrinsics, CameraPose
 from scenes.weather import HAZE_LAYER_M, Lighting
@@ -161,13 +162,7 @@ void main() {
     o_sky = vec4(sky_radiance(vec3(2.0 * p, 1.0 - r2) / (1.0 + r2)), 1.0);
 }
 """
-SKY_MAP_VS = """
-#version 330
-void main() {
-    vec2 p = vec2(float((gl_VertexID & 1) << 2) - 1.0, float((gl_VertexID & 2) << 1) - 1.0);
-    gl_Position = vec4(p, 0.0, 1.0);
-}
-"""
+
 
 
 class SkyMap:
@@ -176,7 +171,7 @@ class SkyMap:
 
     def __init__(self, ctx: moderngl.Context, common_glsl: str) -> None:
         self.ctx = ctx
-        self.prog = ctx.program(vertex_shader=SKY_MAP_VS, fragment_shader=common_glsl + SKY_MAP_FS)
+        self.prog = ctx.program(vertex_shader=FULLSCREEN_VS, fragment_shader=common_glsl + SKY_MAP_FS)
         self.texture = ctx.texture((SKY_MAP_SIZE, SKY_MAP_SIZE), 4, dtype="f2")
         self.texture.filter = (moderngl.LINEAR, moderngl.LINEAR)
         self.texture.repeat_x = self.texture.repeat_y = False

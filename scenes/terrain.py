@@ -170,12 +170,6 @@ def in_view(corners: np.ndarray, mvp: np.ndarray) -> np.ndarray:
     return ~out
 
 
-def near_blocks(blocks: np.ndarray, eye: np.ndarray) -> np.ndarray:
-    """(K,) bool: some of the block's box is within ``NEAR_DETAIL_M`` of ``eye``."""
-    gap = np.maximum(np.maximum(blocks[:, 2:5] - eye, eye - blocks[:, 5:8]), 0.0)
-    return np.linalg.norm(gap, axis=1) < NEAR_DETAIL_M
-
-
 def _decimated(a: np.ndarray) -> np.ndarray:
     """Every k-th row and column so that neither side exceeds ``MAX_TEXTURE``."""
     k = max(1, math.ceil(max(a.shape[:2]) / MAX_TEXTURE))
@@ -333,13 +327,14 @@ def draw_terrain(ctx: moderngl.Context, t: TerrainGPU, mvp: np.ndarray, eye: np.
     ctx.enable(moderngl.CULL_FACE)
     ctx.front_face, ctx.cull_face = FRONT_FACE, "back"
     mesh = t.mesh
-    level = choose_levels(mesh, eye, focal_px, beta_per_m, t.shade_error)
+    dist = block_distance(mesh.blocks, eye)
+    level = choose_levels(mesh, eye, focal_px, beta_per_m, t.shade_error, dist)
     seen = in_view(t.corners, mvp)
-    near = near_blocks(t.blocks, eye)
+    near = dist < NEAR_DETAIL_M  # some of the block is within the close-range detail's reach
     wet = t.water_blocks if t.water_blocks is not None else np.zeros_like(seen)
     sea = t.sea_blocks if t.sea_blocks is not None else np.zeros_like(seen)
     k = np.arange(len(level))
-    pixel_fog = ~vertex_fog_ok(mesh, np.maximum(block_distance(mesh.blocks, eye), 1.0), beta_per_m)[level, k]
+    pixel_fog = ~vertex_fog_ok(mesh, np.maximum(dist, 1.0), beta_per_m)[level, k]
     # the program each block is drawn with: (sea, near, wet, pixel_fog) as bits; -1 out of view
     group = np.where(seen, sea * 8 + near * 4 + wet * 2 + pixel_fog, -1)
     for g, (surfaces, skirts) in plan_draws(mesh, level, group).items():

@@ -296,10 +296,11 @@ def vertex_fog_ok(mesh: TerrainMesh, distance_m: np.ndarray, beta_per_m: float) 
 
 
 def choose_levels(mesh: TerrainMesh, eye: np.ndarray, focal_px: float, beta_per_m: float,
-                  shade_error: np.ndarray | None = None) -> np.ndarray:
+                  shade_error: np.ndarray | None = None, distance_m: np.ndarray | None = None) -> np.ndarray:
     """(K,) each block's level (an index into ``LEVELS``) for a view from ``eye`` with focal
-    length ``focal_px``, by the rules of the module docstring."""
-    d = np.maximum(block_distance(mesh.blocks, eye), 1.0)
+    length ``focal_px``, by the rules of the module docstring (``distance_m``: the blocks'
+    ``block_distance`` from ``eye``, when the caller has it)."""
+    d = np.maximum(block_distance(mesh.blocks, eye) if distance_m is None else distance_m, 1.0)
     ok = mesh.position_error * focal_px <= LOD_PIXELS * d
     if shade_error is not None:
         ok &= shade_error * np.exp(-beta_per_m * d) <= LOD_SHADE

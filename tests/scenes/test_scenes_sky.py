@@ -126,6 +126,7 @@ def test_the_sky_map_gives_each_direction_the_skys_radiance(renderer, egfd, weat
     import moderngl
 
     from scenes import shaders
+    from scenes.post_shaders import FULLSCREEN_VS
     from scenes.sky_gl import SKY_MAP_GLSL, SkyMap
 
     ctx, lit = renderer.ctx, lighting(weather)
@@ -142,8 +143,7 @@ def test_the_sky_map_gives_each_direction_the_skys_radiance(renderer, egfd, weat
     out = {}
     for name, call in (("exact", "sky_radiance(u_dirs[i])"), ("map", "sky_map(u_dirs[i])")):
         prog = ctx.program(
-            vertex_shader="#version 330\nvoid main(){ vec2 p = vec2(float((gl_VertexID & 1) << 2) - 1.0,"
-                          " float((gl_VertexID & 2) << 1) - 1.0); gl_Position = vec4(p, 0.0, 1.0); }",
+            vertex_shader=FULLSCREEN_VS,
             fragment_shader=shaders.COMMON + SKY_MAP_GLSL + f"uniform vec3 u_dirs[{n}];\nout vec4 o;\n"
             f"void main() {{ int i = int(gl_FragCoord.x); o = vec4({call}, 1.0); }}")
         uniforms(prog)
