@@ -1,7 +1,7 @@
 """The tracking frame of ``bench vision``, alone: per-stage medians, a cProfile, and the decisions.
 
 ``python -m bench.track_profile [--method canny|sf] [--rounds N] [--cpu] [--profile] [--band PX] [--trees N]
-[--stride PX] [--csrt FIELD=VALUE ...] [--lines FIELD=VALUE ...] [--dump out.json]``
+[--stride PX] [--csrt FIELD=VALUE ...] [--lines FIELD=VALUE ...] [--edges FIELD=VALUE ...] [--dump out.json]``
 
 Builds the same pipeline and frames as :mod:`bench.bench_vision` (pinned to one core, one OpenCV
 thread), runs the ping-pong sequence and prints the median per-stage timings of the tracked frames.
@@ -14,7 +14,8 @@ labels) as JSON, so two versions of the code can be compared for identical decis
 Every run also prints its errors against the synthetic truth (:func:`errors`). ``--band``,
 ``--trees`` and ``--stride`` set ``EdgeConfig.sf_band_px``, ``sf_trees`` and ``sf_stride`` for ``--method sf``;
 ``--csrt`` a ``cv2.TrackerCSRT_Params`` field over ``TrackerConfig.csrt`` (YAML value); ``--lines`` a
-``LinesConfig`` field (YAML value, e.g. ``subpixel=true``).
+``LinesConfig`` field (YAML value, e.g. ``subpixel=true``), ``--edges`` an ``EdgeConfig`` field (e.g.
+``sf_snap_px=0``).
 """
 
 from __future__ import annotations
@@ -89,13 +90,16 @@ def errors(shots: list, dets: list, order: list[int]) -> dict[str, float]:
 def run(method: str, rounds: int, profile: bool, cpu: bool = False, band_px: float = 0.0,
         trees: int | None = None, stride: int | None = None, upscale: float | None = None,
         csrt: dict[str, object] | None = None, lines: dict[str, object] | None = None,
+        edge_fields: dict[str, object] | None = None,
         ) -> tuple[dict[str, float], list[dict], str, dict[str, float]]:
     with cpu_stage_clock() if cpu else contextlib.nullcontext():
-        return _run(method, rounds, profile, band_px, trees, stride, upscale, csrt or {}, lines or {})
+        return _run(method, rounds, profile, band_px, trees, stride, upscale, csrt or {}, lines or {},
+                    edge_fields or {})
 
 
 def _run(method: str, rounds: int, profile: bool, band_px: float, trees: int | None, stride: int | None,
          upscale: float | None, csrt: dict[str, object], lines: dict[str, object],
+         edge_fields: dict[str, object] | None = None,
          ) -> tuple[dict[str, float], list[dict], str, dict[str, float]]:
     pin_one_core()
     cv2.setNumThreads(1)
@@ -106,6 +110,7 @@ def _run(method: str, rounds: int, profile: bool, band_px: float, trees: int | N
              else EdgeConfig(method="sf", model_path=str(DEFAULT_SF_MODEL), sf_band_px=band_px,
                              sf_trees=trees or EdgeConfig.sf_trees, sf_stride=stride or EdgeConfig.sf_stride,
                              max_upscale=upscale or EdgeConfig.max_upscale))
+    edges = replace(edges, **(edge_fields or {}))
     cfg = PipelineConfig(tracker=TrackerConfig(redetect_every=10_000, csrt={**TrackerConfig().csrt, **csrt}),
                          edges=edges, lines=replace(LinesConfig(), **lines))
     pipe = VisionPipeline(cfg, bank, Intrinsics.from_fov(W, H, 60.0))
@@ -145,6 +150,8 @@ def main(argv: list[str]) -> int:
                     help="a cv2.TrackerCSRT_Params field over TrackerConfig's (repeatable)")
     ap.add_argument("--lines", action="append", default=[], metavar="FIELD=VALUE",
                     help="a vision.lines.LinesConfig field (repeatable)")
+    ap.add_argument("--edges", action="append", default=[], metavar="FIELD=VALUE",
+                    help="a vision.edges.EdgeConfig field (repeatable)")
     ap.add_argument("--dump")
     ap.add_argument("--compare", nargs=2)
     a = ap.parse_args(argv)
@@ -153,10 +160,10 @@ def main(argv: list[str]) -> int:
         diff = [k for k, (p, q) in enumerate(zip(x, y, strict=True)) if p != q]
         print(f"{len(x)} frames, {len(diff)} differ: {diff[:20]}")
         return 1 if diff else 0
-    csrt, lines = ({k: yaml.safe_load(v) for k, _, v in (item.partition("=") for item in items)}
-                   for items in (a.csrt, a.lines))
+    csrt, lines, edge_fields = ({k: yaml.safe_load(v) for k, _, v in (item.partition("=") for item in items)}
+                                for items in (a.csrt, a.lines, a.edges))
     med, recs, text, err = run(a.method, a.rounds, a.profile, a.cpu, a.band, a.trees, a.stride, a.upscale, csrt,
-                               lines)
+                               lines, edge_fields)
     print(a.method, " ".join(f"{k} {v:.2f}" for k, v in med.items()))
     print("errors", " ".join(f"{k} {v:.3f}" for k, v in err.items()))
     if text:

@@ -27,7 +27,8 @@ error doubles (bench/track_profile.py ``--stride``).
 Bands (``sf_band_px`` > 0, off by default): the caller passes the predicted sidelines (crop px;
 the pipeline does when both sides are predicted and trusted) and the SF edges are kept only within
 ``sf_band_px`` of one of them, so the forest skips the runway's middle and its surroundings; inside
-the bands the edges are the whole crop's, bit for bit. Off by default because it drops every edge
+the bands the forest's edges are the whole crop's, bit for bit (snapped, below, they may move up to
+``sf_snap_px`` out of them). Off by default because it drops every edge
 away from the prediction (markings, a second edge of a wide stripe, a sideline the filter has lost
 track of by more than the band), which the Hough and pair stages would otherwise see; on the bench's
 approach (bench/track_profile.py ``--band``) the decisions are identical at 8 px and the edge stage
@@ -65,6 +66,31 @@ through the pipeline, EGFD 05 + EGHF 05): SF F1 0.671 without, 0.777 with the fi
 ``sf_blur_sigma`` 1.6, 0.823 / 0.841 / 0.832 with a target of 1.2 / 0.8 / 0.6 grey levels; Canny
 0.859. A fixed ``sf_blur_sigma`` > 0 replaces the adaptive blur.
 
+Snapping to the gradient (``sf_snap_px``, 3 by default): the forest says well which edges are the
+runway's (it is not fooled by texture, paint or a noisy sensor's grain as Canny's thresholds are),
+less well where they are once its input is degraded: its output is an average of overlapping
+predicted 16 x 16 patches, and on a hazy, stretched or noise-blurred crop its non-maximum-suppressed
+edges wander by a pixel or two either side of the boundary, while Canny's sit on the gradient's
+maximum. So, in a crop that was stretched for low contrast or blurred for sensor noise (above),
+each forest edge pixel whose nearest Canny edge pixel lies within ``sf_snap_px`` px is replaced by
+that pixel; forest edges with none (a boundary too faint for Canny's thresholds) are kept as they
+are, and Canny edges that are no forest edge's nearest are dropped. Canny's edges for it are those
+of ``method="canny"`` with the same configuration (its blur, thresholds and noise floor), on the
+crop after the stretch and before the forest's noise blur.
+
+A clean, contrasted crop is not snapped (``sf_snap_always`` snaps it too): there the forest's own
+edges are sub-pixel (paper-pitch's clear EGFD 17 runs: median endpoint error 0.36 px) and Canny's
+strongest edge is not always the runway's outline (a side stripe's inner edge); snapping every
+crop raised those runs' median angle errors from 0.2-0.8 to 0.5-2 deg and cost the sweep F1 0.909
+-> 0.865, and on ``bench vision``'s synthetic approach (grass as bright as the stripes: Canny marks
+only the stripe's inner edge, 1.6 px inside) the median line error went from 0.5 to 1.2 px. Only
+the nearest Canny pixel is taken for the same reason (every pixel of a disc takes in both edges of
+a stripe). Measured in the loop with the RoI given, snapping every crop (paper-tables-roi's cases,
+EGFD 05 + EGHF 05, F1 clear / fog-crosswind / realistic camera; a first form that kept every Canny
+pixel within the radius): the forest alone 0.924 / 0.616 / 0.843, within 1 px 0.926 / 0.619 / 0.852,
+2 px 0.929 / 0.637 / 0.874, 3 px 0.931 / 0.646 / 0.881, 4 px 0.928 / 0.644 / 0.886, 6 px 0.931 /
+0.646 / 0.877; Canny 0.919 / 0.635 / 0.872. 0 keeps the forest's own edges (the paper's method).
+
 ``canny_stats="roi"`` takes those statistics over the runway polygon (grown by ``mask_margin_px``)
 instead of the whole crop, when the polygon is given: the grass, sky and apron around the RoI then
 do not set the thresholds of the runway's own edges. ``canny_noise_k`` > 0 adds a noise floor: high
@@ -91,7 +117,7 @@ from vision.sf.model import save_model, validate_model
 from vision.types import Line, Roi
 
 __all__ = ["DEFAULT_SF_MODEL", "Crop", "EdgeConfig", "EdgeDetector", "adaptive_blur_sigma", "band_mask", "crop_roi",
-           "line_to_crop", "noise_sigma"]
+           "line_to_crop", "noise_sigma", "snap_edges"]
 
 # The shipped model, trained on rendered runway scenes (``runway-sitl train-edges``).
 DEFAULT_SF_MODEL = Path(__file__).resolve().parent / "models" / "sf_runway.yml.gz"
@@ -143,6 +169,10 @@ class EdgeConfig:
     # blurred until sf_noise_target remains. 0 turns it off.
     sf_noise_gate: float = 2.0
     sf_noise_target: float = 0.8
+    # The forest's edges moved onto Canny's where one lies within this many crop px (module docstring,
+    # "Snapping to the gradient"); 0: the forest's own edges
+    sf_snap_px: int = 3
+    sf_snap_always: bool = False  # snap clean crops too (by default only stretched or noise-blurred ones)
 
     def __post_init__(self) -> None:
         if not 0 <= self.sf_blur_sigma <= 5:
@@ -151,6 +181,8 @@ class EdgeConfig:
             raise ValueError(f"sf_noise_gate must be in [0, 50] grey levels, got {self.sf_noise_gate}")
         if not 0 < self.sf_noise_target <= 50:
             raise ValueError(f"sf_noise_target must be in (0, 50] grey levels, got {self.sf_noise_target}")
+        if not (isinstance(self.sf_snap_px, int) and 0 <= self.sf_snap_px <= 8):
+            raise ValueError(f"sf_snap_px must be an integer in [0, 8] crop px, got {self.sf_snap_px!r}")
         if not self.min_span >= 0 or not self.max_gain >= 1:
             raise ValueError(f"min_span must be >= 0 and max_gain >= 1, got {self.min_span}, {self.max_gain}")
         lo, hi = self.span_percentiles
@@ -197,6 +229,30 @@ class Crop:
 # Immerkaer's noise kernel: the difference of two Laplacians, zero on any locally planar image;
 # its response to white noise of std s has std 6 s (the root of the sum of its squared weights).
 _NOISE_KERNEL = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], np.float32)
+
+
+def snap_edges(forest: np.ndarray, gradient: np.ndarray, radius_px: int) -> np.ndarray:
+    """The forest's edge map with its edges moved onto the gradient's (module docstring, "Snapping to
+    the gradient"): each pixel of ``forest`` (0 / 255) whose nearest pixel of ``gradient`` (Canny's
+    0 / 255 map) lies within ``radius_px`` is replaced by that pixel, and the others are kept. Only
+    the nearest: a painted side stripe gives Canny two edges a few pixels apart, and the forest's
+    edge on the runway's outline must not pull in the stripe's inner one. ``forest`` itself for a
+    radius of 0 or when ``gradient`` is empty."""
+    if radius_px <= 0:
+        return forest
+    fv, fu = np.nonzero(forest)
+    gv, gu = np.nonzero(gradient)
+    if fv.size == 0 or gv.size == 0:
+        return forest
+    # labels number the gradient's pixels in raster order from 1, as np.nonzero lists them
+    dist, label = cv2.distanceTransformWithLabels(cv2.bitwise_not(gradient), cv2.DIST_L2, 5,
+                                                  labelType=cv2.DIST_LABEL_PIXEL)
+    near = dist[fv, fu] <= radius_px
+    nearest = label[fv[near], fu[near]] - 1
+    out = np.zeros_like(forest)
+    out[gv[nearest], gu[nearest]] = 255
+    out[fv[~near], fu[~near]] = 255
+    return out
 
 
 def noise_sigma(image: np.ndarray, max_side: int = 128) -> float:
@@ -442,20 +498,34 @@ class EdgeDetector:
             raise ValueError(f"expected an (h, w, 3) uint8 BGR crop, got shape {image.shape} dtype {image.dtype}")
         c = self.config
         mask = self._mask(image.shape[:2], polygon) if polygon is not None else None
+        stretched_from = image
         image = self.stretched(image, polygon, mask)
-        if c.method == "sf":
-            if min(image.shape[:2]) < 16:
-                return np.zeros(image.shape[:2], np.uint8)
-            if c.sf_blur_sigma > 0:
-                image = cv2.GaussianBlur(image, (5, 5), c.sf_blur_sigma)
-            else:
-                sigma = adaptive_blur_sigma(noise, scale, c)
-                if sigma > 0:  # the kernel sized by OpenCV for sigma (a 5x5 one truncates above ~1.2)
-                    image = cv2.GaussianBlur(image, (0, 0), sigma)
-            if bands and c.sf_band_px > 0:
-                band = band_mask(image.shape[:2], bands, c.sf_band_px)
-                mask = band if mask is None else mask & band
-            return self._sf_edges(image, mask)
+        if c.method == "canny":
+            return self._canny_edges(image, mask)
+        if min(image.shape[:2]) < 16:
+            return np.zeros(image.shape[:2], np.uint8)
+        forest_in = image
+        if c.sf_blur_sigma > 0:
+            forest_in = cv2.GaussianBlur(image, (5, 5), c.sf_blur_sigma)
+        else:
+            sigma = adaptive_blur_sigma(noise, scale, c)
+            if sigma > 0:  # the kernel sized by OpenCV for sigma (a 5x5 one truncates above ~1.2)
+                forest_in = cv2.GaussianBlur(image, (0, 0), sigma)
+        keep = mask
+        if bands and c.sf_band_px > 0:
+            band = band_mask(image.shape[:2], bands, c.sf_band_px)
+            keep = band if mask is None else mask & band
+        edges = self._sf_edges(forest_in, keep)
+        # only where the forest's input was degraded (stretched for low contrast, blurred for noise):
+        # on a clean crop its own edges are the more precise (module docstring)
+        degraded = image is not stretched_from or forest_in is not image
+        if c.sf_snap_px > 0 and (degraded or c.sf_snap_always):
+            edges = snap_edges(edges, self._canny_edges(image, mask), c.sf_snap_px)
+        return edges
+
+    def _canny_edges(self, image: np.ndarray, mask: np.ndarray | None) -> np.ndarray:
+        """Canny's 0 / 255 map of a (stretched) BGR crop, masked by ``mask`` when given."""
+        c = self.config
         gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
         if c.blur_sigma > 0:
             gray = cv2.GaussianBlur(gray, (5, 5), c.blur_sigma)

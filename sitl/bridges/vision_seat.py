@@ -57,7 +57,7 @@ def pipeline_config(prep: Prepared) -> PipelineConfig:
         tracker=replace(TrackerConfig(), redetect_every=v.redetect_every),
         edges=EdgeConfig(method=v.edges, model_path=sf_model_file(prep), sf_trees=v.sf_trees,
                          max_upscale=v.edge_max_upscale, sf_blur_sigma=v.sf_blur_sigma,
-                         sf_noise_gate=v.sf_noise_gate),
+                         sf_noise_gate=v.sf_noise_gate, sf_snap_px=v.sf_snap_px),
         mount_pitch_deg=-sc.camera.pitch_deg,
         runway_width_m=prep.world.runway.width_m,
         # a distorted lens: lines fitted in the undistorted image (Detection.undistorted), which the

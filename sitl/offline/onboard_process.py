@@ -50,6 +50,7 @@ class OnboardOptions:
     sf_trees: int = 2
     sf_blur: float = 0.0
     sf_noise_gate: float = 2.0
+    sf_snap: int = 3
     sf_model: str | None = None
     lights: bool = False  # fall back on the runway's light pattern when matching fails (vision.lights)
     keyframes: bool = False  # match the last re-detection's frame when the bank fails (vision.keyframes)
@@ -122,6 +123,7 @@ def run_onboard(args: OnboardOptions) -> int:
                               ("--max-heading", args.max_heading, _bounds(dec, "max_heading_error_deg")),
                               ("--edge-max-upscale", args.edge_max_upscale, _bounds(Vision, "edge_max_upscale")),
                               ("--sf-noise-gate", args.sf_noise_gate, _bounds(Vision, "sf_noise_gate")),
+                              ("--sf-snap", args.sf_snap, _bounds(Vision, "sf_snap_px")),
                               ("--runway-width", args.runway_width, (1.0, 1000.0))):
         if v is not None and not (math.isfinite(v) and lo <= v <= hi):
             raise InputError(flag, str(v), f"must be in [{lo:g}, {hi:g}]")
@@ -176,7 +178,7 @@ def onboard_configs(args: OnboardOptions, bank: ReferenceBank) -> tuple[Pipeline
                                ("max_lateral_offset_m", args.max_offset), ("max_heading_error_deg", args.max_heading))
              if v is not None}
     edges = EdgeConfig(method=args.edges, model_path=sf_model, sf_trees=args.sf_trees, sf_blur_sigma=args.sf_blur,
-                       sf_noise_gate=args.sf_noise_gate,
+                       sf_noise_gate=args.sf_noise_gate, sf_snap_px=args.sf_snap,
                        **({} if args.edge_max_upscale is None else {"max_upscale": args.edge_max_upscale}))
     tracker = TrackerConfig() if args.redetect_every is None else TrackerConfig(redetect_every=args.redetect_every)
     cfg = PipelineConfig(edges=edges, tracker=tracker, mount_pitch_deg=-args.camera_pitch,

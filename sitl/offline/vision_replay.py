@@ -55,6 +55,7 @@ class VisionReplayOptions:
     sf_trees: int = 2
     sf_blur: float = 0.0
     sf_noise_gate: float = 2.0
+    sf_snap: int = 3
     sf_model: str | None = None
     intrinsics: str | None = None
     hfov: float | None = None
@@ -186,14 +187,16 @@ def run_vision(args: VisionReplayOptions) -> dict:
         sf_model = sf_model_path(args.sf_model) if args.edges == "sf" else None
         try:
             edges = EdgeConfig(method=args.edges, model_path=sf_model, sf_trees=args.sf_trees,
-                               sf_blur_sigma=args.sf_blur, sf_noise_gate=args.sf_noise_gate)
+                               sf_blur_sigma=args.sf_blur, sf_noise_gate=args.sf_noise_gate,
+                               sf_snap_px=args.sf_snap)
             cfg = PipelineConfig(edges=edges, tracker=TrackerConfig(redetect_every=args.redetect_every),
                                  coast_frames=args.coast_frames, roi=RoiConfig(keyframe=args.keyframes))
             pipe = VisionPipeline(cfg, bank, intr)
         except ValueError as exc:  # a model file OpenCV must not see, bad numbers
             flag = ("--sf-blur" if "sf_blur_sigma" in str(exc) else "--sf-noise-gate" if "sf_noise_gate" in str(exc)
-                    else "--edges" if args.edges == "sf" else "config")
-            value = {"--sf-blur": str(args.sf_blur), "--sf-noise-gate": str(args.sf_noise_gate)}.get(flag, "")
+                    else "--sf-snap" if "sf_snap_px" in str(exc) else "--edges" if args.edges == "sf" else "config")
+            value = {"--sf-blur": str(args.sf_blur), "--sf-noise-gate": str(args.sf_noise_gate),
+                     "--sf-snap": str(args.sf_snap)}.get(flag, "")
             raise InputError(flag, value, str(exc)) from None
         fps = args.fps or src.fps or 30.0
         return _process(args, out, pipe, _replay(seen, it), fixed, rois, (w, h), fps, src)

@@ -74,6 +74,7 @@ def onboard_argv(prep: Prepared, mavlink: str, sdp: Path, bank_dir: Path, intrin
         "--mavlink", mavlink, "--video", str(sdp), "--references", str(bank_dir),
         "--intrinsics", str(intrinsics), "--edges", sc.vision.edges, "--sf-trees", str(sc.vision.sf_trees),
         "--sf-blur", str(sc.vision.sf_blur_sigma), "--sf-noise-gate", str(sc.vision.sf_noise_gate),
+        "--sf-snap", str(sc.vision.sf_snap_px),
         "--redetect-after-decision", str(sc.vision.redetect_after_decision_every),
         f"--camera-pitch={cam.pitch_deg}",
         "--decision-height", str(sc.approach.decision_height_m), "--window", str(d.window_frames),

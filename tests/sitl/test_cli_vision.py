@@ -206,7 +206,7 @@ def _small_bank(approach, tmp_path):
 
 @pytest.mark.parametrize("case", ["missing", "not_video", "empty_bank", "no_bank", "bank_size", "intr_size",
                                   "folder_sizes", "roi_outside", "roi_table_header", "sf_no_model", "sf_bad_model",
-                                  "roi_numbers", "sf_blur", "sf_noise_gate"])
+                                  "roi_numbers", "sf_blur", "sf_noise_gate", "sf_snap"])
 def test_bad_input_is_one_line_exit_2_nothing_written(case, approach, tmp_path, capsys):
     images = str(approach["root"] / "images")
     bank = str(approach["bank"])
@@ -225,6 +225,7 @@ def test_bad_input_is_one_line_exit_2_nothing_written(case, approach, tmp_path, 
         "roi_numbers": [images, "--roi", "1,2,3"],
         "sf_blur": [images, "--references", bank, "--edges", "sf", "--sf-blur", "-2"],
         "sf_noise_gate": [images, "--references", bank, "--edges", "sf", "--sf-noise-gate", "-1"],
+        "sf_snap": [images, "--references", bank, "--edges", "sf", "--sf-snap", "9"],
     }[case]
     (tmp_path / "bad.yml").write_text("%YAML:1.0\n---\noptions: {}\n")
     (tmp_path / "notes.mp4").write_text("not a video\n")
@@ -248,6 +249,7 @@ def test_bad_input_is_one_line_exit_2_nothing_written(case, approach, tmp_path, 
                 "roi_outside": "not inside the 640x360 frame", "roi_table_header": "needs 'frame'",
                 "sf_no_model": "no such file", "sf_bad_model": "--edges",
                 "roi_numbers": "expected 4 comma-separated", "sf_blur": "--sf-blur",
-                "sf_noise_gate": "--sf-noise-gate: -1.0: sf_noise_gate must be in [0, 50]"}[case]
+                "sf_noise_gate": "--sf-noise-gate: -1.0: sf_noise_gate must be in [0, 50]",
+                "sf_snap": "--sf-snap: 9: sf_snap_px must be an integer in [0, 8]"}[case]
     assert expected in err, err
     assert not out.exists()

@@ -26,6 +26,7 @@ def test_the_scenario_schema_has_the_vision_defaults() -> None:
     assert fields["sf_trees"].default == EDGES.sf_trees
     assert fields["sf_blur_sigma"].default == EDGES.sf_blur_sigma
     assert fields["sf_noise_gate"].default == EDGES.sf_noise_gate
+    assert fields["sf_snap_px"].default == EDGES.sf_snap_px
     assert fields["edge_max_upscale"].default == EDGES.max_upscale
     assert fields["redetect_every"].default == TrackerConfig().redetect_every
 
@@ -34,13 +35,14 @@ def test_the_cli_flags_have_the_vision_defaults() -> None:
     p = argparse.ArgumentParser()
     add_sf_flags(p)
     a = p.parse_args([])
-    assert (a.sf_trees, a.sf_blur, a.sf_noise_gate) == (EDGES.sf_trees, EDGES.sf_blur_sigma, EDGES.sf_noise_gate)
+    assert (a.sf_trees, a.sf_blur, a.sf_noise_gate, a.sf_snap) == (
+        EDGES.sf_trees, EDGES.sf_blur_sigma, EDGES.sf_noise_gate, EDGES.sf_snap_px)
 
 
 def test_the_offline_options_have_the_vision_defaults() -> None:
     for cls in (VisionReplayOptions, OnboardOptions):
         d = _defaults(cls)
-        assert (d["sf_trees"], d["sf_blur"], d["sf_noise_gate"]) == (
-            EDGES.sf_trees, EDGES.sf_blur_sigma, EDGES.sf_noise_gate), cls.__name__
+        assert (d["sf_trees"], d["sf_blur"], d["sf_noise_gate"], d["sf_snap"]) == (
+            EDGES.sf_trees, EDGES.sf_blur_sigma, EDGES.sf_noise_gate, EDGES.sf_snap_px), cls.__name__
         # None: "the config's own" (onboard passes only what it is given)
         assert d["redetect_every"] in (None, TrackerConfig().redetect_every), cls.__name__

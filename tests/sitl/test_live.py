@@ -64,6 +64,7 @@ def test_live_gives_the_onboard_process_every_value_the_lockstep_seat_uses(tmp_p
 
     prep = prepare("cl-parallel-map-error", {
         "vision.edges": "sf", "vision.sf_blur_sigma": 1.2, "vision.sf_noise_gate": 3.5, "vision.edge_max_upscale": 1.5,
+        "vision.sf_snap_px": 2,
         "vision.redetect_every": 7,
         "vision.lights": True, "vision.keyframes": True,
         "vision.decision.min_found_fraction": 0.7, "vision.decision.min_confidence": 0.65,

@@ -21,6 +21,7 @@ from vision.edges import (
     crop_roi,
     line_to_crop,
     noise_sigma,
+    snap_edges,
 )
 from vision.geometry import polygon_bbox
 from vision.sf.model import ModelError, random_model, save_model
@@ -82,7 +83,8 @@ def test_auto_canny_thresholds_follow_contrast(frame) -> None:
 
 def test_structured_forests_with_a_random_model(frame, tmp_path) -> None:
     path = save_model(random_model(np.random.default_rng(0), n_trees=4, depth=5), tmp_path / "m.yml")
-    cfg = EdgeConfig(method="sf", model_path=str(path), sf_threshold=0.05)
+    # the forest's own edges (no snapping onto Canny's, which moves them off the threshold's pixels)
+    cfg = EdgeConfig(method="sf", model_path=str(path), sf_threshold=0.05, sf_snap_px=0)
     det = EdgeDetector(cfg)
     crop = crop_roi(frame.image, _roi(frame), cfg)
     strength = det.strength(crop.image)
@@ -363,9 +365,10 @@ def test_band_mask_and_line_to_crop(frame) -> None:
 
 def test_sf_bands_keep_the_full_crop_edges_inside_them(frame, tmp_path) -> None:
     """With ``sf_band_px``, SF edges only near the given lines, and there exactly the full crop's
-    (the forest runs on fewer locations); Canny, or sf_band_px 0, ignores the bands."""
+    (the forest runs on fewer locations); Canny, or sf_band_px 0, ignores the bands. The forest's
+    own edges: snapped onto Canny's, a band's edge pixels may move up to sf_snap_px out of it."""
     path = save_model(random_model(np.random.default_rng(2), n_trees=4, depth=7), tmp_path / "m.yml")
-    base = EdgeConfig(method="sf", model_path=str(path), sf_threshold=0.05)
+    base = EdgeConfig(method="sf", model_path=str(path), sf_threshold=0.05, sf_snap_px=0)
     full, banded = EdgeDetector(base), EdgeDetector(replace(base, sf_band_px=6.0))
     crop = crop_roi(frame.image, _roi(frame), base)
     bands = [line_to_crop(frame.left, crop), line_to_crop(frame.right, crop)]
@@ -378,3 +381,73 @@ def test_sf_bands_keep_the_full_crop_edges_inside_them(frame, tmp_path) -> None:
     assert np.array_equal(full.detect(crop.image, crop.polygon, bands), ref)  # sf_band_px 0
     canny = EdgeDetector(EdgeConfig(sf_band_px=6.0))
     assert np.array_equal(canny.detect(crop.image, crop.polygon, bands), canny.detect(crop.image, crop.polygon))
+
+
+def test_snapping_moves_the_forests_edges_onto_cannys_and_keeps_the_rest() -> None:
+    forest = np.zeros((40, 60), np.uint8)
+    canny = np.zeros_like(forest)
+    forest[5:35, 10] = 255  # a forest edge with Canny's 2 px beside it
+    canny[5:35, 12] = 255
+    forest[5:35, 30] = 255  # a forest edge Canny does not see
+    canny[5:35, 50] = 255  # a Canny edge (texture) 20 px from every forest edge
+    out = snap_edges(forest, canny, 3)
+    assert out[5:35, 12].all() and not out[:, 10].any()  # moved onto Canny's
+    assert out[5:35, 30].all()  # kept where Canny has nothing
+    assert not out[:, 50].any()  # Canny alone is not an edge
+    assert int((out > 0).sum()) == 60
+    # within 1 px Canny's edge is too far to stand for the forest's: the forest's stays, Canny's goes
+    one = snap_edges(forest, canny, 1)
+    assert one[5:35, 10].all() and not one[:, 12].any()
+    np.testing.assert_array_equal(snap_edges(forest, canny, 0), forest)
+    for bad in (-1, 9, 2.5):
+        with pytest.raises(ValueError, match="sf_snap_px"):
+            EdgeConfig(method="sf", sf_snap_px=bad)
+
+
+def _angle_error_deg(pts: np.ndarray, line) -> float:
+    """The angle between a Huber line fit to ``pts`` (frame px) and ``line``."""
+    vx, vy, _, _ = cv2.fitLine(pts.astype(np.float32), cv2.DIST_HUBER, 0, 0.01, 0.01).ravel()
+    n = line.normal
+    return float(np.degrees(np.arcsin(min(1.0, abs(vx * n[0] + vy * n[1])))))
+
+
+@pytest.mark.parametrize("distance_m", [900, 1400])
+def test_snapped_forest_edges_give_the_sidelines_angle_on_a_small_noisy_runway(distance_m) -> None:
+    # a far runway (25-40 px wide) through a soft lens with 6 grey levels of noise: the forest finds
+    # both sidelines but its edges wander along them; Canny's, where the forest has an edge, do not
+    f = render(Approach(distance_m=distance_m, lateral_m=8, yaw_deg=1.0), 640, 360)
+    roi = _roi(f)
+    soft = cv2.GaussianBlur(f.image, (0, 0), 1.0)
+    errors: dict[int, list[float]] = {0: [], 3: []}
+    detectors = {snap: EdgeDetector(EdgeConfig(method="sf", sf_snap_px=snap)) for snap in errors}
+    for seed in range(4):
+        rng = np.random.default_rng(seed)
+        noisy = np.clip(soft + rng.normal(0.0, 6.0, soft.shape), 0, 255).astype(np.uint8)
+        for snap in errors:
+            crop = crop_roi(noisy, roi, detectors[snap].config)
+            edges = detectors[snap].detect(crop.image, crop.polygon, None, crop.noise_sigma, crop.scale)
+            vs, us = np.nonzero(edges)
+            pts = np.stack([us, vs], 1) / crop.scale + np.array(crop.origin)
+            for side in (f.left, f.right):
+                near = pts[np.abs(side.distance(pts)) < 3.0]
+                assert len(near) > 40  # traced either way
+                errors[snap].append(_angle_error_deg(near, side))
+    rms = {k: float(np.sqrt(np.mean(np.square(v)))) for k, v in errors.items()}
+    assert rms[3] < 0.7 * rms[0], rms
+
+
+def test_a_clean_crop_keeps_the_forests_own_edges_and_a_degraded_one_is_snapped(frame) -> None:
+    # clean and contrasted: no stretch, no noise blur, so no snapping unless asked for
+    cfg = EdgeConfig(method="sf")
+    crop = crop_roi(frame.image, _roi(frame), cfg)
+    own = EdgeDetector(replace(cfg, sf_snap_px=0)).detect(crop.image, crop.polygon, None, crop.noise_sigma, crop.scale)
+    default = EdgeDetector(cfg).detect(crop.image, crop.polygon, None, crop.noise_sigma, crop.scale)
+    always = EdgeDetector(replace(cfg, sf_snap_always=True)).detect(crop.image, crop.polygon, None,
+                                                                     crop.noise_sigma, crop.scale)
+    np.testing.assert_array_equal(default, own)
+    assert not np.array_equal(always, own)
+    # the same runway at 5 % transmission is stretched: snapped by default
+    foggy = crop_roi(_fogged(frame.image, 0.05), _roi(frame), cfg)
+    args = (foggy.image, foggy.polygon, None, foggy.noise_sigma, foggy.scale)
+    assert not np.array_equal(EdgeDetector(cfg).detect(*args),
+                              EdgeDetector(replace(cfg, sf_snap_px=0)).detect(*args))
