@@ -169,8 +169,8 @@ class EdgeConfig:
     # blurred until sf_noise_target remains. 0 turns it off.
     sf_noise_gate: float = 2.0
     sf_noise_target: float = 0.8
-    # The forest's edges moved onto Canny's where one lies within this many crop px (module docstring,
-    # "Snapping to the gradient"); 0: the forest's own edges
+    # In crops stretched or noise-blurred, the forest's edges moved onto Canny's where one lies within
+    # this many crop px (module docstring, "Snapping to the gradient"); 0: the forest's own edges
     sf_snap_px: int = 3
     sf_snap_always: bool = False  # snap clean crops too (by default only stretched or noise-blurred ones)
 

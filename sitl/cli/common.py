@@ -72,8 +72,9 @@ def add_sf_flags(p: argparse.ArgumentParser) -> None:
                    help="Structured Forests: blur a crop whose estimated sensor noise exceeds this many grey levels "
                    "until ~0.8 remains (used when --sf-blur is 0; default 2; 0: off)")
     p.add_argument("--sf-snap", type=int, default=3, dest="sf_snap", metavar="PX",
-                   help="Structured Forests: move the forest's edges onto Canny's where one lies within PX crop px "
-                   "(default 3; 0: the forest's own edges)")
+                   help="Structured Forests: in crops stretched for low contrast or blurred for noise, move the "
+                   "forest's edges onto Canny's where one lies within PX crop px (default 3; 0: the forest's own "
+                   "edges)")
     p.add_argument("--sf-model", metavar="FILE", dest="sf_model",
                    help="Structured Forests model (default: the shipped one)")
 

@@ -228,9 +228,10 @@ class Vision(_Model):
         "is blurred until ~0.8 remains (EdgeConfig.sf_noise_gate; rendered frames without camera.noise_sigma "
         "estimate <= 1.3); 0 off")
     sf_snap_px: int = Field(
-        default=3, ge=0, le=8, description="Structured Forests' edges moved onto Canny's where one lies within this "
-        "many crop px, the forest's own kept where none does (EdgeConfig.sf_snap_px: the forest finds the runway's "
-        "edges, the gradient places them); 0: the forest's own edges, as in the paper")
+        default=3, ge=0, le=8, description="in RoI crops stretched for low contrast or blurred for sensor noise, "
+        "Structured Forests' edges moved onto Canny's where one lies within this many crop px, the forest's own kept "
+        "where none does (EdgeConfig.sf_snap_px: the forest finds the runway's edges, the gradient places them); "
+        "0: the forest's own edges, as in the paper")
     roi_source: Literal["detect", "truth"] = Field(
         default="detect", description="detect: SURF + homography + CSRT (the pipeline); truth: the runway "
         "polygon from the ground truth each frame, to evaluate the edge, Hough and Kalman stages alone")

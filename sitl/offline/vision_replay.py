@@ -193,10 +193,12 @@ def run_vision(args: VisionReplayOptions) -> dict:
                                  coast_frames=args.coast_frames, roi=RoiConfig(keyframe=args.keyframes))
             pipe = VisionPipeline(cfg, bank, intr)
         except ValueError as exc:  # a model file OpenCV must not see, bad numbers
-            flag = ("--sf-blur" if "sf_blur_sigma" in str(exc) else "--sf-noise-gate" if "sf_noise_gate" in str(exc)
-                    else "--sf-snap" if "sf_snap_px" in str(exc) else "--edges" if args.edges == "sf" else "config")
-            value = {"--sf-blur": str(args.sf_blur), "--sf-noise-gate": str(args.sf_noise_gate),
-                     "--sf-snap": str(args.sf_snap)}.get(flag, "")
+            # the flag whose EdgeConfig field the message names, else the model file (--edges sf)
+            named = [(flag, str(v)) for field, flag, v in (("sf_blur_sigma", "--sf-blur", args.sf_blur),
+                                                           ("sf_noise_gate", "--sf-noise-gate", args.sf_noise_gate),
+                                                           ("sf_snap_px", "--sf-snap", args.sf_snap))
+                     if field in str(exc)]
+            flag, value = named[0] if named else ("--edges" if args.edges == "sf" else "config", "")
             raise InputError(flag, value, str(exc)) from None
         fps = args.fps or src.fps or 30.0
         return _process(args, out, pipe, _replay(seen, it), fixed, rois, (w, h), fps, src)
