@@ -117,7 +117,7 @@ from vision.sf.model import save_model, validate_model
 from vision.types import Line, Roi
 
 __all__ = ["DEFAULT_SF_MODEL", "Crop", "EdgeConfig", "EdgeDetector", "adaptive_blur_sigma", "band_mask", "crop_roi",
-           "line_to_crop", "noise_sigma", "snap_edges"]
+           "line_to_crop", "noise_sigma", "snap_edges", "untied_l2_threshold"]
 
 # The shipped model, trained on rendered runway scenes (``runway-sitl train-edges``).
 DEFAULT_SF_MODEL = Path(__file__).resolve().parent / "models" / "sf_runway.yml.gz"
@@ -229,6 +229,21 @@ class Crop:
 # Immerkaer's noise kernel: the difference of two Laplacians, zero on any locally planar image;
 # its response to white noise of std s has std 6 s (the root of the sum of its squared weights).
 _NOISE_KERNEL = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], np.float32)
+
+
+def untied_l2_threshold(t: float) -> float:
+    """``t`` moved to where no pixel's L2 gradient can equal it: ``sqrt(floor(t**2) + 0.5)``.
+
+    With ``L2gradient`` Canny compares each pixel's integer ``gx**2 + gy**2`` (3x3 Sobel of a uint8
+    image) with the threshold's square, and OpenCV 5.1 breaks a tie one way on one code path and the
+    other way on another: which path a pixel takes depends on OpenCV's thread count, so pixels
+    exactly at a threshold came out edges in one process and not in another. Thresholds drawn from
+    the gradient's own percentiles are such ties often (the percentile *is* a pixel's magnitude).
+    A half-integer square cannot tie. Where ``t**2`` is not an integer the edges are those of ``t``
+    itself; where it is, a pixel exactly at the threshold is now always below it."""
+    if t <= 0:
+        return t
+    return math.sqrt(math.floor(t * t) + 0.5)
 
 
 def snap_edges(forest: np.ndarray, gradient: np.ndarray, radius_px: int) -> np.ndarray:
@@ -468,7 +483,12 @@ class EdgeDetector:
             return float(c.canny_low), float(c.canny_high)
         gx = cv2.Sobel(gray, cv2.CV_32F, 1, 0, ksize=3)
         gy = cv2.Sobel(gray, cv2.CV_32F, 0, 1, ksize=3)
-        mag = cv2.magnitude(gx, gy)
+        # numpy's, not cv2.magnitude: OpenCV's SIMD magnitude is not correctly rounded and its result
+        # depends on the arrays' alignment and OpenCV's thread count; a last-bit change in a percentile
+        # below flips pixels at Canny's threshold, so a lockstep run gave other sidelines in another
+        # process (docs/vision-real-world.md, "Bit for bit across processes"). Sobel of a uint8 crop is
+        # integer-valued, so this sum is exact and the sqrt correctly rounded.
+        mag = np.sqrt(gx * gx + gy * gy)
         if region is not None:
             inside = mag[region > 0]
             mag = inside if inside.size >= 64 else mag  # too few pixels for statistics: the crop's
@@ -530,7 +550,7 @@ class EdgeDetector:
         if c.blur_sigma > 0:
             gray = cv2.GaussianBlur(gray, (5, 5), c.blur_sigma)
         lo, hi = self.canny_thresholds(gray, mask if c.canny_stats == "roi" else None)
-        edges = cv2.Canny(gray, lo, hi, L2gradient=True)
+        edges = cv2.Canny(gray, untied_l2_threshold(lo), untied_l2_threshold(hi), L2gradient=True)
         if mask is not None:
             edges &= mask
         return edges

@@ -1,6 +1,7 @@
 """The CLI as a user meets it: real processes, real files."""
 
 import json
+import os
 import subprocess
 import sys
 
@@ -27,6 +28,35 @@ def test_run_default_writes_the_result_folder_and_is_deterministic(tmp_path, roo
 
     t = pq.read_table(a / "trajectory.parquet")
     assert t.num_rows > 100 and "along_track_m" in t.column_names
+
+
+def test_a_vision_run_is_the_same_in_another_process_layout(tmp_path, root, data_dir):
+    # Lockstep determinism across processes, not only within one: another hash seed (which moves
+    # the process's allocations) and OpenCV on one thread. A noisy, hazy camera with Canny puts
+    # pixels exactly at thresholds drawn from the gradient's percentiles, where OpenCV's L2 Canny and
+    # cv2.magnitude gave other bits (vision/edges.py); this run diverged at frame 61 before.
+    args = ["run", "paper-base", "--quiet", "--set", "runway=05", "--set", "airport=EGFD",
+            "--set", "vision.edges=canny", "--set", "camera.k1=-0.12", "--set", "camera.k2=0.03",
+            "--set", "camera.noise_sigma=6", "--set", "camera.motion_blur=true",
+            "--set", "weather.visibility_m=6000", "--set", "weather.overcast=0.5",
+            "--set", "approach.start_distance_m=700", "--set", "limits.max_sim_time_s=12"]
+    envs = [{"PYTHONHASHSEED": "0"}, {"PYTHONHASHSEED": "3", "OPENCV_FOR_THREADS_NUM": "1"}]
+    procs = [subprocess.Popen([sys.executable, "-m", "sitl.cli", *args, "--out", str(tmp_path / f"r{i}")],
+                              cwd=root, env={**os.environ, **env}, stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True) for i, env in enumerate(envs)]
+    outs = [p.communicate() for p in procs]
+    import pyarrow.parquet as pq
+
+    tables = []
+    for i, p in enumerate(procs):
+        assert p.returncode in (0, 1), outs[i][1]
+        t = pq.read_table(tmp_path / f"r{i}" / "detections.parquet")
+        tables.append(t.drop([c for c in t.column_names if c.startswith("ms_")]))
+    assert tables[0].num_rows > 100
+    assert sum(s is not None and s != "lost" for s in tables[0].column("status").to_pylist()) > 50
+    assert tables[0].equals(tables[1])
+    for name in ("trajectory.parquet", "truth.parquet"):
+        assert (tmp_path / "r0" / name).read_bytes() == (tmp_path / "r1" / name).read_bytes(), name
 
 
 def test_failed_criterion_exits_1(tmp_path, root, data_dir):

@@ -3,6 +3,7 @@ one in test_sf_shipped.py), whose fast path gives exactly what cv2.ximgproc give
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import cv2
@@ -22,6 +23,7 @@ from vision.edges import (
     line_to_crop,
     noise_sigma,
     snap_edges,
+    untied_l2_threshold,
 )
 from vision.geometry import polygon_bbox
 from vision.sf.model import ModelError, random_model, save_model
@@ -175,6 +177,62 @@ def test_canny_noise_floor_and_roi_statistics() -> None:
         EdgeConfig(canny_stats="frame")
     with pytest.raises(ValueError, match="canny_noise_k must be >= 0"):
         EdgeConfig(canny_noise_k=-1)
+
+
+def _at_offset(a: np.ndarray, offset: int) -> np.ndarray:
+    """A copy of ``a`` whose data starts ``offset`` items past a 64-byte boundary."""
+    buf = np.empty(a.nbytes + 128, np.uint8)
+    start = (-buf.ctypes.data) % 64 + offset * a.itemsize
+    out = buf[start:start + a.nbytes].view(a.dtype).reshape(a.shape)
+    out[...] = a
+    return out
+
+
+def test_canny_thresholds_are_exact_wherever_the_crop_lies_in_memory() -> None:
+    # cv2.magnitude's SIMD result is not correctly rounded and varies with the arrays' alignment and
+    # OpenCV's thread count: a lockstep run then gave other sidelines in another process.
+    rng = np.random.default_rng(3)
+    gray = cv2.GaussianBlur(rng.integers(0, 256, (143, 171), np.uint8), (5, 5), 1.0)
+    gx = cv2.Sobel(gray, cv2.CV_64F, 1, 0, ksize=3)
+    gy = cv2.Sobel(gray, cv2.CV_64F, 0, 1, ksize=3)
+    mag = np.sqrt(gx * gx + gy * gy).astype(np.float32)  # exact in float64, then rounded once
+    threads = cv2.getNumThreads()
+    try:
+        for pct in range(80, 100):
+            det = EdgeDetector(EdgeConfig(canny_min_high=1, canny_noise_k=0, canny_high_percentile=pct))
+            hi = float(np.percentile(mag, pct))
+            for n in (1, max(2, threads)):
+                cv2.setNumThreads(n)
+                for off in range(4):
+                    assert det.canny_thresholds(_at_offset(gray, off))[1] == hi, (pct, n, off)
+    finally:
+        cv2.setNumThreads(threads)
+
+
+def test_cannys_edges_do_not_depend_on_opencvs_thread_count() -> None:
+    # OpenCV 5.1's L2 Canny breaks a tie between a pixel's squared gradient and the squared threshold
+    # differently on its threaded path; thresholds whose squares are integers (a percentile of the
+    # gradient is one) made the edges, and a lockstep run's sidelines, depend on the thread count.
+    assert untied_l2_threshold(math.sqrt(1800)) ** 2 % 1 == pytest.approx(0.5)
+    assert untied_l2_threshold(30.3) ** 2 == pytest.approx(918.5)
+    assert untied_l2_threshold(0.0) == 0.0
+    rng = np.random.default_rng(5)
+    threads = cv2.getNumThreads()
+    try:
+        for _ in range(150):
+            h, w = (int(v) for v in rng.integers(30, 160, 2))
+            gray = cv2.GaussianBlur(rng.integers(0, 256, (h, w), np.uint8), (5, 5), float(rng.uniform(0.8, 2.0)))
+            bgr = cv2.cvtColor(gray, cv2.COLOR_GRAY2BGR)
+            k = int(rng.integers(100, 3000))
+            det = EdgeDetector(EdgeConfig(method="canny", canny_low=math.sqrt(k), canny_high=math.sqrt(4 * k),
+                                          blur_sigma=0.0, min_span=0))
+            maps = set()
+            for n in (1, 2, 4):
+                cv2.setNumThreads(n)
+                maps.add(det.detect(bgr).tobytes())
+            assert len(maps) == 1, (h, w, k)
+    finally:
+        cv2.setNumThreads(threads)
 
 
 def _fogged(image: np.ndarray, transmission: float, airlight: float = 190.0) -> np.ndarray:
