@@ -14,7 +14,11 @@ within each (r, theta) block, not on their units.
 * A side is initialised from its first measurement (velocities zero, ``p0_side`` covariance).
 * Gate: a measurement further than ``gate_px`` (at the prediction's angle) or ``gate_deg`` from
   the prediction is rejected as an outlier; after ``reset_after`` rejections in a row the side is
-  re-initialised from the measurement (the prediction, not the world, was wrong).
+  re-initialised from the measurement (the prediction, not the world, was wrong). With
+  ``gate_width_frac`` (off by default), the caller may narrow the distance gate to that fraction of
+  the predicted runway's width (:meth:`SidelineKalman.width_gate`, never under ``gate_min_px``):
+  40 px is two runway widths at 1.4 km, where a tracker that slid off the runway hands over a box in
+  which lines 17-50 px away are measured and were accepted.
 * Coasting: ``misses[side]`` counts the frames since the side's last accepted measurement. The
   constant-velocity model is only trusted for one frame without a measurement: from the second
   unmeasured frame on, the side's velocities are multiplied by ``coast_damping`` per frame (so the
@@ -46,6 +50,11 @@ class KalmanConfig:
     p0_side: tuple[float, float, float, float] = (4.0, 4.0, 0.01, 0.001)
     gate_px: float | None = 40.0
     gate_deg: float | None = 8.0
+    # Off by default: measured 2026-12-18 (docs/vision-real-world.md, "A gate the width of a far
+    # runway"), 0.5 lifted the realistic camera in paper-tables-robust (F1 Canny 0.802 -> 0.816, SF
+    # 0.754 -> 0.800) but cost the forest's clear class 0.004 there, in predictions after the threshold.
+    gate_width_frac: float | None = None  # the distance gate at most this x the predicted width (width_gate)
+    gate_min_px: float = 6.0  # ... and never narrower than this
     reset_after: int = 3
     coast_damping: float = 0.5  # velocity multiplier per unmeasured frame after the first
     theta_bound_deg: float | None = 45.0  # coasting never takes |theta| beyond this
@@ -62,6 +71,10 @@ class KalmanConfig:
             raise ValueError(f"coast_damping must be in [0, 1], got {self.coast_damping}")
         if self.theta_bound_deg is not None and not 0 < self.theta_bound_deg <= 90:
             raise ValueError(f"theta_bound_deg must be None or in (0, 90], got {self.theta_bound_deg}")
+        if self.gate_width_frac is not None and not (math.isfinite(self.gate_width_frac) and self.gate_width_frac > 0):
+            raise ValueError(f"gate_width_frac must be None or > 0, got {self.gate_width_frac}")
+        if not (math.isfinite(self.gate_min_px) and self.gate_min_px >= 0):
+            raise ValueError(f"gate_min_px must be finite and >= 0, got {self.gate_min_px}")
         if self.drop_after is not None and self.drop_after < 1:
             raise ValueError(f"drop_after must be None or >= 1, got {self.drop_after}")
 
@@ -190,16 +203,33 @@ class SidelineKalman:
         self.misses[side] = 0
         self._theta_meas[side] = theta
 
-    def _gate(self, side: int, r: float, theta: float) -> bool:
+    def width_gate(self, row_v: float) -> float | None:
+        """The distance gate (px) scaled to the runway: ``gate_width_frac`` of the predicted sidelines'
+        separation on image row ``row_v`` (the RoI's near edge), at least ``gate_min_px``; None (the
+        fixed ``gate_px`` alone) without ``gate_width_frac``, or unless both sides are predicted
+        and cross that row apart."""
+        c = self.config
+        left, right = self.left, self.right
+        if c.gate_width_frac is None or left is None or right is None:
+            return None
+        w = abs(right.u_at(row_v) - left.u_at(row_v))
+        if not math.isfinite(w) or w <= 0:
+            return None
+        return max(c.gate_min_px, c.gate_width_frac * w)
+
+    def _gate(self, side: int, r: float, theta: float, gate_px: float | None = None) -> bool:
         c = self.config
         o = 4 * side
         r_p, th_p = float(self.kf.x[o, 0]), float(self.kf.x[o + 2, 0])
         if c.gate_deg is not None and abs(theta - th_p) > math.radians(c.gate_deg):
             return False
-        return c.gate_px is None or abs(r - r_p) <= c.gate_px
+        g = c.gate_px if gate_px is None else gate_px if c.gate_px is None else min(c.gate_px, gate_px)
+        return g is None or abs(r - r_p) <= g
 
-    def update(self, left: Line | None, right: Line | None) -> tuple[bool, bool]:
-        """Fold in this frame's measurements (either may be None); which sides were accepted."""
+    def update(self, left: Line | None, right: Line | None, gate_px: float | None = None) -> tuple[bool, bool]:
+        """Fold in this frame's measurements (either may be None); which sides were accepted.
+        ``gate_px``: this frame's distance gate when narrower than ``gate_px`` of the config (see
+        :meth:`width_gate`)."""
         rows: list[int] = []
         z: list[float] = []
         accepted = [False, False]
@@ -212,7 +242,7 @@ class SidelineKalman:
                 accepted[side] = True
                 continue
             r, th = _nearest_repr(m.r, m.theta, float(self.kf.x[4 * side + 2, 0]))
-            if not self._gate(side, r, th):
+            if not self._gate(side, r, th, gate_px):
                 self._rejected[side] += 1
                 if self._rejected[side] >= self.config.reset_after:
                     self._initialise(side, m.r, m.theta)

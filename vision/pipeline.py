@@ -309,7 +309,12 @@ class VisionPipeline:
                                   points)
         timings["lines"] = (time.perf_counter() - t) * 1e3
         t = time.perf_counter()
-        acc = self.kalman.update(meas.left if meas else None, meas.right if meas else None)
+        # a tracked box with both sides trusted: the gate narrows to the runway's predicted width
+        # (KalmanConfig.gate_width_frac), so a box CSRT slid off the runway onto cannot hand its lines
+        # to the filter; a supplied or re-detected RoI is not the tracker's and keeps the fixed gate
+        tracked = status is Status.TRACKING and all(self._trusted())
+        gate = self.kalman.width_gate(float(line_roi.bbox[1] + line_roi.bbox[3])) if tracked else None
+        acc = self.kalman.update(meas.left if meas else None, meas.right if meas else None, gate)
         timings["kalman"] = (time.perf_counter() - t) * 1e3
         n_meas = int(acc[0]) + int(acc[1])
         if n_meas < 2:

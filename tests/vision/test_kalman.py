@@ -112,7 +112,46 @@ def test_gate_rejects_outliers_and_resets_after_persistent_ones() -> None:
     assert k.left.r == pytest.approx(L0.r + 80.0)  # three in a row: the world moved, re-initialised
 
 
+def test_the_gate_narrows_to_the_predicted_runways_width() -> None:
+    # a far runway: sidelines ~20 px apart on the near row; a line 15 px off passes the fixed 40 px
+    # gate but is most of a runway width away, so the width gate (0.5 x 20 px) refuses it
+    left, right = Line.canonical(290.0, 0.02), Line.canonical(310.0, -0.02)
+    k = SidelineKalman(KalmanConfig(gate_width_frac=0.5, gate_min_px=6.0))
+    for _ in range(5):
+        k.predict()
+        k.update(left, right)
+    k.predict()
+    row = 200.0
+    w = abs(k.right.u_at(row) - k.left.u_at(row))
+    assert k.width_gate(row) == pytest.approx(0.5 * w)
+    off = Line(k.left.r - 15.0, k.left.theta)
+    assert k.update(off, right, k.width_gate(row)) == (False, True)
+    assert k.update(off, right) == (True, True)  # the fixed gate alone takes it
+    # never narrower than gate_min_px, never wider than gate_px, and off without both sides
+    assert SidelineKalman(KalmanConfig(gate_width_frac=0.01)).width_gate(row) is None
+    k2 = SidelineKalman(KalmanConfig(gate_width_frac=0.01, gate_min_px=6.0))
+    k2.predict()
+    k2.update(left, right)
+    k2.predict()
+    assert k2.width_gate(row) == 6.0
+    k3 = SidelineKalman(KalmanConfig(gate_width_frac=None))
+    k3.predict()
+    k3.update(left, right)
+    k3.predict()
+    assert k3.width_gate(row) is None
+    wide = SidelineKalman(KalmanConfig(gate_px=40.0, gate_width_frac=0.5))
+    wide.predict()
+    wide.update(Line.canonical(100.0, 0.3), Line.canonical(500.0, -0.3))
+    wide.predict()
+    assert wide.width_gate(row) > 40.0
+    assert wide.update(Line.canonical(150.0, 0.3), None, wide.width_gate(row)) == (False, False)  # 40 px still holds
+
+
 def test_config_errors() -> None:
+    with pytest.raises(ValueError, match="gate_width_frac must be None or > 0"):
+        KalmanConfig(gate_width_frac=0.0)
+    with pytest.raises(ValueError, match="gate_min_px must be finite and >= 0"):
+        KalmanConfig(gate_min_px=-1.0)
     with pytest.raises(ValueError, match="r_side must be > 0"):
         KalmanConfig(r_side=(0.0, 0.9))
     with pytest.raises(ValueError, match="q_side"):

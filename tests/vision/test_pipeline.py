@@ -341,3 +341,38 @@ def test_a_keyframe_chain_re_detects_where_the_bank_stops_matching() -> None:
     # without keyframes those re-detections fail and tracking carries on
     assert not any(d.status is Status.DETECTING for d in results[False])
     assert any("re-detection failed" in d.note for d in results[False])
+
+
+
+def test_a_tracked_box_gates_the_filter_at_half_the_predicted_width(frames) -> None:
+    # A far runway is 20-40 px wide, and the fixed 40 px gate one or two runway widths: a box CSRT
+    # slid off the runway onto hands lines a width away to the filter. On tracked frames with both
+    # sides trusted the pipeline narrows the gate to half the predicted width on the RoI's near row
+    # (KalmanConfig.gate_width_frac, off by default; the filter's own refusal is in test_kalman). A
+    # re-detected or supplied RoI is not the tracker's: the fixed gate.
+    from vision.kalman import KalmanConfig, SidelineKalman
+
+    seen: dict[object, list] = {}
+    real_update = SidelineKalman.update
+    for frac in (0.5, None):
+        pipe = VisionPipeline(PipelineConfig(tracker=TrackerConfig(redetect_every=50),
+                                             kalman=KalmanConfig(gate_width_frac=frac)), reference_bank(), INTR)
+        calls: list = []
+
+        def spy(left, right, gate_px=None, _k=pipe.kalman, _calls=calls):
+            _calls.append([gate_px, _k.left, _k.right])
+            return real_update(_k, left, right, gate_px)
+
+        pipe.kalman.update = spy
+        for f in frames[:8]:
+            det = pipe.process(f.image, f.telemetry)
+            row = det.roi.bbox[1] + det.roi.bbox[3]
+            pl, pr = calls[-1][1], calls[-1][2]
+            calls[-1][1:] = [det.status, None if pl is None or pr is None else abs(pr.u_at(row) - pl.u_at(row))]
+        seen[frac] = calls
+    statuses = [c[1] for c in seen[0.5]]
+    assert statuses[0] is Status.DETECTING and statuses.count(Status.TRACKING) >= 5
+    assert seen[0.5][0][0] is None  # re-detected: the fixed gate
+    tracked = [(g, w) for g, st, w in seen[0.5][2:] if st is Status.TRACKING]
+    assert tracked and all(w is not None and 15 < w < 70 and g == pytest.approx(max(6.0, 0.5 * w)) for g, w in tracked)
+    assert all(g is None for g, _, _ in seen[None])
