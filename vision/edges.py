@@ -238,7 +238,8 @@ def untied_l2_threshold(t: float) -> float:
     image) with the threshold's square, and OpenCV 5.1 breaks a tie one way on one code path and the
     other way on another: which path a pixel takes depends on OpenCV's thread count, so pixels
     exactly at a threshold came out edges in one process and not in another. Thresholds drawn from
-    the gradient's own percentiles are such ties often (the percentile *is* a pixel's magnitude).
+    the gradient's own percentiles are often such ties (a percentile of integer-valued squares is
+    often one pixel's magnitude itself, and so is 3 x the median).
     A half-integer square cannot tie. Where ``t**2`` is not an integer the edges are those of ``t``
     itself; where it is, a pixel exactly at the threshold is now always below it."""
     if t <= 0:

@@ -52,7 +52,8 @@ class KalmanConfig:
     gate_deg: float | None = 8.0
     # Off by default: measured 2026-12-18 (docs/vision-real-world.md, "A gate the width of a far
     # runway"), 0.5 lifted the realistic camera in paper-tables-robust (F1 Canny 0.802 -> 0.816, SF
-    # 0.754 -> 0.800) but cost the forest's clear class 0.004 there, in predictions after the threshold.
+    # 0.754 -> 0.800) but cost the forest's clear class 0.004 there (past the threshold) and its
+    # realistic-camera class in paper-tables 0.010.
     gate_width_frac: float | None = None  # the distance gate at most this x the predicted width (width_gate)
     gate_min_px: float = 6.0  # ... and never narrower than this
     reset_after: int = 3
