@@ -63,8 +63,7 @@ def evaluate(frames: int, airports: int, seed: int = 1000) -> dict[str, dict[str
 
             def binarize(i: int, _t: float, g=g, det=det, regions=regions) -> np.ndarray:
                 region = regions[i] if det.config.canny_stats == "roi" else None
-                lo, hi = det.canny_thresholds(g[i], region)
-                return cv2.Canny(g[i], lo, hi, L2gradient=True) > 0
+                return det.canny(g[i], region) > 0
 
             out[name][c] = summarize(_counts(binarize, gts, one), one).ods_f
     return out

@@ -544,14 +544,20 @@ class EdgeDetector:
             edges = snap_edges(edges, self._canny_edges(image, mask), c.sf_snap_px)
         return edges
 
+    def canny(self, gray: np.ndarray, region: np.ndarray | None = None) -> np.ndarray:
+        """The pipeline's Canny (0 / 255) of a blurred grey crop: thresholds from the gradient
+        statistics of ``region`` (see :meth:`canny_thresholds`), moved off ties
+        (:func:`untied_l2_threshold`), L2 gradient. Unmasked."""
+        lo, hi = self.canny_thresholds(gray, region)
+        return cv2.Canny(gray, untied_l2_threshold(lo), untied_l2_threshold(hi), L2gradient=True)
+
     def _canny_edges(self, image: np.ndarray, mask: np.ndarray | None) -> np.ndarray:
         """Canny's 0 / 255 map of a (stretched) BGR crop, masked by ``mask`` when given."""
         c = self.config
         gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
         if c.blur_sigma > 0:
             gray = cv2.GaussianBlur(gray, (5, 5), c.blur_sigma)
-        lo, hi = self.canny_thresholds(gray, mask if c.canny_stats == "roi" else None)
-        edges = cv2.Canny(gray, untied_l2_threshold(lo), untied_l2_threshold(hi), L2gradient=True)
+        edges = self.canny(gray, mask if c.canny_stats == "roi" else None)
         if mask is not None:
             edges &= mask
         return edges

@@ -224,7 +224,7 @@ class SidelineKalman:
         r_p, th_p = float(self.kf.x[o, 0]), float(self.kf.x[o + 2, 0])
         if c.gate_deg is not None and abs(theta - th_p) > math.radians(c.gate_deg):
             return False
-        g = c.gate_px if gate_px is None else gate_px if c.gate_px is None else min(c.gate_px, gate_px)
+        g = min((x for x in (c.gate_px, gate_px) if x is not None), default=None)  # the narrower of the two
         return g is None or abs(r - r_p) <= g
 
     def update(self, left: Line | None, right: Line | None, gate_px: float | None = None) -> tuple[bool, bool]:

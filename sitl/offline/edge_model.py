@@ -287,8 +287,7 @@ def evaluate_methods(model_path: Path, samples: list[ED.EdgeSample],
 
     def operating(det: EdgeDetector, region: bool):  # noqa: ANN202 - a binarize callback
         def binarize(i: int, _t: float) -> np.ndarray:
-            lo, hi = det.canny_thresholds(blurred[i], regions[i] if region else None)
-            return cv2.Canny(blurred[i], lo, hi, L2gradient=True) > 0
+            return det.canny(blurred[i], regions[i] if region else None) > 0
         return binarize
 
     sf_t = EdgeConfig().sf_threshold
